@@ -1,0 +1,4 @@
+# Thin executables on top of the library.
+add_executable(poseservo_pipeline_demo pipeline_demo.cpp)
+target_link_libraries(poseservo_pipeline_demo PRIVATE poseservo::poseservo poseservo_warnings)
+install(TARGETS poseservo_pipeline_demo RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,22 @@
+# Installs headers, the library and a CMake package so that downstream projects can write
+#   find_package(poseservo REQUIRED)  target_link_libraries(app PRIVATE poseservo::poseservo)
+include(CMakePackageConfigHelpers)
+
+install(DIRECTORY include/poseservo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+        FILES_MATCHING PATTERN "*.hpp" PATTERN "*.hxx")
+install(TARGETS poseservo EXPORT poseservoTargets
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT poseservoTargets NAMESPACE poseservo::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/poseservo)
+
+configure_package_config_file(cmake/poseservoConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/poseservoConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/poseservo)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/poseservoConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/poseservoConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/poseservoConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/poseservo)

@@ -1,0 +1,10 @@
+# POSESERVO_SANITIZE=address -> ASan + UBSan on everything; =thread -> TSan.
+if(POSESERVO_SANITIZE STREQUAL "address")
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+elseif(POSESERVO_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+elseif(NOT POSESERVO_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "POSESERVO_SANITIZE must be '', 'address' or 'thread', not '${POSESERVO_SANITIZE}'")
+endif()

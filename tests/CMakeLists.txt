@@ -1,0 +1,57 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Shared main and helpers; precompiled headers keep Eigen + gtest parsing to once per build.
+add_library(poseservo_test_support STATIC support/test_main.cpp)
+target_link_libraries(poseservo_test_support PUBLIC poseservo::poseservo GTest::gtest poseservo_warnings)
+target_include_directories(poseservo_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_precompile_headers(poseservo_test_support PUBLIC
+  <Eigen/Core> <Eigen/Geometry> <gtest/gtest.h> <vector> <string> <thread> <atomic>)
+if(POSESERVO_SANITIZE)
+  # Sanitizers slow the hammer tests ~10x: they run fewer (still a million) operations.
+  target_compile_definitions(poseservo_test_support PUBLIC POSESERVO_UNDER_SANITIZER=1)
+endif()
+
+# poseservo_add_test(NAME SOURCES... [LABELS l...] [LIBS l...])
+function(poseservo_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LABELS;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE poseservo_test_support ${ARG_LIBS})
+  target_precompile_headers(${name} REUSE_FROM poseservo_test_support)
+  gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+poseservo_add_test(test_so3 SOURCES core/test_so3.cpp LABELS core)
+poseservo_add_test(test_se3 SOURCES core/test_se3.cpp LABELS core)
+poseservo_add_test(test_config SOURCES core/test_config.cpp LABELS core)
+poseservo_add_test(test_error_log SOURCES core/test_error_log.cpp LABELS "core;concurrency")
+poseservo_add_test(test_ring_buffer SOURCES core/test_ring_buffer.cpp LABELS "core;concurrency")
+poseservo_add_test(test_latest_value SOURCES core/test_latest_value.cpp LABELS "core;concurrency")
+poseservo_add_test(test_clock SOURCES core/test_clock.cpp LABELS "core;concurrency")
+
+# The camera test checks projection against OpenCV's cv::projectPoints when OpenCV is there.
+find_package(OpenCV QUIET COMPONENTS core calib3d)
+if(OpenCV_FOUND)
+  poseservo_add_test(test_camera SOURCES core/test_camera.cpp LABELS core LIBS ${OpenCV_LIBS})
+  target_compile_definitions(test_camera PRIVATE POSESERVO_HAVE_OPENCV=1)
+  target_include_directories(test_camera SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+else()
+  poseservo_add_test(test_camera SOURCES core/test_camera.cpp LABELS core)
+endif()
+
+# Installs the library into the build tree and builds + runs a downstream project against it.
+if(NOT POSESERVO_SANITIZE)
+  add_test(NAME install_and_consume
+    COMMAND ${CMAKE_COMMAND}
+      -DPOSESERVO_BUILD_DIR=${PROJECT_BINARY_DIR}
+      -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_test
+      -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
+      -DBUILD_TYPE=${CMAKE_BUILD_TYPE}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+  set_tests_properties(install_and_consume PROPERTIES LABELS "install" TIMEOUT 600)
+endif()
+
+if(POSESERVO_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

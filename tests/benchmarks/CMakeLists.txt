@@ -1,0 +1,4 @@
+# Google Benchmark programs: built with the tests, never run by ctest (timings are not tests).
+find_package(benchmark REQUIRED)
+add_executable(bench_core bench_core.cpp)
+target_link_libraries(bench_core PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
