@@ -59,16 +59,27 @@ SE3<S> SE3<S>::fromMatrix(const Matrix4& M, S tolerance) {
 
 template <class S>
 SE3<S> SE3<S>::exp(const Tangent& xi) {
+  // Shares the trigonometric coefficients between R = exp(w) and t = Jl(w) v, and applies
+  // W and W^2 as cross products instead of 3x3 products.
   const Vector3 v = xi.template head<3>();
   const Vector3 w = xi.template tail<3>();
-  return SE3(Rotation::exp(w), Rotation::leftJacobian(w) * v);
+  const S theta = w.norm();
+  const S a = lie_detail::sinc(theta);
+  const S b = lie_detail::oneMinusCosOverX2(theta);
+  const S c = lie_detail::xMinusSinOverX3(theta);
+  const Vector3 wxv = w.cross(v);
+  Matrix3 W2 = w * w.transpose();
+  W2.diagonal().array() -= theta * theta;
+  const Matrix3 R = Matrix3::Identity() + a * Rotation::hat(w) + b * W2;
+  return SE3(Rotation::fromMatrixUnchecked(R), v + b * wxv + c * w.cross(wxv));
 }
 
 template <class S>
 typename SE3<S>::Tangent SE3<S>::log() const {
   Tangent xi;
   const Vector3 w = R_.log();
-  xi.template head<3>() = Rotation::leftJacobianInverse(w) * t_;
+  const Vector3 wxt = w.cross(t_);
+  xi.template head<3>() = t_ - S(0.5) * wxt + lie_detail::jacobianInverseCoeff(w.norm()) * w.cross(wxt);
   xi.template tail<3>() = w;
   return xi;
 }
