@@ -22,6 +22,7 @@ include(PoseservoSanitizers)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
+find_package(urdfdom REQUIRED)
 
 add_subdirectory(src)
 

@@ -20,3 +20,5 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/poseservoConfigVers
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/poseservoConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/poseservoConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/poseservo)
+
+install(FILES data/panda.urdf DESTINATION ${CMAKE_INSTALL_DATADIR}/poseservo)

@@ -4,9 +4,13 @@ add_library(poseservo
   core/camera.cpp
   core/clock.cpp
   core/config.cpp
+  core/data_path.cpp
   core/error.cpp
   core/lie.cpp
   core/log.cpp
+  robot/algorithms.cpp
+  robot/model.cpp
+  robot/urdf.cpp
 )
 add_library(poseservo::poseservo ALIAS poseservo)
 
@@ -16,7 +20,11 @@ target_include_directories(poseservo PUBLIC
 target_compile_features(poseservo PUBLIC cxx_std_20)
 target_link_libraries(poseservo
   PUBLIC Eigen3::Eigen Threads::Threads
-  PRIVATE yaml-cpp $<BUILD_INTERFACE:poseservo_warnings>)
+  PRIVATE yaml-cpp urdfdom::urdfdom_model $<BUILD_INTERFACE:poseservo_warnings>)
+# Where the data/ files (panda.urdf) are, for tests and apps run from the build tree and after install.
+target_compile_definitions(poseservo PRIVATE
+  POSESERVO_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  POSESERVO_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/poseservo")
 set_target_properties(poseservo PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
   POSITION_INDEPENDENT_CODE ON)

@@ -29,6 +29,11 @@ poseservo_add_test(test_ring_buffer SOURCES core/test_ring_buffer.cpp LABELS con
 poseservo_add_test(test_latest_value SOURCES core/test_latest_value.cpp LABELS concurrency)
 poseservo_add_test(test_clock SOURCES core/test_clock.cpp LABELS concurrency)
 
+poseservo_add_test(test_robot_model SOURCES robot/test_robot_model.cpp LABELS robot)
+poseservo_add_test(test_kinematics SOURCES robot/test_kinematics.cpp LABELS robot)
+poseservo_add_test(test_dynamics SOURCES robot/test_dynamics.cpp LABELS robot)
+poseservo_add_test(test_derivatives SOURCES robot/test_derivatives.cpp LABELS robot)
+
 # The camera test checks projection against OpenCV's cv::projectPoints when OpenCV is there.
 find_package(OpenCV QUIET COMPONENTS core calib3d)
 if(OpenCV_FOUND)

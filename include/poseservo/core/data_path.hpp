@@ -1,0 +1,13 @@
+#pragma once
+/// Locates the files of the project's data/ directory (panda.urdf, ...).
+
+#include <string>
+
+namespace poseservo {
+
+/// Full path of `relative` inside the data directory: $POSESERVO_DATA_DIR if set, else the
+/// installed share/poseservo, else the source tree's data/. Throws InputError listing the
+/// places searched if the file is in none of them.
+std::string dataPath(const std::string& relative);
+
+}  // namespace poseservo

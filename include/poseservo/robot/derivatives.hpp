@@ -1,0 +1,26 @@
+#pragma once
+/// Analytic derivatives of inverse and forward dynamics.
+///
+/// RNEA derivatives are computed in the world frame: moving q_k rigidly moves the subtree of
+/// joint k by the screw S_k, so each derivative is a covariant term (which cancels against the
+/// derivative of S_i) plus corrections from the parent's velocity and acceleration that do not
+/// move. With composite sums over subtrees (inertia, momentum, (v x*) I and I (v x)) every entry
+/// costs a few 6-vector dot products: O(n^2) with a small constant.
+/// ABA derivatives follow: d ddq = -M^-1 d tau (at ddq = ABA), d ddq / d tau = M^-1.
+
+#include "poseservo/robot/dynamics.hpp"
+
+namespace poseservo::robot {
+
+/// data.dtau_dq, data.dtau_dv (d tau / d a is data.M, not computed here); also data.tau.
+template <class S>
+void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
+                            const VectorXRef<S>& a);
+/// data.ddq, data.ddq_dq, data.ddq_dv, data.Minv (= d ddq / d tau), data.M.
+template <class S>
+void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
+                           const VectorXRef<S>& tau);
+
+}  // namespace poseservo::robot
+
+#include "poseservo/robot/derivatives.hxx"

@@ -1,0 +1,161 @@
+#pragma once
+/// Spatial algebra (Featherstone), in the [linear; angular] ordering used throughout poseservo.
+/// Motion m = [v; w], force f = [f; n], both 6-vectors expressed in some frame at its origin.
+/// Transforms take X_AB (pose of B in A) and move vectors from B coordinates to A coordinates.
+
+#include <Eigen/Core>
+
+#include "poseservo/core/se3.hpp"
+
+namespace poseservo::robot {
+
+template <class S>
+using Vector6 = Eigen::Matrix<S, 6, 1>;
+template <class S>
+using Matrix6 = Eigen::Matrix<S, 6, 6>;
+
+/// m1 x m2 (motion cross product, the Lie bracket).
+template <class S>
+Vector6<S> crossMotion(const Vector6<S>& m1, const Vector6<S>& m2) {
+  Vector6<S> r;
+  const auto v1 = m1.template head<3>(), w1 = m1.template tail<3>();
+  const auto v2 = m2.template head<3>(), w2 = m2.template tail<3>();
+  r.template head<3>() = w1.cross(v2) + v1.cross(w2);
+  r.template tail<3>() = w1.cross(w2);
+  return r;
+}
+
+/// m x* f (force cross product, = -(m x)^T f).
+template <class S>
+Vector6<S> crossForce(const Vector6<S>& m, const Vector6<S>& f) {
+  Vector6<S> r;
+  const auto v = m.template head<3>(), w = m.template tail<3>();
+  const auto fl = f.template head<3>(), n = f.template tail<3>();
+  r.template head<3>() = w.cross(fl);
+  r.template tail<3>() = w.cross(n) + v.cross(fl);
+  return r;
+}
+
+/// Matrix of m x (so that crossMotionMatrix(m) * x == crossMotion(m, x)).
+template <class S>
+Matrix6<S> crossMotionMatrix(const Vector6<S>& m) {
+  Matrix6<S> X = Matrix6<S>::Zero();
+  const auto V = SO3<S>::hat(m.template head<3>()), W = SO3<S>::hat(m.template tail<3>());
+  X.template block<3, 3>(0, 0) = W;
+  X.template block<3, 3>(0, 3) = V;
+  X.template block<3, 3>(3, 3) = W;
+  return X;
+}
+
+/// Matrix of m x* (= -crossMotionMatrix(m)^T).
+template <class S>
+Matrix6<S> crossForceMatrix(const Vector6<S>& m) {
+  return -crossMotionMatrix(m).transpose();
+}
+
+/// Motion in B -> motion in A, X = X_AB.
+template <class S>
+Vector6<S> actMotion(const SE3<S>& X, const Vector6<S>& m) {
+  Vector6<S> r;
+  r.template tail<3>() = X.rotationMatrix() * m.template tail<3>();
+  r.template head<3>() = X.rotationMatrix() * m.template head<3>() + X.translation().cross(r.template tail<3>());
+  return r;
+}
+
+/// Motion in A -> motion in B, X = X_AB.
+template <class S>
+Vector6<S> actInvMotion(const SE3<S>& X, const Vector6<S>& m) {
+  Vector6<S> r;
+  const auto& R = X.rotationMatrix();
+  r.template tail<3>() = R.transpose() * m.template tail<3>();
+  r.template head<3>() = R.transpose() * (m.template head<3>() - X.translation().cross(m.template tail<3>()));
+  return r;
+}
+
+/// Force in B -> force in A, X = X_AB.
+template <class S>
+Vector6<S> actForce(const SE3<S>& X, const Vector6<S>& f) {
+  Vector6<S> r;
+  r.template head<3>() = X.rotationMatrix() * f.template head<3>();
+  r.template tail<3>() = X.rotationMatrix() * f.template tail<3>() + X.translation().cross(r.template head<3>());
+  return r;
+}
+
+/// Spatial inertia of a rigid body, stored about the frame origin: mass m, first moment
+/// h = m c (c = centre of mass) and rotational inertia I_o about the origin. Sums are plain sums.
+template <class S>
+struct Inertia {
+  using Vector3 = Eigen::Matrix<S, 3, 1>;
+  using Matrix3 = Eigen::Matrix<S, 3, 3>;
+
+  S mass = S(0);
+  Vector3 first_moment = Vector3::Zero();        // m c
+  Matrix3 rotational = Matrix3::Zero();          // about the frame origin
+
+  /// From mass, centre of mass and inertia about the centre of mass (URDF's <inertial>).
+  static Inertia fromMassComInertia(S mass, const Vector3& com, const Matrix3& inertia_at_com) {
+    Inertia I;
+    I.mass = mass;
+    I.first_moment = mass * com;
+    const Matrix3 C = SO3<S>::hat(com);
+    I.rotational = inertia_at_com - mass * C * C;
+    return I;
+  }
+  Vector3 com() const { return mass > S(0) ? Vector3(first_moment / mass) : Vector3::Zero(); }
+  Matrix3 inertiaAtCom() const {
+    const Matrix3 C = SO3<S>::hat(com());
+    return rotational + mass * C * C;
+  }
+
+  /// Momentum I * m of a body moving with spatial velocity m.
+  Vector6<S> operator*(const Vector6<S>& m) const {
+    Vector6<S> r;
+    const auto v = m.template head<3>(), w = m.template tail<3>();
+    r.template head<3>() = mass * v - first_moment.cross(w);
+    r.template tail<3>() = rotational * w + first_moment.cross(v);
+    return r;
+  }
+  Inertia& operator+=(const Inertia& o) {
+    mass += o.mass;
+    first_moment += o.first_moment;
+    rotational += o.rotational;
+    return *this;
+  }
+  friend Inertia operator+(Inertia a, const Inertia& b) { return a += b; }
+
+  /// This inertia (given in B) expressed in A, X = X_AB.
+  Inertia transformed(const SE3<S>& X) const {
+    Inertia r;
+    const Matrix3& R = X.rotationMatrix();
+    const Vector3& p = X.translation();
+    const Vector3 h_rot = R * first_moment;
+    r.mass = mass;
+    r.first_moment = h_rot + mass * p;
+    // I_o' = R I_o R^T - (p^ (R h)^ + (R h)^ p^) - m p^ p^  (parallel-axis theorem about the new origin)
+    const Matrix3 P = SO3<S>::hat(p), H = SO3<S>::hat(h_rot);
+    r.rotational = R * rotational * R.transpose() - (P * H + H * P) - mass * P * P;
+    return r;
+  }
+
+  /// 6x6 matrix form [[m 1, -h^], [h^, I_o]].
+  Matrix6<S> matrix() const {
+    Matrix6<S> M;
+    const Matrix3 H = SO3<S>::hat(first_moment);
+    M.template block<3, 3>(0, 0) = mass * Matrix3::Identity();
+    M.template block<3, 3>(0, 3) = -H;
+    M.template block<3, 3>(3, 0) = H;
+    M.template block<3, 3>(3, 3) = rotational;
+    return M;
+  }
+
+  template <class NewScalar>
+  Inertia<NewScalar> cast() const {
+    Inertia<NewScalar> r;
+    r.mass = NewScalar(mass);
+    r.first_moment = first_moment.template cast<NewScalar>();
+    r.rotational = rotational.template cast<NewScalar>();
+    return r;
+  }
+};
+
+}  // namespace poseservo::robot

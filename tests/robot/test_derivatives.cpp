@@ -1,0 +1,94 @@
+#include <gtest/gtest.h>
+
+#include "poseservo/robot/configuration.hpp"
+#include "poseservo/robot/derivatives.hpp"
+#include "support/robot_fixtures.hpp"
+
+namespace poseservo::robot {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+/// Central differences of f on the configuration manifold (q (+) h e_i) and in v / tau.
+template <class F>
+MatrixXd centralDifference(const Modeld& model, const VectorXd& x, bool on_configuration, F&& f, double h = 1e-6) {
+  const VectorXd f0 = f(x);
+  MatrixXd J(f0.size(), x.size());
+  for (int i = 0; i < x.size(); ++i) {
+    const VectorXd step = h * VectorXd::Unit(x.size(), i);
+    const VectorXd plus = on_configuration ? integrate(model, x, step) : VectorXd(x + step);
+    const VectorXd minus = on_configuration ? integrate(model, x, VectorXd(-step)) : VectorXd(x - step);
+    J.col(i) = (f(plus) - f(minus)) / (2 * h);
+  }
+  return J;
+}
+
+struct Case {
+  const char* name;
+  Modeld model;
+};
+
+std::vector<Case> cases() {
+  Modeld panda = test::pandaModel();
+  panda.armature = VectorXd::Constant(7, 0.1);
+  Modeld two_link = buildModel(parseUrdfString(test::twoLinkUrdf(), "two_link.urdf"));
+  two_link.gravity = Eigen::Vector3d(0.3, -9.81, 1.2);  // off-plane gravity exercises all terms
+  return {{"panda", panda}, {"panda_with_fingers (branched)", test::pandaModel(true)}, {"two_link", two_link}};
+}
+
+TEST(Derivatives, RneaMatchesFiniteDifferences) {
+  for (const auto& [name, model] : cases()) {
+    Datad data(model), fd_data(model);
+    for (int trial = 0; trial < 5; ++trial) {
+      const VectorXd q = randomConfiguration(model, test::robotRng());
+      const VectorXd v = test::randomVector(model.nv), a = test::randomVector(model.nv);
+      computeRNEADerivatives(model, data, q, v, a);
+      EXPECT_TRUE(data.tau.isApprox(rnea(model, fd_data, q, v, a), 1e-12)) << name;
+      const MatrixXd dq = centralDifference(model, q, true, [&](const VectorXd& x) {
+        return VectorXd(rnea(model, fd_data, x, v, a));
+      });
+      const MatrixXd dv = centralDifference(model, v, false, [&](const VectorXd& x) {
+        return VectorXd(rnea(model, fd_data, q, x, a));
+      });
+      const double scale = 1 + dq.norm();
+      EXPECT_LT((data.dtau_dq - dq).norm(), 1e-6 * scale) << name << "\n" << data.dtau_dq << "\n\n" << dq;
+      EXPECT_LT((data.dtau_dv - dv).norm(), 1e-6 * (1 + dv.norm())) << name << "\n" << data.dtau_dv << "\n\n" << dv;
+    }
+  }
+}
+
+TEST(Derivatives, AbaMatchesFiniteDifferences) {
+  for (const auto& [name, model] : cases()) {
+    Datad data(model), fd_data(model);
+    for (int trial = 0; trial < 5; ++trial) {
+      const VectorXd q = randomConfiguration(model, test::robotRng());
+      const VectorXd v = test::randomVector(model.nv), tau = test::randomVector(model.nv, 5.0);
+      computeABADerivatives(model, data, q, v, tau);
+      EXPECT_TRUE(data.ddq.isApprox(aba(model, fd_data, q, v, tau), 1e-10)) << name;
+      const auto forward = [&](const VectorXd& qq, const VectorXd& vv, const VectorXd& tt) {
+        return VectorXd(aba(model, fd_data, qq, vv, tt));
+      };
+      const MatrixXd dq = centralDifference(model, q, true, [&](const VectorXd& x) { return forward(x, v, tau); });
+      const MatrixXd dv = centralDifference(model, v, false, [&](const VectorXd& x) { return forward(q, x, tau); });
+      const MatrixXd dtau = centralDifference(model, tau, false, [&](const VectorXd& x) { return forward(q, v, x); });
+      EXPECT_LT((data.ddq_dq - dq).norm(), 1e-6 * (1 + dq.norm())) << name;
+      EXPECT_LT((data.ddq_dv - dv).norm(), 1e-6 * (1 + dv.norm())) << name;
+      EXPECT_LT((data.Minv - dtau).norm(), 1e-6 * (1 + dtau.norm())) << name;
+    }
+  }
+}
+
+TEST(Derivatives, RneaDerivativeInAccelerationIsTheMassMatrix) {
+  const auto all = cases();
+  const Modeld& model = all.front().model;
+  Datad data(model);
+  const VectorXd q = randomConfiguration(model, test::robotRng()), v = test::randomVector(7);
+  const MatrixXd da = centralDifference(model, VectorXd(VectorXd::Zero(7)), false, [&](const VectorXd& a) {
+    return VectorXd(rnea(model, data, q, v, a));
+  });
+  EXPECT_TRUE(crba(model, data, q).isApprox(da, 1e-8));
+}
+
+}  // namespace
+}  // namespace poseservo::robot

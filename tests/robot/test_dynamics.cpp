@@ -1,0 +1,147 @@
+#include <cmath>
+
+#include <Eigen/Eigenvalues>
+#include <gtest/gtest.h>
+
+#include "poseservo/robot/configuration.hpp"
+#include "poseservo/robot/dynamics.hpp"
+#include "support/robot_fixtures.hpp"
+
+namespace poseservo::robot {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+class TwoLinkArm : public ::testing::Test {
+ protected:
+  test::TwoLinkParameters p;
+  Modeld model = [this] {
+    Modeld m = buildModel(parseUrdfString(test::twoLinkUrdf(p), "two_link.urdf"));
+    m.gravity = Eigen::Vector3d(0, -9.81, 0);
+    return m;
+  }();
+  Datad data{model};
+};
+
+// The textbook closed form (e.g. Spong, Robot Modeling and Control, 7.4).
+TEST_F(TwoLinkArm, MatchesTheClosedFormEquationsOfMotion) {
+  const double g = 9.81;
+  for (int trial = 0; trial < 10; ++trial) {
+    const VectorXd q = test::randomVector(2, 1.5), v = test::randomVector(2), a = test::randomVector(2);
+    const double c1 = std::cos(q(0)), c2 = std::cos(q(1)), s2 = std::sin(q(1)), c12 = std::cos(q(0) + q(1));
+    MatrixXd M(2, 2);
+    M(0, 0) = p.m1 * p.lc1 * p.lc1 + p.m2 * (p.l1 * p.l1 + p.lc2 * p.lc2 + 2 * p.l1 * p.lc2 * c2) + p.I1 + p.I2;
+    M(0, 1) = M(1, 0) = p.m2 * (p.lc2 * p.lc2 + p.l1 * p.lc2 * c2) + p.I2;
+    M(1, 1) = p.m2 * p.lc2 * p.lc2 + p.I2;
+    const double h = -p.m2 * p.l1 * p.lc2 * s2;
+    VectorXd b(2);
+    b(0) = h * (2 * v(0) * v(1) + v(1) * v(1)) + (p.m1 * p.lc1 + p.m2 * p.l1) * g * c1 + p.m2 * p.lc2 * g * c12;
+    b(1) = -h * v(0) * v(0) + p.m2 * p.lc2 * g * c12;
+    EXPECT_TRUE(crba(model, data, q).isApprox(M, 1e-12));
+    EXPECT_TRUE(nonLinearEffects(model, data, q, v).isApprox(b, 1e-12));
+    EXPECT_TRUE(rnea(model, data, q, v, a).isApprox(M * a + b, 1e-12));
+    EXPECT_TRUE(aba(model, data, q, v, M * a + b).isApprox(a, 1e-10));
+  }
+}
+
+TEST_F(TwoLinkArm, EnergiesMatchTheClosedForm) {
+  const VectorXd q = test::randomVector(2), v = test::randomVector(2);
+  const double g = 9.81;
+  const double y1 = p.lc1 * std::sin(q(0)), y2 = p.l1 * std::sin(q(0)) + p.lc2 * std::sin(q(0) + q(1));
+  EXPECT_NEAR(potentialEnergy(model, data, q), g * (p.m1 * y1 + p.m2 * y2), 1e-12);
+  EXPECT_NEAR(kineticEnergy(model, data, q, v), 0.5 * v.dot(crba(model, data, q) * v), 1e-14);
+}
+
+class PandaDynamics : public ::testing::Test {
+ protected:
+  Modeld model = [] {
+    Modeld m = test::pandaModel();
+    m.armature = VectorXd::Constant(7, 0.1);  // as in the servoing paper's controller
+    return m;
+  }();
+  Datad data{model};
+};
+
+TEST_F(PandaDynamics, MassMatrixIsSymmetricPositiveDefiniteAndConsistent) {
+  for (int trial = 0; trial < 20; ++trial) {
+    const VectorXd q = randomConfiguration(model, test::robotRng());
+    const VectorXd v = test::randomVector(7), a = test::randomVector(7);
+    const MatrixXd M = crba(model, data, q);
+    EXPECT_TRUE(M.isApprox(M.transpose(), 1e-14));
+    EXPECT_GT(Eigen::SelfAdjointEigenSolver<MatrixXd>(M).eigenvalues().minCoeff(), 0.0);
+    const VectorXd b = nonLinearEffects(model, data, q, v);
+    EXPECT_TRUE(rnea(model, data, q, v, a).isApprox(M * a + b, 1e-12));  // M a + b = tau
+    const VectorXd tau = M * a + b;
+    EXPECT_TRUE(aba(model, data, q, v, tau).isApprox(a, 1e-9));  // ABA(q, v, RNEA(q, v, a)) = a
+    EXPECT_TRUE((computeMinverse(model, data, q) * M).isApprox(MatrixXd::Identity(7, 7), 1e-10));
+  }
+}
+
+TEST_F(PandaDynamics, GravityIsTheGradientOfPotentialEnergy) {
+  const double h = 1e-6;
+  for (int trial = 0; trial < 5; ++trial) {
+    const VectorXd q = randomConfiguration(model, test::robotRng());
+    VectorXd grad(7);
+    for (int i = 0; i < 7; ++i) {
+      VectorXd qp = q, qm = q;
+      qp(i) += h;
+      qm(i) -= h;
+      grad(i) = (potentialEnergy(model, data, qp) - potentialEnergy(model, data, qm)) / (2 * h);
+    }
+    EXPECT_TRUE(computeGeneralizedGravity(model, data, q).isApprox(grad, 1e-7));
+  }
+}
+
+// Hand values at q = 0, where the arm stands upright: joints 1, 3 and 5 are vertical (no gravity
+// torque), joint 2 turns about world +y through the shoulder. Rotating about +y lowers a point
+// at world x by x per radian, so g_2 = dV/dq_2 = -g * sum(m_i x_i) over everything above joint 2.
+// The world x of each centre of mass follows from the link orientations at zero (link2 =
+// Rx(-pi/2), link3 = I, link4 = Rx(pi/2), link5 = I, link6 = Rx(pi/2), link7 = Rx(pi), all of
+// which keep x) and the joint origins along x (+0.0825 at joint 4, -0.0825 at joint 5, +0.088
+// at joint 7); the hand is turned by -pi/4 about the flange z.
+TEST_F(PandaDynamics, GravityAtZeroMatchesHandComputation) {
+  const VectorXd g = computeGeneralizedGravity(model, data, VectorXd::Zero(7));
+  EXPECT_NEAR(g(0), 0.0, 1e-12);
+  EXPECT_NEAR(g(2), 0.0, 1e-12);
+  EXPECT_NEAR(g(4), 0.0, 1e-12);
+  const double c45 = std::cos(3.14159265358979323846 / 4);
+  const double moment = 0.646926 * -0.003141            // link2
+                        + 3.228604 * 0.027518           // link3
+                        + 3.587895 * (0.0825 - 0.05317)  // link4
+                        + 1.225946 * -0.011953          // link5
+                        + 1.666555 * 0.060149           // link6
+                        + 0.735522 * (0.088 + 0.010517)  // link7
+                        + 0.73 * (0.088 - 0.01 * c45)    // hand: com x -0.01 along the hand x axis
+                        + 0.03 * 0.088;                  // fingers: symmetric about the hand axis
+  EXPECT_NEAR(g(1), -9.81 * moment, 1e-9);
+}
+
+TEST_F(PandaDynamics, PassiveArmConservesEnergyUnderRk4) {
+  Modeld passive = model;
+  Datad d(passive);
+  VectorXd q = neutralConfiguration(passive);
+  q(1) = 0.3;
+  q(3) = -1.5;
+  VectorXd v = VectorXd::Zero(7);
+  const VectorXd zero = VectorXd::Zero(7);
+  auto energy = [&] { return kineticEnergy(passive, d, q, v) + potentialEnergy(passive, d, q); };
+  auto accel = [&](const VectorXd& qq, const VectorXd& vv) { return VectorXd(aba(passive, d, qq, vv, zero)); };
+  const double e0 = energy();
+  const double dt = 1e-3;
+  double max_drift = 0;
+  for (int step = 0; step < 1000; ++step) {  // 1 s of free fall
+    const VectorXd k1v = accel(q, v), k1q = v;
+    const VectorXd k2v = accel(q + 0.5 * dt * k1q, v + 0.5 * dt * k1v), k2q = v + 0.5 * dt * k1v;
+    const VectorXd k3v = accel(q + 0.5 * dt * k2q, v + 0.5 * dt * k2v), k3q = v + 0.5 * dt * k2v;
+    const VectorXd k4v = accel(q + dt * k3q, v + dt * k3v), k4q = v + dt * k3v;
+    q += dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q);
+    v += dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+    max_drift = std::max(max_drift, std::abs(energy() - e0));
+  }
+  EXPECT_GT(v.norm(), 1.0);            // it really moved
+  EXPECT_LT(max_drift, 1e-6 * 50.0);   // ~50 J of potential energy exchanged
+}
+
+}  // namespace
+}  // namespace poseservo::robot
