@@ -25,6 +25,9 @@ target_link_libraries(poseservo
 target_compile_definitions(poseservo PRIVATE
   POSESERVO_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   POSESERVO_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/poseservo")
+# -fPIC would otherwise forbid inlining the small spatial-algebra templates into the explicitly
+# instantiated algorithms (they could be interposed at load time): a 2x slowdown of RNEA.
+target_compile_options(poseservo PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-semantic-interposition>)
 set_target_properties(poseservo PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
   POSITION_INDEPENDENT_CODE ON)

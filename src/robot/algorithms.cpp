@@ -15,9 +15,9 @@ template Vector6<double> frameVelocity<double>(const Modeld&, const Datad&, int,
 template void computeJointJacobians<double>(const Modeld&, Datad&, const RefXd&);
 template void computeJointJacobiansTimeVariation<double>(const Modeld&, Datad&, const RefXd&, const RefXd&);
 template void frameJacobian<double>(const Modeld&, Datad&, int, ReferenceFrame,
-                                    Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>>);
+                                    JacobianRef<double>);
 template void frameJacobianTimeVariation<double>(const Modeld&, Datad&, int, ReferenceFrame,
-                                                 Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>>);
+                                                 JacobianRef<double>);
 template const VectorXd& rnea<double>(const Modeld&, Datad&, const RefXd&, const RefXd&, const RefXd&);
 template const VectorXd& nonLinearEffects<double>(const Modeld&, Datad&, const RefXd&, const RefXd&);
 template const VectorXd& computeGeneralizedGravity<double>(const Modeld&, Datad&, const RefXd&);

@@ -2,3 +2,6 @@
 find_package(benchmark REQUIRED)
 add_executable(bench_core bench_core.cpp)
 target_link_libraries(bench_core PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
+
+add_executable(bench_robot bench_robot.cpp)
+target_link_libraries(bench_robot PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)

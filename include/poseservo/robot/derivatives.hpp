@@ -12,7 +12,7 @@
 
 namespace poseservo::robot {
 
-/// data.dtau_dq, data.dtau_dv (d tau / d a is data.M, not computed here); also data.tau.
+/// data.dtau_dq, data.dtau_dv and data.M (= d tau / d a, armature included); also data.tau.
 template <class S>
 void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
                             const VectorXRef<S>& a);
@@ -24,3 +24,11 @@ void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRe
 }  // namespace poseservo::robot
 
 #include "poseservo/robot/derivatives.hxx"
+
+namespace poseservo::robot {
+// Compiled once in src/robot/algorithms.cpp.
+extern template void computeRNEADerivatives<double>(const Modeld&, Datad&, const VectorXRef<double>&,
+                                                    const VectorXRef<double>&, const VectorXRef<double>&);
+extern template void computeABADerivatives<double>(const Modeld&, Datad&, const VectorXRef<double>&,
+                                                   const VectorXRef<double>&, const VectorXRef<double>&);
+}  // namespace poseservo::robot

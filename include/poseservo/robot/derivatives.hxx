@@ -8,46 +8,49 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
                             const VectorXRef<S>& a) {
   const int n = model.njoints;
   // Forward: world-frame axes S_i, velocities, accelerations (gravity as base acceleration),
-  // and each body's force, momentum and the two velocity-inertia products.
+  // and each body's force, momentum, inertia and C_i = I_i (v_i x). The other product the
+  // derivation needs, B_i = (v_i x*) I_i, is -C_i^T because I_i is symmetric.
   const Vector6<S> a0 = detail::gravityAcceleration(model);
   for (int i = 1; i < n; ++i) {
     const auto k = std::size_t(i);
     detail::updatePlacement(model, data, i, q(i - 1));
     const int parent = model.parents[k];
-    const Vector6<S> v_parent = parent > 0 ? data.ov[std::size_t(parent)] : Vector6<S>::Zero();
-    const Vector6<S> a_parent = parent > 0 ? data.oa[std::size_t(parent)] : a0;
     const Vector6<S> Si = actMotion(data.oMi[k], detail::jointMotionSubspace<S>(model.joint_types[k]));
     data.oS[k] = Si;
-    data.ov[k] = v_parent + Si * v(i - 1);
-    data.oa[k] = a_parent + Si * a(i - 1) + crossMotion(data.ov[k], Si) * v(i - 1);
-    const Inertia<S> I = model.inertias[k].transformed(data.oMi[k]);
-    const Matrix6<S> Im = I.matrix();
+    if (parent > 0) {
+      data.ov[k] = data.ov[std::size_t(parent)] + Si * v(i - 1);
+      data.oa[k] = data.oa[std::size_t(parent)] + Si * a(i - 1);
+    } else {
+      data.ov[k] = Si * v(i - 1);
+      data.oa[k] = a0 + Si * a(i - 1);
+    }
+    data.oa[k] += crossMotion(data.ov[k], Si) * v(i - 1);
+    Inertia<S>& I = data.Ycrb[k];
+    I = model.inertias[k].transformed(data.oMi[k]);
     data.oh[k] = I * data.ov[k];
     data.of[k] = I * data.oa[k] + crossForce(data.ov[k], data.oh[k]);
-    data.oIc[k] = Im;
-    data.oBc[k].noalias() = crossForceMatrix(data.ov[k]) * Im;
-    data.oCc[k].noalias() = Im * crossMotionMatrix(data.ov[k]);
+    data.oCc[k].noalias() = I.matrix() * crossMotionMatrix(data.ov[k]);  // C_i = I_i (v_i x)
   }
-  // Backward: composites over each subtree (forces of, momenta oh and matrices, summed in place).
+  // Backward: composites over each subtree, summed in place into the parent.
   for (int i = n - 1; i > 0; --i) {
     const auto k = std::size_t(i);
     const Vector6<S>& Si = data.oS[k];
     data.tau(i - 1) = Si.dot(data.of[k]) + model.armature(i - 1) * a(i - 1);
-    data.rI[k] = data.oIc[k].transpose() * Si;
-    data.rB[k] = data.oBc[k].transpose() * Si;
-    data.rC[k] = data.oCc[k].transpose() * Si;
+    data.rI[k] = data.Ycrb[k] * Si;                 // Ic S_i
+    data.rC[k] = data.oCc[k].transpose() * Si;      // Cc^T S_i
+    data.rB[k] = -(data.oCc[k] * Si);               // Bc^T S_i = -Cc S_i
     const int parent = model.parents[k];
     if (parent > 0) {
       const auto p = std::size_t(parent);
       data.of[p] += data.of[k];
       data.oh[p] += data.oh[k];
-      data.oIc[p] += data.oIc[k];
-      data.oBc[p] += data.oBc[k];
+      data.Ycrb[p] += data.Ycrb[k];
       data.oCc[p] += data.oCc[k];
     }
   }
   // Each column k: joints in the subtree of k use their own composites; strict ancestors of k
-  // see the derivative of the whole subtree force of k.
+  // see the derivative of the whole subtree force of k. The mass matrix comes for free:
+  // M(k, i) = S_k . Ic_i S_i for i in the subtree of k.
   for (int kj = 1; kj < n; ++kj) {
     const auto k = std::size_t(kj);
     const int parent = model.parents[k];
@@ -55,21 +58,22 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
     const Vector6<S> ap = parent > 0 ? data.oa[std::size_t(parent)] : a0;
     const Vector6<S>& Sk = data.oS[k];
     const Vector6<S> u = crossMotion(Sk, vp);
-    const Vector6<S> y1 = crossMotion(Sk, ap);
-    const Vector6<S> y2 = crossMotion(u, vp);
+    const Vector6<S> y = crossMotion(u, vp) - crossMotion(Sk, ap);
     for (int ij = kj; ij <= model.subtree_last[k]; ++ij) {
       const auto i = std::size_t(ij);
       const Vector6<S>& Si = data.oS[i];
       const Vector6<S>& H = data.oh[i];
-      data.dtau_dq(ij - 1, kj - 1) = data.rI[i].dot(y2 - y1) + data.rC[i].dot(u) - data.rB[i].dot(u) +
-                                     crossMotion(u, Si).dot(H);
+      data.dtau_dq(ij - 1, kj - 1) = data.rI[i].dot(y) + (data.rC[i] - data.rB[i]).dot(u) + crossMotion(u, Si).dot(H);
       data.dtau_dv(ij - 1, kj - 1) = (data.rB[i] - data.rC[i]).dot(Sk) - S(2) * data.rI[i].dot(u) -
                                      crossMotion(Sk, Si).dot(H);
+      data.M(kj - 1, ij - 1) = data.M(ij - 1, kj - 1) = Sk.dot(data.rI[i]);
     }
+    data.M(kj - 1, kj - 1) += model.armature(kj - 1);
     if (parent == 0) continue;
-    const Vector6<S> dF_dq = crossForce(Sk, data.of[k]) - data.oIc[k] * (y1 - y2) - crossForce(u, data.oh[k]) -
-                             data.oBc[k] * u + data.oCc[k] * u;
-    const Vector6<S> dF_dv = (data.oBc[k] - data.oCc[k]) * Sk - S(2) * (data.oIc[k] * u) + crossForce(Sk, data.oh[k]);
+    const Matrix6<S>& Cc = data.oCc[k];
+    const Vector6<S> dF_dq = crossForce(Sk, data.of[k]) + data.Ycrb[k] * y - crossForce(u, data.oh[k]) +
+                             Cc.transpose() * u + Cc * u;
+    const Vector6<S> dF_dv = -(Cc.transpose() * Sk) - Cc * Sk - S(2) * (data.Ycrb[k] * u) + crossForce(Sk, data.oh[k]);
     for (int ij = parent; ij > 0; ij = model.parents[std::size_t(ij)]) {
       data.dtau_dq(ij - 1, kj - 1) = data.oS[std::size_t(ij)].dot(dF_dq);
       data.dtau_dv(ij - 1, kj - 1) = data.oS[std::size_t(ij)].dot(dF_dv);
@@ -81,6 +85,7 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
       if (!model.supports(kj, ij) && !model.supports(ij, kj)) {
         data.dtau_dq(ij - 1, kj - 1) = S(0);
         data.dtau_dv(ij - 1, kj - 1) = S(0);
+        data.M(ij - 1, kj - 1) = S(0);
       }
 }
 
@@ -89,10 +94,13 @@ void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRe
                            const VectorXRef<S>& tau) {
   aba(model, data, q, v, tau);
   const typename Data<S>::VectorX ddq = data.ddq;
-  computeRNEADerivatives(model, data, q, v, ddq);
-  computeMinverse(model, data, q);
-  data.ddq_dq.noalias() = -data.Minv * data.dtau_dq;
-  data.ddq_dv.noalias() = -data.Minv * data.dtau_dv;
+  computeRNEADerivatives(model, data, q, v, ddq);  // also fills data.M
+  data.llt.compute(data.M);
+  data.Minv.setIdentity();
+  data.llt.solveInPlace(data.Minv);
+  // Coefficient-wise products: fewer instructions than the blocked GEMM path at this size.
+  data.ddq_dq.noalias() = -data.Minv.lazyProduct(data.dtau_dq);
+  data.ddq_dv.noalias() = -data.Minv.lazyProduct(data.dtau_dv);
   data.ddq = ddq;
 }
 

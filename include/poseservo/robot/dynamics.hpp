@@ -47,3 +47,20 @@ S potentialEnergy(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q);
 }  // namespace poseservo::robot
 
 #include "poseservo/robot/dynamics.hxx"
+
+namespace poseservo::robot {
+// Compiled once in src/robot/algorithms.cpp.
+extern template const Eigen::VectorXd& rnea<double>(const Modeld&, Datad&, const VectorXRef<double>&,
+                                                    const VectorXRef<double>&, const VectorXRef<double>&);
+extern template const Eigen::VectorXd& nonLinearEffects<double>(const Modeld&, Datad&, const VectorXRef<double>&,
+                                                                const VectorXRef<double>&);
+extern template const Eigen::VectorXd& computeGeneralizedGravity<double>(const Modeld&, Datad&,
+                                                                         const VectorXRef<double>&);
+extern template const Eigen::MatrixXd& crba<double>(const Modeld&, Datad&, const VectorXRef<double>&);
+extern template const Eigen::VectorXd& aba<double>(const Modeld&, Datad&, const VectorXRef<double>&,
+                                                   const VectorXRef<double>&, const VectorXRef<double>&);
+extern template const Eigen::MatrixXd& computeMinverse<double>(const Modeld&, Datad&, const VectorXRef<double>&);
+extern template double kineticEnergy<double>(const Modeld&, Datad&, const VectorXRef<double>&,
+                                             const VectorXRef<double>&);
+extern template double potentialEnergy<double>(const Modeld&, Datad&, const VectorXRef<double>&);
+}  // namespace poseservo::robot

@@ -7,12 +7,12 @@ namespace poseservo::robot {
 namespace detail {
 
 template <class S>
-S motionSubspaceDot(JointType type, const Vector6<S>& f) {
+inline S motionSubspaceDot(JointType type, const Vector6<S>& f) {
   return f(type == JointType::revolute ? 5 : 2);
 }
 
 template <class S>
-Vector6<S> gravityAcceleration(const Model<S>& model) {
+inline Vector6<S> gravityAcceleration(const Model<S>& model) {
   Vector6<S> a0 = Vector6<S>::Zero();
   a0.template head<3>() = -model.gravity;  // the base accelerates upward instead of bodies falling
   return a0;
@@ -27,14 +27,19 @@ const typename Data<S>::VectorX& rnea(const Model<S>& model, Data<S>& data, cons
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
     const JointType type = model.joint_types[k];
-    detail::updatePlacement(model, data, i, q(i - 1));
-    const Vector6<S> vj = detail::jointMotionSubspace(type, v(i - 1));
+    detail::updateLocalPlacement(model, data, i, q(i - 1));
     const int parent = model.parents[k];
-    const Vector6<S>& v_parent = parent > 0 ? data.v[std::size_t(parent)] : Vector6<S>::Zero().eval();
-    const Vector6<S>& a_parent = parent > 0 ? data.a[std::size_t(parent)] : a0;
-    data.v[k] = actInvMotion(data.liMi[k], v_parent) + vj;
-    data.a[k] = actInvMotion(data.liMi[k], a_parent) + detail::jointMotionSubspace(type, a(i - 1)) +
-                crossMotion(data.v[k], vj);
+    const int dof = type == JointType::revolute ? 5 : 2;
+    if (parent > 0) {
+      data.v[k] = actInvMotion(data.liMi[k], data.v[std::size_t(parent)]);
+      data.a[k] = actInvMotion(data.liMi[k], data.a[std::size_t(parent)]);
+    } else {
+      data.v[k].setZero();
+      data.a[k] = actInvMotion(data.liMi[k], a0);
+    }
+    data.v[k](dof) += v(i - 1);
+    data.a[k](dof) += a(i - 1);
+    data.a[k] += detail::crossJointVelocity(data.v[k], type, v(i - 1));
     const Inertia<S>& I = model.inertias[k];
     data.f[k] = I * data.a[k] + crossForce(data.v[k], I * data.v[k]);
   }
@@ -64,7 +69,7 @@ const typename Data<S>::VectorX& computeGeneralizedGravity(const Model<S>& model
 
 template <class S>
 const typename Data<S>::MatrixX& crba(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q) {
-  forwardKinematics(model, data, q);
+  for (int i = 1; i < model.njoints; ++i) detail::updateLocalPlacement(model, data, i, q(i - 1));
   for (int i = 1; i < model.njoints; ++i) data.Ycrb[std::size_t(i)] = model.inertias[std::size_t(i)];
   for (int i = model.njoints - 1; i > 0; --i) {
     const auto k = std::size_t(i);
@@ -81,17 +86,44 @@ const typename Data<S>::MatrixX& crba(const Model<S>& model, Data<S>& data, cons
   return data.M;
 }
 
+namespace detail {
+
+/// An articulated-body inertia given in the child frame, expressed in the parent frame:
+/// Ad(X^-1)^T Ia Ad(X^-1) with X = X_parent_child, by 3x3 blocks (half the work of 6x6 products).
+template <class S>
+inline void addTransformedInertia(const SE3<S>& X, const Matrix6<S>& Ia, Matrix6<S>& out) {
+  using Matrix3 = Eigen::Matrix<S, 3, 3>;
+  const Matrix3& R = X.rotationMatrix();
+  const Matrix3 P = SO3<S>::hat(X.translation());
+  const Matrix3 A = R * Ia.template block<3, 3>(0, 0) * R.transpose();
+  const Matrix3 B = R * Ia.template block<3, 3>(0, 3) * R.transpose();
+  const Matrix3 C = R * Ia.template block<3, 3>(3, 3) * R.transpose();
+  const Matrix3 AP = A * P;
+  const Matrix3 PB = P * B;
+  const Matrix3 Bp = B - AP;
+  out.template block<3, 3>(0, 0) += A;
+  out.template block<3, 3>(0, 3) += Bp;
+  out.template block<3, 3>(3, 0) += Bp.transpose();
+  out.template block<3, 3>(3, 3) += C + PB + PB.transpose() - P * AP;
+}
+
+}  // namespace detail
+
 template <class S>
 const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                                      const VectorXRef<S>& v, const VectorXRef<S>& tau) {
   // Pass 1: velocities, bias accelerations and forces.
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
-    detail::updatePlacement(model, data, i, q(i - 1));
-    const Vector6<S> vj = detail::jointMotionSubspace(model.joint_types[k], v(i - 1));
+    const JointType type = model.joint_types[k];
+    detail::updateLocalPlacement(model, data, i, q(i - 1));
     const int parent = model.parents[k];
-    data.v[k] = parent > 0 ? Vector6<S>(actInvMotion(data.liMi[k], data.v[std::size_t(parent)]) + vj) : vj;
-    data.c[k] = crossMotion(data.v[k], vj);
+    if (parent > 0)
+      data.v[k] = actInvMotion(data.liMi[k], data.v[std::size_t(parent)]);
+    else
+      data.v[k].setZero();
+    data.v[k](type == JointType::revolute ? 5 : 2) += v(i - 1);
+    data.c[k] = detail::crossJointVelocity(data.v[k], type, v(i - 1));
     const Inertia<S>& I = model.inertias[k];
     data.pA[k] = crossForce(data.v[k], I * data.v[k]);
     data.Yaba[k] = I.matrix();
@@ -106,10 +138,10 @@ const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const
     const int parent = model.parents[k];
     if (parent == 0) continue;
     const S inv_d = S(1) / data.D(i - 1);
-    const Matrix6<S> Ia = data.Yaba[k] - data.U[k] * data.U[k].transpose() * inv_d;
+    Matrix6<S>& Ia = data.Yaba[k];  // reused in place: not needed after this point
+    Ia.noalias() -= (data.U[k] * inv_d) * data.U[k].transpose();
     const Vector6<S> pa = data.pA[k] + Ia * data.c[k] + data.U[k] * (data.u(i - 1) * inv_d);
-    const Matrix6<S> A = data.liMi[k].inverse().adjoint();  // parent motion -> child motion
-    data.Yaba[std::size_t(parent)].noalias() += A.transpose() * Ia * A;
+    detail::addTransformedInertia(data.liMi[k], Ia, data.Yaba[std::size_t(parent)]);
     data.pA[std::size_t(parent)] += actForce(data.liMi[k], pa);
   }
   // Pass 3: accelerations, from the base down.
@@ -119,7 +151,8 @@ const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const
     const int parent = model.parents[k];
     const Vector6<S> a_in = actInvMotion(data.liMi[k], parent > 0 ? data.a[std::size_t(parent)] : a0) + data.c[k];
     data.ddq(i - 1) = (data.u(i - 1) - data.U[k].dot(a_in)) / data.D(i - 1);
-    data.a[k] = a_in + detail::jointMotionSubspace(model.joint_types[k], data.ddq(i - 1));
+    data.a[k] = a_in;
+    data.a[k](model.joint_types[k] == JointType::revolute ? 5 : 2) += data.ddq(i - 1);
   }
   return data.ddq;
 }

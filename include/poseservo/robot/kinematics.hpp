@@ -62,3 +62,23 @@ void frameJacobianTimeVariation(const Model<S>& model, Data<S>& data, int frame_
 }  // namespace poseservo::robot
 
 #include "poseservo/robot/kinematics.hxx"
+
+namespace poseservo::robot {
+// Compiled once in src/robot/algorithms.cpp.
+extern template void forwardKinematics<double>(const Modeld&, Datad&, const Eigen::Ref<const Eigen::VectorXd>&);
+extern template void forwardKinematics<double>(const Modeld&, Datad&, const Eigen::Ref<const Eigen::VectorXd>&,
+                                               const Eigen::Ref<const Eigen::VectorXd>&);
+extern template void forwardKinematics<double>(const Modeld&, Datad&, const Eigen::Ref<const Eigen::VectorXd>&,
+                                               const Eigen::Ref<const Eigen::VectorXd>&,
+                                               const Eigen::Ref<const Eigen::VectorXd>&);
+extern template void updateFramePlacements<double>(const Modeld&, Datad&);
+extern template const SE3d& updateFramePlacement<double>(const Modeld&, Datad&, int);
+extern template Vector6<double> frameVelocity<double>(const Modeld&, const Datad&, int, ReferenceFrame);
+extern template void computeJointJacobians<double>(const Modeld&, Datad&, const Eigen::Ref<const Eigen::VectorXd>&);
+extern template void computeJointJacobiansTimeVariation<double>(const Modeld&, Datad&,
+                                                                const Eigen::Ref<const Eigen::VectorXd>&,
+                                                                const Eigen::Ref<const Eigen::VectorXd>&);
+extern template void frameJacobian<double>(const Modeld&, Datad&, int, ReferenceFrame, JacobianRef<double>);
+extern template void frameJacobianTimeVariation<double>(const Modeld&, Datad&, int, ReferenceFrame,
+                                                        JacobianRef<double>);
+}  // namespace poseservo::robot

@@ -8,7 +8,7 @@ namespace detail {
 
 /// Motion subspace of a 1-DoF joint about/along local z, times a scalar.
 template <class S>
-Vector6<S> jointMotionSubspace(JointType type, S scale = S(1)) {
+inline Vector6<S> jointMotionSubspace(JointType type, S scale = S(1)) {
   Vector6<S> m = Vector6<S>::Zero();
   m(type == JointType::revolute ? 5 : 2) = scale;
   return m;
@@ -16,7 +16,7 @@ Vector6<S> jointMotionSubspace(JointType type, S scale = S(1)) {
 
 /// X_{parent, i}(q) = placement * jointTransform, specialised to avoid a full SE3 product.
 template <class S>
-SE3<S> jointPlacement(const SE3<S>& placement, JointType type, S qi) {
+inline SE3<S> jointPlacement(const SE3<S>& placement, JointType type, S qi) {
   using std::cos, std::sin;
   const auto& Rp = placement.rotationMatrix();
   if (type == JointType::prismatic)
@@ -29,12 +29,34 @@ SE3<S> jointPlacement(const SE3<S>& placement, JointType type, S qi) {
   return SE3<S>(SO3<S>::fromMatrixUnchecked(R), placement.translation());
 }
 
+/// liMi only: what the dynamics recursions need.
 template <class S>
-void updatePlacement(const Model<S>& model, Data<S>& data, int i, S qi) {
+inline void updateLocalPlacement(const Model<S>& model, Data<S>& data, int i, S qi) {
   const auto k = std::size_t(i);
   data.liMi[k] = jointPlacement(model.joint_placements[k], model.joint_types[k], qi);
+}
+
+/// liMi and oMi.
+template <class S>
+inline void updatePlacement(const Model<S>& model, Data<S>& data, int i, S qi) {
+  updateLocalPlacement(model, data, i, qi);
+  const auto k = std::size_t(i);
   const int parent = model.parents[k];
   data.oMi[k] = parent > 0 ? data.oMi[std::size_t(parent)] * data.liMi[k] : data.liMi[k];
+}
+
+/// v x (S qd) for a joint moving along or about local z, without the zero multiplications.
+template <class S>
+inline Vector6<S> crossJointVelocity(const Vector6<S>& v, JointType type, S qd) {
+  Vector6<S> r;
+  if (type == JointType::revolute) {
+    // [w x (0,0,0) + v x (0,0,qd); w x (0,0,qd)]
+    r << v(1) * qd, -v(0) * qd, S(0), v(4) * qd, -v(3) * qd, S(0);
+  } else {
+    // [w x (0,0,qd); 0]
+    r << v(4) * qd, -v(3) * qd, S(0), S(0), S(0), S(0);
+  }
+  return r;
 }
 
 }  // namespace detail
@@ -76,7 +98,7 @@ void forwardKinematics(const Model<S>& model, Data<S>& data, const Eigen::Ref<co
       data.v[k] += actInvMotion(data.liMi[k], data.v[std::size_t(parent)]);
       data.a[k] += actInvMotion(data.liMi[k], data.a[std::size_t(parent)]);
     }
-    data.a[k] += crossMotion(data.v[k], vj);
+    data.a[k] += detail::crossJointVelocity(data.v[k], model.joint_types[k], v(i - 1));
   }
 }
 

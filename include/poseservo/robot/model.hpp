@@ -123,7 +123,7 @@ struct Data {
   std::vector<Vector6<Scalar>> pA, c, U;
   VectorX D, u;
   std::vector<Vector6<Scalar>> oS, ov, oa, of, oh;  // world-frame RNEA quantities (derivatives)
-  std::vector<Matrix6<Scalar>> oIc, oBc, oCc;      // composite world inertia, (v x*) I, I (v x)
+  std::vector<Matrix6<Scalar>> oCc;                // composite I (v x), world frame
   std::vector<Vector6<Scalar>> rI, rB, rC;           // S_i^T times the composites (rows)
   Eigen::LLT<MatrixX> llt;
 };

@@ -97,7 +97,7 @@ Data<S>::Data(const Model<S>& model) {
   D = VectorX::Zero(nv);
   u = VectorX::Zero(nv);
   for (auto* vec : {&oS, &ov, &oa, &of, &oh, &rI, &rB, &rC}) vec->assign(nj, Vector6<S>::Zero());
-  for (auto* mat : {&oIc, &oBc, &oCc}) mat->assign(nj, Matrix6<S>::Zero());
+  oCc.assign(nj, Matrix6<S>::Zero());
   llt = Eigen::LLT<MatrixX>(nv);
 }
 

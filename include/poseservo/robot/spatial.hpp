@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 
+
 #include "poseservo/core/se3.hpp"
 
 namespace poseservo::robot {
@@ -16,7 +17,7 @@ using Matrix6 = Eigen::Matrix<S, 6, 6>;
 
 /// m1 x m2 (motion cross product, the Lie bracket).
 template <class S>
-Vector6<S> crossMotion(const Vector6<S>& m1, const Vector6<S>& m2) {
+inline Vector6<S> crossMotion(const Vector6<S>& m1, const Vector6<S>& m2) {
   Vector6<S> r;
   const auto v1 = m1.template head<3>(), w1 = m1.template tail<3>();
   const auto v2 = m2.template head<3>(), w2 = m2.template tail<3>();
@@ -27,7 +28,7 @@ Vector6<S> crossMotion(const Vector6<S>& m1, const Vector6<S>& m2) {
 
 /// m x* f (force cross product, = -(m x)^T f).
 template <class S>
-Vector6<S> crossForce(const Vector6<S>& m, const Vector6<S>& f) {
+inline Vector6<S> crossForce(const Vector6<S>& m, const Vector6<S>& f) {
   Vector6<S> r;
   const auto v = m.template head<3>(), w = m.template tail<3>();
   const auto fl = f.template head<3>(), n = f.template tail<3>();
@@ -38,7 +39,7 @@ Vector6<S> crossForce(const Vector6<S>& m, const Vector6<S>& f) {
 
 /// Matrix of m x (so that crossMotionMatrix(m) * x == crossMotion(m, x)).
 template <class S>
-Matrix6<S> crossMotionMatrix(const Vector6<S>& m) {
+inline Matrix6<S> crossMotionMatrix(const Vector6<S>& m) {
   Matrix6<S> X = Matrix6<S>::Zero();
   const auto V = SO3<S>::hat(m.template head<3>()), W = SO3<S>::hat(m.template tail<3>());
   X.template block<3, 3>(0, 0) = W;
@@ -49,13 +50,13 @@ Matrix6<S> crossMotionMatrix(const Vector6<S>& m) {
 
 /// Matrix of m x* (= -crossMotionMatrix(m)^T).
 template <class S>
-Matrix6<S> crossForceMatrix(const Vector6<S>& m) {
+inline Matrix6<S> crossForceMatrix(const Vector6<S>& m) {
   return -crossMotionMatrix(m).transpose();
 }
 
 /// Motion in B -> motion in A, X = X_AB.
 template <class S>
-Vector6<S> actMotion(const SE3<S>& X, const Vector6<S>& m) {
+inline Vector6<S> actMotion(const SE3<S>& X, const Vector6<S>& m) {
   Vector6<S> r;
   r.template tail<3>() = X.rotationMatrix() * m.template tail<3>();
   r.template head<3>() = X.rotationMatrix() * m.template head<3>() + X.translation().cross(r.template tail<3>());
@@ -64,7 +65,7 @@ Vector6<S> actMotion(const SE3<S>& X, const Vector6<S>& m) {
 
 /// Motion in A -> motion in B, X = X_AB.
 template <class S>
-Vector6<S> actInvMotion(const SE3<S>& X, const Vector6<S>& m) {
+inline Vector6<S> actInvMotion(const SE3<S>& X, const Vector6<S>& m) {
   Vector6<S> r;
   const auto& R = X.rotationMatrix();
   r.template tail<3>() = R.transpose() * m.template tail<3>();
@@ -74,7 +75,7 @@ Vector6<S> actInvMotion(const SE3<S>& X, const Vector6<S>& m) {
 
 /// Force in B -> force in A, X = X_AB.
 template <class S>
-Vector6<S> actForce(const SE3<S>& X, const Vector6<S>& f) {
+inline Vector6<S> actForce(const SE3<S>& X, const Vector6<S>& f) {
   Vector6<S> r;
   r.template head<3>() = X.rotationMatrix() * f.template head<3>();
   r.template tail<3>() = X.rotationMatrix() * f.template tail<3>() + X.translation().cross(r.template head<3>());
@@ -108,7 +109,7 @@ struct Inertia {
   }
 
   /// Momentum I * m of a body moving with spatial velocity m.
-  Vector6<S> operator*(const Vector6<S>& m) const {
+  inline Vector6<S> operator*(const Vector6<S>& m) const {
     Vector6<S> r;
     const auto v = m.template head<3>(), w = m.template tail<3>();
     r.template head<3>() = mass * v - first_moment.cross(w);
@@ -124,16 +125,18 @@ struct Inertia {
   friend Inertia operator+(Inertia a, const Inertia& b) { return a += b; }
 
   /// This inertia (given in B) expressed in A, X = X_AB.
-  Inertia transformed(const SE3<S>& X) const {
+  inline Inertia transformed(const SE3<S>& X) const {
     Inertia r;
     const Matrix3& R = X.rotationMatrix();
     const Vector3& p = X.translation();
     const Vector3 h_rot = R * first_moment;
     r.mass = mass;
     r.first_moment = h_rot + mass * p;
-    // I_o' = R I_o R^T - (p^ (R h)^ + (R h)^ p^) - m p^ p^  (parallel-axis theorem about the new origin)
-    const Matrix3 P = SO3<S>::hat(p), H = SO3<S>::hat(h_rot);
-    r.rotational = R * rotational * R.transpose() - (P * H + H * P) - mass * P * P;
+    // Parallel-axis theorem about the new origin: I_o' = R I_o R^T - (p^ h'^ + h'^ p^ + m p^ p^)
+    // with h' = R h, using a^ b^ = b a^T - (a . b) 1 to avoid 3x3 products.
+    const Matrix3 shift = h_rot * p.transpose() + p * h_rot.transpose() + mass * p * p.transpose();
+    r.rotational = R * rotational * R.transpose() - shift;
+    r.rotational.diagonal().array() += S(2) * p.dot(h_rot) + mass * p.squaredNorm();
     return r;
   }
 
