@@ -21,4 +21,5 @@ run_step("configure consumer" ${CMAKE_COMMAND} -S ${CONSUMER_SOURCE_DIR} -B ${WO
   -G ${CMAKE_GENERATOR} -DCMAKE_BUILD_TYPE=${BUILD_TYPE} -DCMAKE_PREFIX_PATH=${prefix}
   -DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF)
 run_step("build consumer" ${CMAKE_COMMAND} --build ${WORK_DIR}/build)
-run_step("run consumer" ${WORK_DIR}/build/consumer)
+run_step("run consumer" ${CMAKE_COMMAND} -E env POSESERVO_DATA_DIR=${prefix}/share/poseservo
+  ${WORK_DIR}/build/consumer)
