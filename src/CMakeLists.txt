@@ -8,6 +8,8 @@ add_library(poseservo
   core/error.cpp
   core/lie.cpp
   core/log.cpp
+  control/instantiate.cpp
+  control/servo.cpp
   robot/algorithms.cpp
   robot/model.cpp
   robot/urdf.cpp

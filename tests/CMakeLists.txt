@@ -34,6 +34,9 @@ poseservo_add_test(test_kinematics SOURCES robot/test_kinematics.cpp LABELS robo
 poseservo_add_test(test_dynamics SOURCES robot/test_dynamics.cpp LABELS robot)
 poseservo_add_test(test_derivatives SOURCES robot/test_derivatives.cpp LABELS robot)
 
+poseservo_add_test(test_costs_actions SOURCES control/test_costs_actions.cpp LABELS control)
+poseservo_add_test(test_fddp SOURCES control/test_fddp.cpp LABELS control)
+
 # The camera test checks projection against OpenCV's cv::projectPoints when OpenCV is there.
 find_package(OpenCV QUIET COMPONENTS core calib3d)
 if(OpenCV_FOUND)

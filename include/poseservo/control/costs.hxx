@@ -1,0 +1,201 @@
+#pragma once
+// Template bodies of costs.hpp.
+
+#include "poseservo/core/error.hpp"
+#include "poseservo/robot/configuration.hpp"
+#include "poseservo/robot/derivatives.hpp"
+
+namespace poseservo::control {
+
+template <class S>
+CostModel<S>::CostModel(const robot::Model<S>& model, int nu, VectorX<S> weights) : model_(model), nu_(nu) {
+  setWeights(weights);
+}
+
+template <class S>
+void CostModel<S>::setWeights(const VectorX<S>& w) {
+  require(w.allFinite() && (w.array() >= S(0)).all(), "cost weights must be finite and >= 0, got ", w.transpose());
+  weights_ = w;
+}
+
+template <class S>
+void CostModel<S>::calc(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u) const {
+  residual(d, rd, x, u);
+  d.cost = S(0.5) * d.r.dot(weights_.cwiseProduct(d.r));
+}
+
+template <class S>
+void CostModel<S>::calcDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u) const {
+  residualDiff(d, rd, x, u);
+  const VectorX<S> wr = weights_.cwiseProduct(d.r);
+  d.Lx.noalias() = d.Rx.transpose() * wr;
+  d.Lu.noalias() = d.Ru.transpose() * wr;
+  const MatrixX<S> WRx = weights_.asDiagonal() * d.Rx;
+  const MatrixX<S> WRu = weights_.asDiagonal() * d.Ru;
+  d.Lxx.noalias() = d.Rx.transpose() * WRx;
+  d.Lxu.noalias() = d.Rx.transpose() * WRu;
+  d.Luu.noalias() = d.Ru.transpose() * WRu;
+}
+
+// ---- frame placement ----
+
+template <class S>
+FramePlacementCost<S>::FramePlacementCost(const robot::Model<S>& model, int nu, int frame_id, const SE3<S>& X_ref,
+                                          VectorX<S> weights)
+    : CostModel<S>(model, nu, std::move(weights)), frame_id_(frame_id) {
+  require(this->nr() == 6, "FramePlacementCost: needs 6 weights, got ", this->nr());
+  require(frame_id >= 0 && std::size_t(frame_id) < model.frames.size(), "FramePlacementCost: no frame ", frame_id);
+  setReference(X_ref);
+}
+
+template <class S>
+void FramePlacementCost<S>::setReference(const SE3<S>& X_ref) {
+  X_ref.requireFinite("FramePlacementCost reference");
+  X_ref_ = X_ref;
+}
+
+template <class S>
+void FramePlacementCost<S>::residual(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>&, const VectorX<S>&) const {
+  const SE3<S>& oMf = robot::updateFramePlacement(this->model_, rd, frame_id_);
+  d.r = (X_ref_.inverse() * oMf).log();
+}
+
+template <class S>
+void FramePlacementCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>&,
+                                         const VectorX<S>&) const {
+  // X(q + dq) = X(q) exp(J_local dq), so r(q + dq) = log(exp(r) exp(J dq)) = r + Jr^-1(r) J dq.
+  const int nv = this->model_.nv;
+  Eigen::Matrix<S, 6, Eigen::Dynamic> J(6, nv);
+  robot::frameJacobian(this->model_, rd, frame_id_, robot::ReferenceFrame::local, J);
+  d.Rx.leftCols(nv).noalias() = SE3<S>::rightJacobianInverse(typename SE3<S>::Vector6(d.r)) * J;
+  d.Rx.rightCols(nv).setZero();
+  d.Ru.setZero();
+}
+
+// ---- state ----
+
+template <class S>
+StateCost<S>::StateCost(const robot::Model<S>& model, int nu, VectorX<S> x_ref, VectorX<S> weights)
+    : CostModel<S>(model, nu, std::move(weights)) {
+  require(this->nr() == 2 * model.nv, "StateCost: needs ", 2 * model.nv, " weights, got ", this->nr());
+  setReference(x_ref);
+}
+
+template <class S>
+void StateCost<S>::setReference(const VectorX<S>& x_ref) {
+  require(x_ref.size() == this->model_.nq + this->model_.nv && x_ref.allFinite(),
+          "StateCost: reference must have ", this->model_.nq + this->model_.nv, " finite entries");
+  x_ref_ = x_ref;
+}
+
+template <class S>
+void StateCost<S>::residual(CostData<S>& d, robot::Data<S>&, const VectorX<S>& x, const VectorX<S>&) const {
+  const int nq = this->model_.nq, nv = this->model_.nv;
+  d.r.head(nv) = robot::difference(this->model_, x_ref_.head(nq), x.head(nq));
+  d.r.tail(nv) = x.tail(nv) - x_ref_.tail(nv);
+}
+
+template <class S>
+void StateCost<S>::residualDiff(CostData<S>& d, robot::Data<S>&, const VectorX<S>&, const VectorX<S>&) const {
+  d.Rx.setIdentity();  // Euclidean joints; a manifold joint would put the Jacobian of difference here
+  d.Ru.setZero();
+}
+
+// ---- control minus gravity ----
+
+template <class S>
+ControlGravityCost<S>::ControlGravityCost(const robot::Model<S>& model, VectorX<S> weights)
+    : CostModel<S>(model, model.nv, std::move(weights)) {
+  require(this->nr() == model.nv, "ControlGravityCost: needs ", model.nv, " weights, got ", this->nr());
+}
+
+template <class S>
+void ControlGravityCost<S>::residual(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x,
+                                     const VectorX<S>& u) const {
+  d.r = u - robot::computeGeneralizedGravity(this->model_, rd, x.head(this->model_.nq));
+}
+
+template <class S>
+void ControlGravityCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x,
+                                         const VectorX<S>&) const {
+  const int nv = this->model_.nv;
+  const VectorX<S> zero = VectorX<S>::Zero(nv);
+  robot::computeRNEADerivatives(this->model_, rd, x.head(this->model_.nq), zero, zero);
+  d.Rx.leftCols(nv) = -rd.dtau_dq;
+  d.Rx.rightCols(nv).setZero();
+  d.Ru.setIdentity();
+}
+
+// ---- sum ----
+
+template <class S>
+CostModel<S>& CostSum<S>::add(const std::string& name, std::unique_ptr<CostModel<S>> cost, S weight) {
+  for (const auto& t : terms_) require(t.name != name, "CostSum: a term named '", name, "' already exists");
+  require(cost != nullptr, "CostSum: term '", name, "' is null");
+  terms_.push_back({name, std::move(cost), weight, true});
+  return *terms_.back().cost;
+}
+
+template <class S>
+typename CostSum<S>::Term& CostSum<S>::term(const std::string& name) {
+  for (auto& t : terms_)
+    if (t.name == name) return t;
+  std::string known;
+  for (const auto& t : terms_) known += (known.empty() ? "" : ", ") + t.name;
+  throw InvalidArgument("CostSum: no term named '" + name + "' (terms: " + known + ")");
+}
+
+template <class S>
+void CostSum<S>::setActive(const std::string& name, bool active) {
+  term(name).active = active;
+}
+
+template <class S>
+void CostSum<S>::setWeight(const std::string& name, S weight) {
+  require(weight >= S(0), "CostSum: weight of '", name, "' must be >= 0, got ", weight);
+  term(name).weight = weight;
+}
+
+template <class S>
+typename CostSum<S>::Data CostSum<S>::createData() const {
+  Data d;
+  for (const auto& t : terms_) d.terms.push_back(t.cost->createData());
+  d.Lx = VectorX<S>::Zero(ndx_);
+  d.Lu = VectorX<S>::Zero(nu_);
+  d.Lxx = MatrixX<S>::Zero(ndx_, ndx_);
+  d.Lxu = MatrixX<S>::Zero(ndx_, nu_);
+  d.Luu = MatrixX<S>::Zero(nu_, nu_);
+  return d;
+}
+
+template <class S>
+void CostSum<S>::calc(Data& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u) const {
+  d.cost = S(0);
+  for (std::size_t i = 0; i < terms_.size(); ++i) {
+    if (!terms_[i].active) continue;
+    terms_[i].cost->calc(d.terms[i], rd, x, u);
+    d.cost += terms_[i].weight * d.terms[i].cost;
+  }
+}
+
+template <class S>
+void CostSum<S>::calcDiff(Data& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u) const {
+  d.Lx.setZero();
+  d.Lu.setZero();
+  d.Lxx.setZero();
+  d.Lxu.setZero();
+  d.Luu.setZero();
+  for (std::size_t i = 0; i < terms_.size(); ++i) {
+    if (!terms_[i].active) continue;
+    CostData<S>& t = d.terms[i];
+    terms_[i].cost->calcDiff(t, rd, x, u);
+    const S w = terms_[i].weight;
+    d.Lx += w * t.Lx;
+    d.Lu += w * t.Lu;
+    d.Lxx += w * t.Lxx;
+    d.Lxu += w * t.Lxu;
+    d.Luu += w * t.Luu;
+  }
+}
+
+}  // namespace poseservo::control

@@ -1,0 +1,108 @@
+#pragma once
+/// Feasibility-driven DDP (Mastalli et al., ICRA 2020) on a ShootingProblem. With a feasible
+/// initial guess (or once the gaps are closed) it is plain DDP. The feedback law of the first
+/// knot, u = us[0] - K[0] (x (-) xs[0]), is what the 1 kHz Riccati controller applies.
+///
+/// solve() never throws on numerical trouble: it reports a status and keeps the best iterate.
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Cholesky>
+
+#include "poseservo/control/shooting_problem.hpp"
+
+namespace poseservo {
+class ConfigMap;
+}
+
+namespace poseservo::control {
+
+struct FddpConfig {
+  int max_iterations = 100;
+  double stop_tolerance = 1e-9;     ///< on sum_t |Qu_t|^2
+  double gap_tolerance = 1e-9;      ///< feasibility threshold on the gaps
+  double regularization_init = 1e-9;
+  double regularization_min = 1e-9;
+  double regularization_max = 1e9;
+  double regularization_factor = 10.0;
+  double accept_step = 0.1;          ///< accept when actual >= accept_step * expected decrease
+  double accept_negative_step = 2.0;  ///< ... or, closing gaps, when the increase is bounded
+  int line_search_steps = 10;        ///< step lengths 1, 1/2, ..., 2^-(n-1)
+};
+
+/// YAML keys = field names.
+void readConfig(ConfigMap& map, FddpConfig& config);
+
+enum class SolverStatus {
+  converged,            ///< stopping criterion met on a feasible trajectory
+  max_iterations,       ///< the iteration budget ran out (the iterate is still the best one)
+  regularization_limit, ///< no descent direction even with maximal damping
+  invalid_input,        ///< NaN/inf in x0, the warm start or a model evaluation
+};
+std::string toString(SolverStatus status);
+
+template <class S>
+struct IterationInfo {
+  int iteration = 0;
+  S cost = S(0);
+  S stop = S(0);
+  S step = S(0);
+  S regularization = S(0);
+  S gaps = S(0);
+};
+
+template <class S>
+class SolverFDDP {
+ public:
+  explicit SolverFDDP(ShootingProblem<S>& problem, FddpConfig config = {});
+
+  /// Solves from a warm start (empty: xs = x0 everywhere, us = 0). `feasible` declares that the
+  /// warm start is a rollout of us from x0 (as after a shift), skipping the gap phase.
+  SolverStatus solve(const std::vector<VectorX<S>>& init_xs = {}, const std::vector<VectorX<S>>& init_us = {},
+                     int max_iterations = -1, bool feasible = false);
+
+  const std::vector<VectorX<S>>& xs() const { return xs_; }
+  const std::vector<VectorX<S>>& us() const { return us_; }
+  /// Feedback gains: u_t = us_t - k_t - K_t (x (-) xs_t) at full step.
+  const std::vector<MatrixX<S>>& K() const { return K_; }
+  const std::vector<VectorX<S>>& k() const { return k_; }
+  const std::vector<MatrixX<S>>& Vxx() const { return Vxx_; }
+  const std::vector<VectorX<S>>& Vx() const { return Vx_; }
+  S cost() const { return cost_; }
+  S stop() const { return stop_; }
+  int iterations() const { return iterations_; }
+  bool isFeasible() const { return is_feasible_; }
+  S regularization() const { return reg_; }
+  /// Largest gap norm of the current iterate.
+  S gapNorm() const;
+
+  std::function<void(const IterationInfo<S>&)> callback;
+  FddpConfig config;
+
+  /// One backward pass at the current iterate (after calcDiff); false if Quu is not positive definite.
+  bool backwardPass();
+
+ private:
+  void computeGaps();
+  void updateExpectedImprovement();
+  S expectedImprovement(S alpha);
+  S forwardPass(S alpha);  // returns cost of the trial
+  bool allFinite() const;
+
+  ShootingProblem<S>& problem_;
+  std::vector<VectorX<S>> xs_, us_, xs_try_, us_try_, fs_, dx_;
+  std::vector<VectorX<S>> k_, Vx_, Qu_, Quuk_;
+  std::vector<MatrixX<S>> K_, Vxx_;
+  Eigen::LLT<MatrixX<S>> llt_;
+  S cost_ = S(0), cost_try_ = S(0), stop_ = S(0), reg_ = S(0), dg_ = S(0), dq_ = S(0);
+  int iterations_ = 0;
+  bool is_feasible_ = false;
+};
+
+extern template class SolverFDDP<double>;
+
+}  // namespace poseservo::control
+
+#include "poseservo/control/fddp.hxx"

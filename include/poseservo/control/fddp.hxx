@@ -1,0 +1,227 @@
+#pragma once
+// Template bodies of fddp.hpp.
+
+#include <cmath>
+
+#include "poseservo/core/error.hpp"
+
+namespace poseservo::control {
+
+template <class S>
+SolverFDDP<S>::SolverFDDP(ShootingProblem<S>& problem, FddpConfig cfg) : config(cfg), problem_(problem) {
+  const int T = problem.T();
+  const int ndx = problem.terminal().ndx(), nu = problem.terminal().nu();
+  const VectorX<S> x0 = problem.x0();
+  xs_.assign(std::size_t(T + 1), x0);
+  xs_try_ = xs_;
+  us_.assign(std::size_t(T), VectorX<S>::Zero(nu));
+  us_try_ = us_;
+  fs_.assign(std::size_t(T + 1), VectorX<S>::Zero(ndx));
+  dx_ = fs_;
+  Vx_ = fs_;
+  Vxx_.assign(std::size_t(T + 1), MatrixX<S>::Zero(ndx, ndx));
+  k_.assign(std::size_t(T), VectorX<S>::Zero(nu));
+  Qu_ = k_;
+  Quuk_ = k_;
+  K_.assign(std::size_t(T), MatrixX<S>::Zero(nu, ndx));
+  reg_ = S(config.regularization_init);
+}
+
+inline std::string toString(SolverStatus status) {
+  switch (status) {
+    case SolverStatus::converged: return "converged";
+    case SolverStatus::max_iterations: return "max_iterations";
+    case SolverStatus::regularization_limit: return "regularization_limit";
+    case SolverStatus::invalid_input: return "invalid_input";
+  }
+  return "?";
+}
+
+template <class S>
+S SolverFDDP<S>::gapNorm() const {
+  S g = S(0);
+  for (const auto& f : fs_) g = std::max(g, S(f.template lpNorm<Eigen::Infinity>()));
+  return g;
+}
+
+template <class S>
+bool SolverFDDP<S>::allFinite() const {
+  for (const auto& x : xs_)
+    if (!x.allFinite()) return false;
+  for (const auto& u : us_)
+    if (!u.allFinite()) return false;
+  return std::isfinite(double(cost_));
+}
+
+template <class S>
+void SolverFDDP<S>::computeGaps() {
+  fs_[0] = problem_.terminal().difference(xs_[0], problem_.x0());
+  for (int t = 0; t < problem_.T(); ++t)
+    fs_[std::size_t(t + 1)] = problem_.running(t).difference(xs_[std::size_t(t + 1)], problem_.runningData(t).xnext);
+}
+
+template <class S>
+bool SolverFDDP<S>::backwardPass() {
+  const int T = problem_.T();
+  ActionData<S>& dT = problem_.terminalData();
+  Vxx_.back() = dT.Lxx;
+  Vxx_.back().diagonal().array() += reg_;
+  Vx_.back() = dT.Lx;
+  if (!is_feasible_) Vx_.back().noalias() += Vxx_.back() * fs_.back();
+  stop_ = S(0);
+  for (int t = T - 1; t >= 0; --t) {
+    const auto i = std::size_t(t);
+    ActionData<S>& d = problem_.runningData(t);
+    const MatrixX<S>& Vxx_next = Vxx_[i + 1];
+    const VectorX<S>& Vx_next = Vx_[i + 1];
+    const MatrixX<S> FxTV = d.Fx.transpose() * Vxx_next;
+    const MatrixX<S> Qxx = d.Lxx + FxTV * d.Fx;
+    const VectorX<S> Qx = d.Lx + d.Fx.transpose() * Vx_next;
+    const MatrixX<S> Qxu = d.Lxu + FxTV * d.Fu;
+    MatrixX<S> Quu = d.Luu + d.Fu.transpose() * Vxx_next * d.Fu;
+    Qu_[i] = d.Lu + d.Fu.transpose() * Vx_next;
+    Quu.diagonal().array() += reg_;
+    llt_.compute(Quu);
+    if (llt_.info() != Eigen::Success) return false;
+    k_[i] = llt_.solve(Qu_[i]);
+    K_[i] = llt_.solve(MatrixX<S>(Qxu.transpose()));
+    Quuk_[i] = Quu * k_[i];
+    Vx_[i] = Qx - K_[i].transpose() * Qu_[i];
+    MatrixX<S> Vxx = Qxx - Qxu * K_[i];
+    Vxx_[i] = S(0.5) * (Vxx + Vxx.transpose());
+    Vxx_[i].diagonal().array() += reg_;
+    if (!is_feasible_) Vx_[i].noalias() += Vxx_[i] * fs_[i];
+    stop_ += Qu_[i].squaredNorm();
+    if (!Vx_[i].allFinite() || !Vxx_[i].allFinite()) return false;
+  }
+  return true;
+}
+
+template <class S>
+void SolverFDDP<S>::updateExpectedImprovement() {
+  dg_ = S(0);
+  dq_ = S(0);
+  if (!is_feasible_) {
+    dg_ -= Vx_.back().dot(fs_.back());
+    dq_ += fs_.back().dot(Vxx_.back() * fs_.back());
+  }
+  for (int t = 0; t < problem_.T(); ++t) {
+    const auto i = std::size_t(t);
+    dg_ += Qu_[i].dot(k_[i]);
+    dq_ -= k_[i].dot(Quuk_[i]);
+    if (!is_feasible_) {
+      dg_ -= Vx_[i].dot(fs_[i]);
+      dq_ += fs_[i].dot(Vxx_[i] * fs_[i]);
+    }
+  }
+}
+
+template <class S>
+S SolverFDDP<S>::expectedImprovement(S alpha) {
+  S dv = S(0);
+  if (!is_feasible_) {
+    for (int t = 0; t <= problem_.T(); ++t) {
+      const auto i = std::size_t(t);
+      dx_[i] = problem_.terminal().difference(xs_[i], xs_try_[i]);
+      dv -= fs_[i].dot(Vxx_[i] * dx_[i]);
+    }
+  }
+  const S d0 = dg_ + dv, d1 = dq_ - S(2) * dv;
+  return alpha * (d0 + S(0.5) * alpha * d1);
+}
+
+template <class S>
+S SolverFDDP<S>::forwardPass(S alpha) {
+  S cost = S(0);
+  VectorX<S> xnext = problem_.x0();
+  const int T = problem_.T();
+  for (int t = 0; t < T; ++t) {
+    const auto i = std::size_t(t);
+    ActionModel<S>& m = problem_.running(t);
+    xs_try_[i] = (is_feasible_ || alpha == S(1)) ? xnext : m.integrate(xnext, VectorX<S>(fs_[i] * (alpha - S(1))));
+    const VectorX<S> dx = m.difference(xs_[i], xs_try_[i]);
+    us_try_[i] = us_[i] - alpha * k_[i] - K_[i] * dx;
+    ActionData<S>& d = problem_.runningData(t);
+    m.calc(d, xs_try_[i], us_try_[i]);
+    xnext = d.xnext;
+    cost += d.cost;
+    if (!std::isfinite(double(cost)) || !xnext.allFinite()) return S(INFINITY);
+  }
+  ActionModel<S>& mT = problem_.terminal();
+  xs_try_.back() = (is_feasible_ || alpha == S(1)) ? xnext : mT.integrate(xnext, VectorX<S>(fs_.back() * (alpha - S(1))));
+  mT.calc(problem_.terminalData(), xs_try_.back(), VectorX<S>::Zero(mT.nu()));
+  cost += problem_.terminalData().cost;
+  return std::isfinite(double(cost)) ? cost : S(INFINITY);
+}
+
+template <class S>
+SolverStatus SolverFDDP<S>::solve(const std::vector<VectorX<S>>& init_xs, const std::vector<VectorX<S>>& init_us,
+                                  int max_iterations, bool feasible) {
+  const int T = problem_.T();
+  const int nu = problem_.terminal().nu();
+  // Warm start (checked: a bad one is a status, not an exception).
+  if (!init_xs.empty() && int(init_xs.size()) != T + 1) return SolverStatus::invalid_input;
+  if (!init_us.empty() && int(init_us.size()) != T) return SolverStatus::invalid_input;
+  for (int t = 0; t <= T; ++t) {
+    xs_[std::size_t(t)] = init_xs.empty() ? problem_.x0() : init_xs[std::size_t(t)];
+    if (xs_[std::size_t(t)].size() != problem_.x0().size()) return SolverStatus::invalid_input;
+  }
+  for (int t = 0; t < T; ++t) {
+    us_[std::size_t(t)] = init_us.empty() ? VectorX<S>::Zero(nu) : init_us[std::size_t(t)];
+    if (us_[std::size_t(t)].size() != nu) return SolverStatus::invalid_input;
+  }
+  if (!problem_.x0().allFinite()) return SolverStatus::invalid_input;
+  is_feasible_ = feasible;
+  reg_ = S(config.regularization_init);
+  const int budget = max_iterations >= 0 ? max_iterations : config.max_iterations;
+  cost_ = problem_.calc(xs_, us_);
+  if (!allFinite()) return SolverStatus::invalid_input;
+  bool recalc = true;
+  for (iterations_ = 0; iterations_ < budget; ++iterations_) {
+    if (recalc) {
+      problem_.calcDiff(xs_, us_);
+      computeGaps();
+      if (!is_feasible_ && gapNorm() < S(config.gap_tolerance)) is_feasible_ = true;
+    }
+    while (!backwardPass()) {
+      reg_ = std::min(S(config.regularization_max), reg_ * S(config.regularization_factor));
+      if (reg_ >= S(config.regularization_max)) return SolverStatus::regularization_limit;
+    }
+    updateExpectedImprovement();
+    if (is_feasible_ && stop_ < S(config.stop_tolerance)) return SolverStatus::converged;
+
+    S alpha = S(1);
+    bool accepted = false;
+    for (int ls = 0; ls < config.line_search_steps; ++ls, alpha *= S(0.5)) {
+      cost_try_ = forwardPass(alpha);
+      if (!std::isfinite(double(cost_try_))) continue;
+      const S dV = cost_ - cost_try_;
+      const S dV_expected = expectedImprovement(alpha);
+      const bool accept = dV_expected >= S(0)
+                              ? (std::abs(dg_) < S(config.stop_tolerance) || dV > S(config.accept_step) * dV_expected)
+                              : dV > S(config.accept_negative_step) * dV_expected;
+      if (accept) {
+        accepted = true;
+        xs_.swap(xs_try_);
+        us_.swap(us_try_);
+        cost_ = cost_try_;
+        is_feasible_ = is_feasible_ || alpha == S(1);
+        break;
+      }
+    }
+    // After an accepted step the knot datas already hold calc() at the new iterate; after a
+    // rejected one they hold the last trial and must be re-evaluated.
+    if (accepted && alpha > S(0.5))
+      reg_ = std::max(S(config.regularization_min), reg_ / S(config.regularization_factor));
+    if (!accepted) problem_.calc(xs_, us_);
+    if (!accepted || alpha <= S(0.01)) {
+      reg_ = std::min(S(config.regularization_max), reg_ * S(config.regularization_factor));
+      if (reg_ >= S(config.regularization_max)) return SolverStatus::regularization_limit;
+    }
+    recalc = true;
+    if (callback) callback({iterations_ + 1, cost_, stop_, accepted ? alpha : S(0), reg_, gapNorm()});
+  }
+  return SolverStatus::max_iterations;
+}
+
+}  // namespace poseservo::control

@@ -1,0 +1,86 @@
+#pragma once
+/// Torque-controlled robot dynamics as action models:
+/// - DifferentialActionModelFreeFwdDynamics: continuous time, a = ABA(q, v, u - damping v)
+///   (armature in the model's mass matrix), with a running cost.
+/// - IntegratedActionModelEuler: semi-implicit Euler, v' = v + dt a, q' = q (+) dt v', cost dt l;
+///   with dt = 0 it is a terminal model (x' = x, cost l, u ignored).
+
+#include <memory>
+
+#include "poseservo/control/action.hpp"
+#include "poseservo/control/costs.hpp"
+#include "poseservo/robot/model.hpp"
+
+namespace poseservo::control {
+
+template <class S>
+struct DifferentialActionData {
+  DifferentialActionData(const robot::Model<S>& model, const CostSum<S>& costs);
+  robot::Data<S> robot;
+  typename CostSum<S>::Data costs;
+  VectorX<S> a;       ///< joint accelerations
+  MatrixX<S> Fx, Fu;  ///< da/dx (nv x 2nv), da/du (nv x nu)
+  S cost = S(0);
+  VectorX<S> Lx, Lu;
+  MatrixX<S> Lxx, Lxu, Luu;
+  VectorX<S> tau;  ///< u - damping v
+};
+
+template <class S>
+class DifferentialActionModelFreeFwdDynamics {
+ public:
+  /// The robot model is shared by every knot (and thread) of a problem.
+  DifferentialActionModelFreeFwdDynamics(std::shared_ptr<const robot::Model<S>> model, CostSum<S> costs);
+
+  std::unique_ptr<DifferentialActionData<S>> createData() const;
+  void calc(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+  void calcDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+
+  const robot::Model<S>& model() const { return *model_; }
+  std::shared_ptr<const robot::Model<S>> modelPtr() const { return model_; }
+  CostSum<S>& costs() { return costs_; }
+  const CostSum<S>& costs() const { return costs_; }
+  int nx() const { return model_->nq + model_->nv; }
+  int ndx() const { return 2 * model_->nv; }
+  int nu() const { return model_->nv; }
+
+ private:
+  std::shared_ptr<const robot::Model<S>> model_;
+  CostSum<S> costs_;
+};
+
+template <class S>
+struct IntegratedActionData : ActionData<S> {
+  IntegratedActionData(int nx, int ndx, int nu, std::unique_ptr<DifferentialActionData<S>> d)
+      : ActionData<S>(nx, ndx, nu), differential(std::move(d)) {}
+  std::unique_ptr<DifferentialActionData<S>> differential;
+};
+
+template <class S>
+class IntegratedActionModelEuler final : public ActionModel<S> {
+ public:
+  /// dt = 0 makes a terminal model.
+  IntegratedActionModelEuler(std::unique_ptr<DifferentialActionModelFreeFwdDynamics<S>> differential, S dt);
+
+  std::unique_ptr<ActionData<S>> createData() const override;
+  void calc(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const override;
+  void calcDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const override;
+  VectorX<S> difference(const VectorX<S>& x0, const VectorX<S>& x1) const override;
+  VectorX<S> integrate(const VectorX<S>& x, const VectorX<S>& dx) const override;
+
+  DifferentialActionModelFreeFwdDynamics<S>& differential() { return *differential_; }
+  const DifferentialActionModelFreeFwdDynamics<S>& differential() const { return *differential_; }
+  S dt() const { return dt_; }
+
+ private:
+  std::unique_ptr<DifferentialActionModelFreeFwdDynamics<S>> differential_;
+  S dt_;
+};
+
+extern template struct DifferentialActionData<double>;
+extern template class DifferentialActionModelFreeFwdDynamics<double>;
+extern template class IntegratedActionModelEuler<double>;
+
+}  // namespace poseservo::control
+
+#include "poseservo/control/free_fwd_dynamics.hxx"

@@ -1,0 +1,87 @@
+#pragma once
+/// The servoing paper's optimal control problem and the MPC loop around it.
+///
+/// Running cost  w_v l_v + l_x + l_u, terminal cost w_v l_v + l_x, where
+///   l_v = |log6(X_BC_ref^-1 X_BC(q))|^2          camera frame C on the hand, B = robot base,
+///   l_x = (x - x_rest)^T Qx (x - x_rest),         Qx = diag(q_weight, v_weight),
+///   l_u = (u - g(q))^T Qu (u - g(q)),             Qu = diag(control_weight),
+/// on torque-controlled dynamics (ABA with armature and joint damping), semi-implicit Euler.
+/// X_BC_ref = X_BO X_OC_desired: where the camera should be, given the object pose in the base.
+
+#include <memory>
+#include <string>
+
+#include "poseservo/control/fddp.hpp"
+#include "poseservo/control/free_fwd_dynamics.hpp"
+#include "poseservo/control/riccati_feedback.hpp"
+
+namespace poseservo {
+class ConfigMap;
+}
+
+namespace poseservo::control {
+
+struct ServoConfig {
+  int knots = 30;
+  double dt = 0.01;
+  double placement_weight = 20.0;  ///< w_v
+  double q_weight = 0.3;
+  double v_weight = 3.0;
+  double control_weight = 0.1;
+  double armature = 0.1;
+  std::string camera_frame = "camera_optical_frame";
+};
+void readConfig(ConfigMap& map, ServoConfig& config);
+
+class ServoProblem {
+ public:
+  /// `model` gets the configured armature; x_rest = (q_rest, 0) regularises the posture.
+  ServoProblem(const robot::Modeld& model, const ServoConfig& config, const Eigen::VectorXd& x_rest);
+
+  ShootingProblem<double>& problem() { return *problem_; }
+  const robot::Modeld& model() const { return *model_; }
+  std::shared_ptr<const robot::Modeld> modelPtr() const { return model_; }
+  const ServoConfig& config() const { return config_; }
+  int cameraFrame() const { return camera_frame_; }
+
+  /// Sets the desired camera pose in the base frame on every knot. Throws on NaN.
+  void setCameraTarget(const SE3d& X_BC_ref);
+  const SE3d& cameraTarget() const { return target_; }
+
+ private:
+  std::shared_ptr<const robot::Modeld> model_;
+  ServoConfig config_;
+  int camera_frame_;
+  SE3d target_;
+  std::unique_ptr<ShootingProblem<double>> problem_;
+};
+
+enum class MpcStatus {
+  ok,             ///< solved (converged or used its iteration budget)
+  solver_failed,  ///< no descent: the previous command is kept
+  invalid_input,  ///< NaN state or target: the previous command is kept
+};
+
+/// One MPC step per new state: set x0 and target, warm-start from the previous solution shifted
+/// by one knot, run a fixed number of FDDP iterations, export the first knot's Riccati command.
+class MpcController {
+ public:
+  MpcController(ServoProblem& servo, FddpConfig solver_config = {}, int iterations_per_step = 1);
+
+  MpcStatus step(Timestamp stamp, const Eigen::VectorXd& x, const SE3d& X_BC_ref);
+  /// The command of the last successful step (invalid before the first).
+  const RiccatiCommand<double>& command() const { return command_; }
+  SolverFDDP<double>& solver() { return solver_; }
+  SolverStatus lastSolverStatus() const { return last_status_; }
+
+ private:
+  ServoProblem& servo_;
+  SolverFDDP<double> solver_;
+  int iterations_;
+  bool warm_ = false;
+  std::vector<Eigen::VectorXd> xs_, us_;
+  RiccatiCommand<double> command_;
+  SolverStatus last_status_ = SolverStatus::max_iterations;
+};
+
+}  // namespace poseservo::control

@@ -1,0 +1,131 @@
+#include "poseservo/control/servo.hpp"
+
+#include "poseservo/core/config.hpp"
+
+namespace poseservo::control {
+
+void readConfig(ConfigMap& map, FddpConfig& c) {
+  map.field("max_iterations", c.max_iterations)
+      .field("stop_tolerance", c.stop_tolerance)
+      .field("gap_tolerance", c.gap_tolerance)
+      .field("regularization_init", c.regularization_init)
+      .field("regularization_min", c.regularization_min)
+      .field("regularization_max", c.regularization_max)
+      .field("regularization_factor", c.regularization_factor)
+      .field("accept_step", c.accept_step)
+      .field("accept_negative_step", c.accept_negative_step)
+      .field("line_search_steps", c.line_search_steps);
+}
+
+void readConfig(ConfigMap& map, ServoConfig& c) {
+  map.field("knots", c.knots)
+      .field("dt", c.dt)
+      .field("placement_weight", c.placement_weight)
+      .field("q_weight", c.q_weight)
+      .field("v_weight", c.v_weight)
+      .field("control_weight", c.control_weight)
+      .field("armature", c.armature)
+      .field("camera_frame", c.camera_frame);
+}
+
+namespace {
+
+// The paper's costs are unhalved squared norms; CostModel is 1/2 w r^2, so each term weighs 2.
+constexpr double kUnhalved = 2.0;
+
+std::unique_ptr<DifferentialActionModelFreeFwdDynamics<double>> knotModel(
+    const std::shared_ptr<const robot::Modeld>& model, const ServoConfig& config, int camera_frame,
+    const Eigen::VectorXd& x_rest, bool terminal) {
+  const int nv = model->nv;
+  CostSum<double> costs(2 * nv, nv);
+  costs.add("camera_placement",
+            std::make_unique<FramePlacementCost<double>>(*model, nv, camera_frame, SE3d(),
+                                                         Eigen::VectorXd::Constant(6, config.placement_weight)),
+            kUnhalved);
+  Eigen::VectorXd state_weights(2 * nv);
+  state_weights << Eigen::VectorXd::Constant(nv, config.q_weight), Eigen::VectorXd::Constant(nv, config.v_weight);
+  costs.add("state_regularization", std::make_unique<StateCost<double>>(*model, nv, x_rest, state_weights), kUnhalved);
+  if (!terminal)
+    costs.add("control_regularization",
+              std::make_unique<ControlGravityCost<double>>(*model, Eigen::VectorXd::Constant(nv, config.control_weight)),
+              kUnhalved);
+  return std::make_unique<DifferentialActionModelFreeFwdDynamics<double>>(model, std::move(costs));
+}
+
+}  // namespace
+
+ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config, const Eigen::VectorXd& x_rest)
+    : config_(config) {
+  require(config.knots >= 1, "ServoProblem: knots must be >= 1, got ", config.knots);
+  require(config.dt > 0, "ServoProblem: dt must be > 0, got ", config.dt);
+  require(x_rest.size() == model.nq + model.nv && x_rest.allFinite(), "ServoProblem: x_rest must have ",
+          model.nq + model.nv, " finite entries");
+  auto with_armature = std::make_shared<robot::Modeld>(model);
+  with_armature->armature = Eigen::VectorXd::Constant(model.nv, config.armature);
+  model_ = with_armature;
+  camera_frame_ = model_->frameId(config.camera_frame);
+  std::vector<std::unique_ptr<ActionModel<double>>> running;
+  for (int t = 0; t < config.knots; ++t)
+    running.push_back(std::make_unique<IntegratedActionModelEuler<double>>(
+        knotModel(model_, config, camera_frame_, x_rest, false), config.dt));
+  auto terminal = std::make_unique<IntegratedActionModelEuler<double>>(
+      knotModel(model_, config, camera_frame_, x_rest, true), 0.0);
+  problem_ = std::make_unique<ShootingProblem<double>>(x_rest, std::move(running), std::move(terminal));
+  robot::Datad data(*model_);
+  robot::forwardKinematics(*model_, data, x_rest.head(model_->nq));
+  setCameraTarget(robot::updateFramePlacement(*model_, data, camera_frame_));
+}
+
+void ServoProblem::setCameraTarget(const SE3d& X_BC_ref) {
+  X_BC_ref.requireFinite("ServoProblem camera target");
+  target_ = X_BC_ref;
+  auto update = [&](ActionModel<double>& m) {
+    static_cast<IntegratedActionModelEuler<double>&>(m)
+        .differential()
+        .costs()
+        .get<FramePlacementCost<double>>("camera_placement")
+        .setReference(X_BC_ref);
+  };
+  for (int t = 0; t < problem_->T(); ++t) update(problem_->running(t));
+  update(problem_->terminal());
+}
+
+MpcController::MpcController(ServoProblem& servo, FddpConfig solver_config, int iterations_per_step)
+    : servo_(servo), solver_(servo.problem(), solver_config), iterations_(iterations_per_step) {
+  require(iterations_per_step >= 1, "MpcController: iterations_per_step must be >= 1");
+}
+
+MpcStatus MpcController::step(Timestamp stamp, const Eigen::VectorXd& x, const SE3d& X_BC_ref) {
+  ShootingProblem<double>& problem = servo_.problem();
+  if (x.size() != problem.x0().size() || !x.allFinite() || !X_BC_ref.allFinite()) return MpcStatus::invalid_input;
+  problem.setX0(x);
+  servo_.setCameraTarget(X_BC_ref);
+  const int T = problem.T();
+  if (!warm_) {
+    // Cold start: hold the state, gravity-compensating torques.
+    robot::Datad data(servo_.model());
+    const Eigen::VectorXd g = robot::computeGeneralizedGravity(servo_.model(), data, x.head(servo_.model().nq));
+    xs_.assign(std::size_t(T + 1), x);
+    us_.assign(std::size_t(T), g);
+  } else {
+    // Shift by one knot; the first state is the measurement.
+    for (int t = 0; t < T; ++t) xs_[std::size_t(t)] = solver_.xs()[std::size_t(t + 1)];
+    xs_.back() = solver_.xs().back();
+    for (int t = 0; t + 1 < T; ++t) us_[std::size_t(t)] = solver_.us()[std::size_t(t + 1)];
+    us_.back() = solver_.us().back();
+    xs_.front() = x;
+  }
+  last_status_ = solver_.solve(xs_, us_, iterations_, false);
+  if (last_status_ == SolverStatus::regularization_limit || last_status_ == SolverStatus::invalid_input) {
+    warm_ = false;
+    return MpcStatus::solver_failed;
+  }
+  warm_ = true;
+  command_.stamp = stamp;
+  command_.x0 = solver_.xs().front();
+  command_.tau0 = solver_.us().front();
+  command_.K0 = solver_.K().front();
+  return MpcStatus::ok;
+}
+
+}  // namespace poseservo::control

@@ -1,0 +1,196 @@
+#include <gtest/gtest.h>
+
+#include "poseservo/control/free_fwd_dynamics.hpp"
+#include "poseservo/robot/configuration.hpp"
+#include "support/control_fixtures.hpp"
+
+namespace poseservo::control {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+class PandaCosts : public ::testing::Test {
+ protected:
+  std::shared_ptr<robot::Modeld> model = [] {
+    auto m = std::make_shared<robot::Modeld>(test::pandaModel());
+    m->armature = VectorXd::Constant(7, 0.1);
+    return m;
+  }();
+  robot::Datad data{*model};
+  int camera = model->frameId("camera_optical_frame");
+  VectorXd randomState() {
+    VectorXd x(14);
+    x << robot::randomConfiguration(*model, test::robotRng()), test::randomVector(7);
+    return x;
+  }
+  SE3d randomTarget() {
+    return SE3d(SO3d::exp(test::randomVector(3, 0.5)), Eigen::Vector3d(0.4, 0.1, 0.5) + test::randomVector(3, 0.1));
+  }
+  // Residual and its Jacobians at (x, u), with the robot data prepared as an action model does.
+  void evaluate(const CostModel<double>& cost, CostData<double>& d, const VectorXd& x, const VectorXd& u, bool diff) {
+    robot::forwardKinematics(*model, data, x.head(7));
+    cost.calc(d, data, x, u);
+    if (diff) {
+      robot::computeJointJacobians(*model, data, x.head(7));
+      cost.calcDiff(d, data, x, u);
+    }
+  }
+  void checkCost(const CostModel<double>& cost) {
+    CostData<double> d = cost.createData();
+    for (int trial = 0; trial < 5; ++trial) {
+      const VectorXd x = randomState(), u = test::randomVector(7, 3.0);
+      evaluate(cost, d, x, u, true);
+      const CostData<double> at = d;
+      auto residual_x = [&](const VectorXd& xx) {
+        evaluate(cost, d, xx, u, false);
+        return VectorXd(d.r);
+      };
+      auto residual_u = [&](const VectorXd& uu) {
+        evaluate(cost, d, x, uu, false);
+        return VectorXd(d.r);
+      };
+      auto cost_x = [&](const VectorXd& xx) {
+        evaluate(cost, d, xx, u, false);
+        return VectorXd::Constant(1, d.cost);
+      };
+      const MatrixXd Rx = test::tangentDifference(residual_x, test::plus, x, 14);
+      const MatrixXd Ru = test::tangentDifference(residual_u, test::plus, u, 7);
+      const MatrixXd Lx = test::tangentDifference(cost_x, test::plus, x, 14);
+      EXPECT_LT((at.Rx - Rx).norm(), 1e-6 * (1 + Rx.norm())) << at.Rx << "\n\n" << Rx;
+      EXPECT_LT((at.Ru - Ru).norm(), 1e-6 * (1 + Ru.norm()));
+      EXPECT_LT((at.Lx - Lx.transpose()).norm(), 1e-6 * (1 + Lx.norm()));
+      EXPECT_TRUE(at.Lxx.isApprox(at.Lxx.transpose()));
+    }
+  }
+};
+
+TEST_F(PandaCosts, FramePlacementResidualJacobianMatchesFiniteDifferences) {
+  FramePlacementCost<double> cost(*model, 7, camera, randomTarget(), VectorXd::LinSpaced(6, 1.0, 3.0));
+  checkCost(cost);
+}
+
+TEST_F(PandaCosts, FramePlacementResidualIsZeroAtTheTarget) {
+  const VectorXd x = randomState();
+  robot::forwardKinematics(*model, data, x.head(7));
+  const SE3d at = robot::updateFramePlacement(*model, data, camera);
+  FramePlacementCost<double> cost(*model, 7, camera, at, VectorXd::Ones(6));
+  CostData<double> d = cost.createData();
+  evaluate(cost, d, x, VectorXd::Zero(7), false);
+  EXPECT_LT(d.r.norm(), 1e-12);
+  EXPECT_LT(d.cost, 1e-24);
+  // 10 cm along the target's x axis: the residual's linear part is -0.1 x (the frame is behind).
+  cost.setReference(at * SE3d::fromTranslation(Eigen::Vector3d(0.1, 0, 0)));
+  evaluate(cost, d, x, VectorXd::Zero(7), false);
+  EXPECT_TRUE(d.r.head<3>().isApprox(Eigen::Vector3d(-0.1, 0, 0), 1e-12));
+  EXPECT_NEAR(d.cost, 0.5 * 0.01, 1e-14);
+}
+
+TEST_F(PandaCosts, StateResidualJacobianMatchesFiniteDifferences) {
+  StateCost<double> cost(*model, 7, randomState(), VectorXd::LinSpaced(14, 0.3, 3.0));
+  checkCost(cost);
+}
+
+TEST_F(PandaCosts, ControlGravityResidualJacobianMatchesFiniteDifferences) {
+  ControlGravityCost<double> cost(*model, VectorXd::Constant(7, 0.1));
+  checkCost(cost);
+}
+
+TEST_F(PandaCosts, CostSumAddsSwitchableWeightedTerms) {
+  CostSum<double> sum(14, 7);
+  sum.add("gravity", std::make_unique<ControlGravityCost<double>>(*model, VectorXd::Ones(7)), 2.0);
+  sum.add("state", std::make_unique<StateCost<double>>(*model, 7, VectorXd::Zero(14), VectorXd::Ones(14)));
+  EXPECT_THROW(sum.add("state", std::make_unique<StateCost<double>>(*model, 7, VectorXd::Zero(14), VectorXd::Ones(14))),
+               InvalidArgument);
+  auto d = sum.createData();
+  const VectorXd x = randomState(), u = test::randomVector(7);
+  robot::forwardKinematics(*model, data, x.head(7));
+  sum.calc(d, data, x, u);
+  const double both = d.cost;
+  const double state_only = 0.5 * x.squaredNorm();
+  sum.setActive("gravity", false);
+  sum.calc(d, data, x, u);
+  EXPECT_NEAR(d.cost, state_only, 1e-12);
+  sum.setActive("gravity", true);
+  sum.setWeight("gravity", 1.0);
+  sum.calc(d, data, x, u);
+  EXPECT_NEAR(both - state_only, 2 * (d.cost - state_only), 1e-9);
+  EXPECT_THROW(sum.setActive("nope", true), InvalidArgument);
+  EXPECT_THROW(FramePlacementCost<double>(*model, 7, camera, SE3d(), VectorXd::Ones(5)), InvalidArgument);
+  EXPECT_THROW(ControlGravityCost<double>(*model, VectorXd::Constant(7, -1.0)), InvalidArgument);
+}
+
+class PandaActions : public PandaCosts {
+ protected:
+  std::unique_ptr<DifferentialActionModelFreeFwdDynamics<double>> makeDifferential() {
+    CostSum<double> costs(14, 7);
+    costs.add("placement", std::make_unique<FramePlacementCost<double>>(*model, 7, camera, randomTarget(),
+                                                                        VectorXd::Constant(6, 20.0)));
+    costs.add("state", std::make_unique<StateCost<double>>(*model, 7, randomState(), VectorXd::Constant(14, 0.3)));
+    costs.add("control", std::make_unique<ControlGravityCost<double>>(*model, VectorXd::Constant(7, 0.1)));
+    return std::make_unique<DifferentialActionModelFreeFwdDynamics<double>>(model, std::move(costs));
+  }
+};
+
+TEST_F(PandaActions, DifferentialModelDerivativesMatchFiniteDifferences) {
+  auto dam = makeDifferential();
+  auto d = dam->createData();
+  for (int trial = 0; trial < 3; ++trial) {
+    const VectorXd x = randomState(), u = test::randomVector(7, 5.0);
+    dam->calc(*d, x, u);
+    dam->calcDiff(*d, x, u);
+    const MatrixXd Fx = d->Fx, Fu = d->Fu;
+    const VectorXd Lx = d->Lx, Lu = d->Lu;
+    auto fd = dam->createData();
+    auto acc_x = [&](const VectorXd& xx) { dam->calc(*fd, xx, u); return VectorXd(fd->a); };
+    auto acc_u = [&](const VectorXd& uu) { dam->calc(*fd, x, uu); return VectorXd(fd->a); };
+    auto cost_x = [&](const VectorXd& xx) { dam->calc(*fd, xx, u); return VectorXd::Constant(1, fd->cost); };
+    auto cost_u = [&](const VectorXd& uu) { dam->calc(*fd, x, uu); return VectorXd::Constant(1, fd->cost); };
+    const MatrixXd Fx_fd = test::tangentDifference(acc_x, test::plus, x, 14);
+    const MatrixXd Fu_fd = test::tangentDifference(acc_u, test::plus, u, 7);
+    EXPECT_LT((Fx - Fx_fd).norm(), 1e-6 * (1 + Fx.norm()));
+    EXPECT_LT((Fu - Fu_fd).norm(), 1e-6 * (1 + Fu.norm()));
+    EXPECT_LT((Lx - test::tangentDifference(cost_x, test::plus, x, 14).transpose()).norm(), 1e-5 * (1 + Lx.norm()));
+    EXPECT_LT((Lu - test::tangentDifference(cost_u, test::plus, u, 7).transpose()).norm(), 1e-5 * (1 + Lu.norm()));
+  }
+}
+
+TEST_F(PandaActions, EulerModelDerivativesMatchFiniteDifferences) {
+  const IntegratedActionModelEuler<double> euler(makeDifferential(), 0.01);
+  auto d = euler.createData();
+  auto fd = euler.createData();
+  const VectorXd x = randomState(), u = test::randomVector(7, 5.0);
+  euler.calc(*d, x, u);
+  euler.calcDiff(*d, x, u);
+  auto next_x = [&](const VectorXd& xx) { euler.calc(*fd, xx, u); return euler.difference(d->xnext, fd->xnext); };
+  auto next_u = [&](const VectorXd& uu) { euler.calc(*fd, x, uu); return euler.difference(d->xnext, fd->xnext); };
+  auto cost_x = [&](const VectorXd& xx) { euler.calc(*fd, xx, u); return VectorXd::Constant(1, fd->cost); };
+  auto integrate = [&](const VectorXd& xx, const VectorXd& dx) { return euler.integrate(xx, dx); };
+  const MatrixXd Fx_fd = test::tangentDifference(next_x, integrate, x, 14);
+  const MatrixXd Fu_fd = test::tangentDifference(next_u, test::plus, u, 7);
+  EXPECT_LT((d->Fx - Fx_fd).norm(), 1e-6 * (1 + Fx_fd.norm()));
+  EXPECT_LT((d->Fu - Fu_fd).norm(), 1e-7 * (1 + Fu_fd.norm()));
+  EXPECT_LT((d->Lx - test::tangentDifference(cost_x, integrate, x, 14).transpose()).norm(), 1e-6 * (1 + d->Lx.norm()));
+  // Semi-implicit Euler by hand: v' = v + dt a, q' = q + dt v'.
+  auto dd = makeDifferential();
+  auto ddata = dd->createData();
+  dd->calc(*ddata, x, u);
+  const VectorXd v_next = x.tail(7) + 0.01 * ddata->a;
+  EXPECT_TRUE(d->xnext.tail(7).isApprox(v_next, 1e-12));
+  EXPECT_TRUE(d->xnext.head(7).isApprox(x.head(7) + 0.01 * v_next, 1e-12));
+}
+
+TEST_F(PandaActions, TerminalModelKeepsTheStateAndIgnoresControls) {
+  const IntegratedActionModelEuler<double> terminal(makeDifferential(), 0.0);
+  auto d = terminal.createData();
+  const VectorXd x = randomState();
+  terminal.calc(*d, x, VectorXd::Zero(7));
+  terminal.calcDiff(*d, x, VectorXd::Zero(7));
+  EXPECT_TRUE(d->xnext.isApprox(x));
+  EXPECT_TRUE(d->Fu.isZero());
+  EXPECT_TRUE(d->Lu.isZero());
+  EXPECT_THROW(IntegratedActionModelEuler<double>(makeDifferential(), -0.01), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace poseservo::control

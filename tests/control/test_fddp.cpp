@@ -1,0 +1,200 @@
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "poseservo/control/servo.hpp"
+#include "poseservo/robot/configuration.hpp"
+#include "support/control_fixtures.hpp"
+
+namespace poseservo::control {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+struct Lqr {
+  int n = 4, m = 2, T = 20;
+  MatrixXd A, B, Q, R, QT;
+  Lqr() {
+    std::mt19937 rng(11);
+    std::normal_distribution<double> g(0, 1);
+    A = MatrixXd::Identity(n, n) + 0.1 * MatrixXd::NullaryExpr(n, n, [&] { return g(rng); });
+    B = 0.1 * MatrixXd::NullaryExpr(n, m, [&] { return g(rng); });
+    const MatrixXd Lq = MatrixXd::NullaryExpr(n, n, [&] { return g(rng); });
+    Q = Lq * Lq.transpose() + MatrixXd::Identity(n, n);
+    R = 0.5 * MatrixXd::Identity(m, m);
+    QT = 10 * Q;
+  }
+  std::unique_ptr<ShootingProblem<double>> problem(const VectorXd& x0) const {
+    std::vector<std::unique_ptr<ActionModel<double>>> running;
+    for (int t = 0; t < T; ++t)
+      running.push_back(std::make_unique<ActionModelLQR<double>>(A, B, VectorXd::Zero(n), Q, R, MatrixXd::Zero(n, m),
+                                                                 VectorXd::Zero(n), VectorXd::Zero(m)));
+    auto terminal = std::make_unique<ActionModelLQR<double>>(A, B, VectorXd::Zero(n), QT, R, MatrixXd::Zero(n, m),
+                                                             VectorXd::Zero(n), VectorXd::Zero(m));
+    return std::make_unique<ShootingProblem<double>>(x0, std::move(running), std::move(terminal));
+  }
+};
+
+TEST(Fddp, LqrIsSolvedInOneStepAndMatchesTheRiccatiRecursion) {
+  const Lqr lqr;
+  const VectorXd x0 = VectorXd::LinSpaced(lqr.n, 1.0, -2.0);
+  auto problem = lqr.problem(x0);
+  SolverFDDP<double> solver(*problem);
+  int steps = 0;
+  solver.callback = [&](const IterationInfo<double>& info) {
+    ++steps;
+    EXPECT_DOUBLE_EQ(info.step, 1.0);
+  };
+  EXPECT_EQ(solver.solve(), SolverStatus::converged);
+  EXPECT_EQ(steps, 1);  // one full Newton step, then the stopping test passes
+  EXPECT_TRUE(solver.isFeasible());
+  // Closed form: P_T = QT, K_t = (R + B' P B)^-1 B' P A, P = Q + A' P (A - B K).
+  std::vector<MatrixXd> K(std::size_t(lqr.T));
+  MatrixXd P = lqr.QT;
+  for (int t = lqr.T - 1; t >= 0; --t) {
+    K[std::size_t(t)] = (lqr.R + lqr.B.transpose() * P * lqr.B).ldlt().solve(lqr.B.transpose() * P * lqr.A);
+    P = lqr.Q + lqr.A.transpose() * P * (lqr.A - lqr.B * K[std::size_t(t)]);
+  }
+  VectorXd x = x0;
+  for (int t = 0; t < lqr.T; ++t) {
+    const VectorXd u = -K[std::size_t(t)] * x;
+    EXPECT_LT((solver.us()[std::size_t(t)] - u).norm(), 1e-8 * (1 + u.norm())) << "knot " << t;
+    EXPECT_LT((solver.K()[std::size_t(t)] - K[std::size_t(t)]).norm(), 1e-8 * (1 + K[std::size_t(t)].norm()));
+    EXPECT_LT((solver.xs()[std::size_t(t)] - x).norm(), 1e-8 * (1 + x.norm()));
+    x = lqr.A * x + lqr.B * u;
+  }
+  EXPECT_NEAR(solver.cost(), 0.5 * x0.dot(P * x0), 1e-8 * (1 + solver.cost()));
+}
+
+TEST(Fddp, RejectsBadWarmStartsWithAStatus) {
+  const Lqr lqr;
+  auto problem = lqr.problem(VectorXd::Ones(lqr.n));
+  SolverFDDP<double> solver(*problem);
+  EXPECT_EQ(solver.solve({VectorXd::Ones(lqr.n)}, {}), SolverStatus::invalid_input);  // wrong length
+  std::vector<VectorXd> us(std::size_t(lqr.T), VectorXd::Zero(lqr.m));
+  us[3](0) = std::nan("");
+  EXPECT_EQ(solver.solve({}, us), SolverStatus::invalid_input);
+  EXPECT_THROW(problem->setX0(VectorXd::Constant(lqr.n, std::nan(""))), InvalidArgument);
+}
+
+class PandaServo : public ::testing::Test {
+ protected:
+  robot::Modeld model = test::pandaModel();
+  VectorXd x_rest = [] {
+    VectorXd x = VectorXd::Zero(14);
+    x.head(7) << 0, -0.785, 0, -2.356, 0, 1.571, 0.785;
+    return x;
+  }();
+  ServoConfig config{};
+  SE3d cameraAt(const ServoProblem& servo, const VectorXd& x) {
+    robot::Datad data(servo.model());
+    robot::forwardKinematics(servo.model(), data, x.head(7));
+    return robot::updateFramePlacement(servo.model(), data, servo.cameraFrame());
+  }
+  /// The rest camera pose moved 5 cm and turned 10 degrees in its own frame.
+  SE3d target(const ServoProblem& servo) {
+    return cameraAt(servo, x_rest) *
+           SE3d(SO3d::rotY(10.0 * 3.14159265358979 / 180), Eigen::Vector3d(0.05, 0.0, 0.03));
+  }
+};
+
+TEST_F(PandaServo, ColdStartConvergesTowardTheCameraTargetWithinTorqueLimits) {
+  ServoProblem servo(model, config, x_rest);
+  const SE3d X_ref = target(servo);
+  servo.setCameraTarget(X_ref);
+  SolverFDDP<double> solver(servo.problem());
+  std::vector<double> costs;
+  solver.callback = [&](const IterationInfo<double>& info) { costs.push_back(info.cost); };
+  robot::Datad data(servo.model());
+  const VectorXd g = robot::computeGeneralizedGravity(servo.model(), data, x_rest.head(7));
+  const SolverStatus status = solver.solve(std::vector<VectorXd>(31, x_rest), std::vector<VectorXd>(30, g), 200);
+  EXPECT_EQ(status, SolverStatus::converged) << toString(status) << " after " << solver.iterations();
+  EXPECT_LT(solver.iterations(), 100);
+  for (std::size_t i = 1; i < costs.size(); ++i) EXPECT_LE(costs[i], costs[i - 1] + 1e-9);
+  const double before = (X_ref.inverse() * cameraAt(servo, x_rest)).log().norm();
+  const double after = (X_ref.inverse() * cameraAt(servo, solver.xs().back())).log().norm();
+  EXPECT_LT(after, 0.5 * before) << before << " -> " << after;
+  for (const auto& u : solver.us())
+    EXPECT_TRUE((u.array().abs() <= servo.model().effort_limit.array()).all()) << u.transpose();
+}
+
+TEST_F(PandaServo, FeedbackGainPredictsTheChangeOfTheOptimalTorque) {
+  ServoProblem servo(model, config, x_rest);
+  servo.setCameraTarget(target(servo));
+  SolverFDDP<double> solver(servo.problem());
+  ASSERT_EQ(solver.solve({}, {}, 300), SolverStatus::converged);
+  const VectorXd tau0 = solver.us()[0];
+  const MatrixXd K0 = solver.K()[0];
+  const auto xs = solver.xs();
+  const auto us = solver.us();
+  VectorXd delta = 1e-4 * test::randomVector(14);
+  servo.problem().setX0(x_rest + delta);
+  ASSERT_EQ(solver.solve(xs, us, 300), SolverStatus::converged);
+  const VectorXd change = solver.us()[0] - tau0;
+  const VectorXd predicted = -K0 * delta;
+  // Gauss-Newton gains: first-order exact up to the neglected second-order dynamics terms.
+  EXPECT_LT((change - predicted).norm(), 0.1 * predicted.norm()) << change.transpose() << "\n" << predicted.transpose();
+}
+
+TEST_F(PandaServo, MpcClosesTheLoopOnTheSimulatedArm) {
+  ServoProblem servo(model, config, x_rest);
+  const SE3d X_ref = target(servo);
+  MpcController mpc(servo, {}, 1);
+  RiccatiFeedback<double> feedback(servo.model().effort_limit, std::chrono::milliseconds(50));
+  const robot::Modeld& plant = servo.model();
+  robot::Datad plant_data(plant);
+  VectorXd x = x_rest, tau(7);
+  const double before = (X_ref.inverse() * cameraAt(servo, x)).log().norm();
+  for (int ms = 0; ms < 1500; ++ms) {
+    const Timestamp now = Timestamp::fromSeconds(ms * 1e-3);
+    if (ms % 10 == 0) ASSERT_EQ(mpc.step(now, x, X_ref), MpcStatus::ok) << toString(mpc.lastSolverStatus());
+    const FeedbackStatus status = feedback.evaluate(mpc.command(), x, now, tau);
+    ASSERT_TRUE(status == FeedbackStatus::ok || status == FeedbackStatus::saturated);
+    const VectorXd a = robot::aba(plant, plant_data, x.head(7), x.tail(7), VectorXd(tau - plant.damping.cwiseProduct(x.tail(7))));
+    x.tail(7) += 1e-3 * a;
+    x.head(7) += 1e-3 * x.tail(7);
+  }
+  const double after = (X_ref.inverse() * cameraAt(servo, x)).log().norm();
+  EXPECT_LT(after, 0.3 * before) << before << " -> " << after;
+  EXPECT_LT(x.tail(7).norm(), 0.2);  // settling, not oscillating
+  // Bad input keeps the previous command.
+  const RiccatiCommand<double> kept = mpc.command();
+  VectorXd bad = x;
+  bad(2) = std::nan("");
+  EXPECT_EQ(mpc.step(Timestamp::fromSeconds(2.0), bad, X_ref), MpcStatus::invalid_input);
+  EXPECT_TRUE(mpc.command().tau0.isApprox(kept.tau0));
+}
+
+TEST(RiccatiFeedback, AppliesTheLawSaturatesAndHoldsOnBadInput) {
+  RiccatiFeedback<double> feedback(VectorXd::Constant(2, 10.0), std::chrono::milliseconds(20));
+  RiccatiCommand<double> c;
+  c.stamp = Timestamp::fromSeconds(1.0);
+  c.x0 = VectorXd::Zero(4);
+  c.tau0 = VectorXd::Constant(2, 1.0);
+  c.K0 = MatrixXd::Zero(2, 4);
+  c.K0(0, 0) = 100;
+  c.K0(1, 3) = 2;
+  VectorXd tau;
+  VectorXd x = VectorXd::Zero(4);
+  x(0) = -0.05;
+  x(3) = 0.5;
+  EXPECT_EQ(feedback.evaluate(c, x, Timestamp::fromSeconds(1.005), tau), FeedbackStatus::ok);
+  EXPECT_TRUE(tau.isApprox(Eigen::Vector2d(1.0 + 100 * 0.05, 1.0 - 2 * 0.5)));  // tau0 + K0 (x0 - x)
+  x(0) = -1.0;
+  EXPECT_EQ(feedback.evaluate(c, x, Timestamp::fromSeconds(1.005), tau), FeedbackStatus::saturated);
+  EXPECT_DOUBLE_EQ(tau(0), 10.0);
+  const VectorXd held = tau;
+  EXPECT_EQ(feedback.evaluate(c, x, Timestamp::fromSeconds(1.5), tau), FeedbackStatus::stale);
+  EXPECT_TRUE(tau.isApprox(held));
+  x(1) = std::nan("");
+  EXPECT_EQ(feedback.evaluate(c, x, Timestamp::fromSeconds(1.005), tau), FeedbackStatus::invalid_state);
+  EXPECT_TRUE(tau.isApprox(held));
+  x(1) = 0;
+  c.K0(1, 1) = std::nan("");
+  EXPECT_EQ(feedback.evaluate(c, x, Timestamp::fromSeconds(1.005), tau), FeedbackStatus::invalid_command);
+  EXPECT_TRUE(tau.isApprox(held));
+}
+
+}  // namespace
+}  // namespace poseservo::control
