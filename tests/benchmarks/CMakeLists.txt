@@ -5,3 +5,6 @@ target_link_libraries(bench_core PRIVATE poseservo::poseservo benchmark::benchma
 
 add_executable(bench_robot bench_robot.cpp)
 target_link_libraries(bench_robot PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
+
+add_executable(bench_control bench_control.cpp)
+target_link_libraries(bench_control PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)

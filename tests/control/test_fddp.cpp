@@ -148,7 +148,9 @@ TEST_F(PandaServo, MpcClosesTheLoopOnTheSimulatedArm) {
   const double before = (X_ref.inverse() * cameraAt(servo, x)).log().norm();
   for (int ms = 0; ms < 1500; ++ms) {
     const Timestamp now = Timestamp::fromSeconds(ms * 1e-3);
-    if (ms % 10 == 0) ASSERT_EQ(mpc.step(now, x, X_ref), MpcStatus::ok) << toString(mpc.lastSolverStatus());
+    if (ms % 10 == 0) {
+      ASSERT_EQ(mpc.step(now, x, X_ref), MpcStatus::ok) << toString(mpc.lastSolverStatus());
+    }
     const FeedbackStatus status = feedback.evaluate(mpc.command(), x, now, tau);
     ASSERT_TRUE(status == FeedbackStatus::ok || status == FeedbackStatus::saturated);
     const VectorXd a = robot::aba(plant, plant_data, x.head(7), x.tail(7), VectorXd(tau - plant.damping.cwiseProduct(x.tail(7))));

@@ -23,12 +23,15 @@ struct CostData {
         Lu(VectorX<S>::Zero(nu)),
         Lxx(MatrixX<S>::Zero(ndx, ndx)),
         Lxu(MatrixX<S>::Zero(ndx, nu)),
-        Luu(MatrixX<S>::Zero(nu, nu)) {}
+        Luu(MatrixX<S>::Zero(nu, nu)),
+        WRx(MatrixX<S>::Zero(nr, ndx)),
+        WRu(MatrixX<S>::Zero(nr, nu)) {}
   VectorX<S> r;
   MatrixX<S> Rx, Ru;
   S cost = S(0);
   VectorX<S> Lx, Lu;
   MatrixX<S> Lxx, Lxu, Luu;
+  MatrixX<S> WRx, WRu;  ///< weights times the residual Jacobians (workspace)
 };
 
 template <class S>

@@ -27,14 +27,13 @@ void CostModel<S>::calc(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x,
 template <class S>
 void CostModel<S>::calcDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u) const {
   residualDiff(d, rd, x, u);
-  const VectorX<S> wr = weights_.cwiseProduct(d.r);
-  d.Lx.noalias() = d.Rx.transpose() * wr;
-  d.Lu.noalias() = d.Ru.transpose() * wr;
-  const MatrixX<S> WRx = weights_.asDiagonal() * d.Rx;
-  const MatrixX<S> WRu = weights_.asDiagonal() * d.Ru;
-  d.Lxx.noalias() = d.Rx.transpose() * WRx;
-  d.Lxu.noalias() = d.Rx.transpose() * WRu;
-  d.Luu.noalias() = d.Ru.transpose() * WRu;
+  d.WRx.noalias() = weights_.asDiagonal() * d.Rx;
+  d.WRu.noalias() = weights_.asDiagonal() * d.Ru;
+  d.Lx.noalias() = d.WRx.transpose() * d.r;
+  d.Lu.noalias() = d.WRu.transpose() * d.r;
+  d.Lxx.noalias() = d.Rx.transpose() * d.WRx;
+  d.Lxu.noalias() = d.Rx.transpose() * d.WRu;
+  d.Luu.noalias() = d.Ru.transpose() * d.WRu;
 }
 
 // ---- frame placement ----

@@ -95,6 +95,8 @@ class SolverFDDP {
   std::vector<VectorX<S>> xs_, us_, xs_try_, us_try_, fs_, dx_;
   std::vector<VectorX<S>> k_, Vx_, Qu_, Quuk_;
   std::vector<MatrixX<S>> K_, Vxx_;
+  MatrixX<S> FxTV_, FuTV_, Qxx_, Qxu_, Quu_;
+  VectorX<S> Qx_;
   Eigen::LLT<MatrixX<S>> llt_;
   S cost_ = S(0), cost_try_ = S(0), stop_ = S(0), reg_ = S(0), dg_ = S(0), dq_ = S(0);
   int iterations_ = 0;

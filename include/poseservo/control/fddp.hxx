@@ -24,6 +24,12 @@ SolverFDDP<S>::SolverFDDP(ShootingProblem<S>& problem, FddpConfig cfg) : config(
   Qu_ = k_;
   Quuk_ = k_;
   K_.assign(std::size_t(T), MatrixX<S>::Zero(nu, ndx));
+  FxTV_ = MatrixX<S>::Zero(ndx, ndx);
+  FuTV_ = MatrixX<S>::Zero(nu, ndx);
+  Qxx_ = MatrixX<S>::Zero(ndx, ndx);
+  Qxu_ = MatrixX<S>::Zero(ndx, nu);
+  Quu_ = MatrixX<S>::Zero(nu, nu);
+  Qx_ = VectorX<S>::Zero(ndx);
   reg_ = S(config.regularization_init);
 }
 
@@ -74,21 +80,30 @@ bool SolverFDDP<S>::backwardPass() {
     ActionData<S>& d = problem_.runningData(t);
     const MatrixX<S>& Vxx_next = Vxx_[i + 1];
     const VectorX<S>& Vx_next = Vx_[i + 1];
-    const MatrixX<S> FxTV = d.Fx.transpose() * Vxx_next;
-    const MatrixX<S> Qxx = d.Lxx + FxTV * d.Fx;
-    const VectorX<S> Qx = d.Lx + d.Fx.transpose() * Vx_next;
-    const MatrixX<S> Qxu = d.Lxu + FxTV * d.Fu;
-    MatrixX<S> Quu = d.Luu + d.Fu.transpose() * Vxx_next * d.Fu;
-    Qu_[i] = d.Lu + d.Fu.transpose() * Vx_next;
-    Quu.diagonal().array() += reg_;
-    llt_.compute(Quu);
+    // Preallocated workspaces: the backward pass allocates nothing.
+    FxTV_.noalias() = d.Fx.transpose() * Vxx_next;
+    FuTV_.noalias() = d.Fu.transpose() * Vxx_next;
+    Qxx_ = d.Lxx;
+    Qxx_.noalias() += FxTV_ * d.Fx;
+    Qx_ = d.Lx;
+    Qx_.noalias() += d.Fx.transpose() * Vx_next;
+    Qxu_ = d.Lxu;
+    Qxu_.noalias() += FxTV_ * d.Fu;
+    Quu_ = d.Luu;
+    Quu_.noalias() += FuTV_ * d.Fu;
+    Qu_[i] = d.Lu;
+    Qu_[i].noalias() += d.Fu.transpose() * Vx_next;
+    Quu_.diagonal().array() += reg_;
+    llt_.compute(Quu_);
     if (llt_.info() != Eigen::Success) return false;
     k_[i] = llt_.solve(Qu_[i]);
-    K_[i] = llt_.solve(MatrixX<S>(Qxu.transpose()));
-    Quuk_[i] = Quu * k_[i];
-    Vx_[i] = Qx - K_[i].transpose() * Qu_[i];
-    MatrixX<S> Vxx = Qxx - Qxu * K_[i];
-    Vxx_[i] = S(0.5) * (Vxx + Vxx.transpose());
+    K_[i] = Qxu_.transpose();
+    llt_.solveInPlace(K_[i]);
+    Quuk_[i].noalias() = Quu_ * k_[i];
+    Vx_[i] = Qx_;
+    Vx_[i].noalias() -= K_[i].transpose() * Qu_[i];
+    Qxx_.noalias() -= Qxu_ * K_[i];
+    Vxx_[i] = S(0.5) * (Qxx_ + Qxx_.transpose());
     Vxx_[i].diagonal().array() += reg_;
     if (!is_feasible_) Vx_[i].noalias() += Vxx_[i] * fs_[i];
     stop_ += Qu_[i].squaredNorm();

@@ -56,7 +56,8 @@ void DifferentialActionModelFreeFwdDynamics<S>::calcDiff(DifferentialActionData<
   d.tau = u - m.damping.cwiseProduct(v);
   robot::computeABADerivatives(m, d.robot, q, v, d.tau);
   d.Fx.leftCols(nv) = d.robot.ddq_dq;
-  d.Fx.rightCols(nv) = d.robot.ddq_dv - d.robot.Minv * m.damping.asDiagonal();
+  d.Fx.rightCols(nv) = d.robot.ddq_dv;
+  d.Fx.rightCols(nv).noalias() -= d.robot.Minv * m.damping.asDiagonal();
   d.Fu = d.robot.Minv;
   robot::computeJointJacobians(m, d.robot, q);
   costs_.calcDiff(d.costs, d.robot, x, u);

@@ -98,7 +98,6 @@ Data<S>::Data(const Model<S>& model) {
   u = VectorX::Zero(nv);
   for (auto* vec : {&oS, &ov, &oa, &of, &oh, &rI, &rB, &rC}) vec->assign(nj, Vector6<S>::Zero());
   oCc.assign(nj, Matrix6<S>::Zero());
-  llt = Eigen::LLT<MatrixX>(nv);
 }
 
 }  // namespace poseservo::robot

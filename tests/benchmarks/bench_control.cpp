@@ -1,0 +1,88 @@
+// The servoing OCP on the Panda (7 DoF, dt = 10 ms), one core.
+// Run: build/release/tests/benchmarks/bench_control --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include "poseservo/control/servo.hpp"
+#include "poseservo/core/data_path.hpp"
+
+namespace {
+
+using namespace poseservo;
+using namespace poseservo::control;
+using Eigen::VectorXd;
+
+robot::Modeld panda() {
+  robot::BuildOptions options;
+  options.locked_joints = {{"panda_finger_joint1", 0.02}, {"panda_finger_joint2", 0.02}};
+  return robot::buildModelFromUrdf(dataPath("panda.urdf"), options);
+}
+
+VectorXd restState() {
+  VectorXd x = VectorXd::Zero(14);
+  x.head(7) << 0, -0.785, 0, -2.356, 0, 1.571, 0.785;
+  return x;
+}
+
+SE3d shiftedCameraTarget(const ServoProblem& servo, const VectorXd& x) {
+  robot::Datad data(servo.model());
+  robot::forwardKinematics(servo.model(), data, x.head(7));
+  return robot::updateFramePlacement(servo.model(), data, servo.cameraFrame()) *
+         SE3d(SO3d::rotY(0.17), Eigen::Vector3d(0.05, 0.0, 0.03));
+}
+
+// One MPC-style FDDP iteration from the converged solution, with a slightly moved x0 each time.
+void BM_Fddp_OneIteration(benchmark::State& state) {
+  ServoConfig config;
+  config.knots = int(state.range(0));
+  const VectorXd x_rest = restState();
+  ServoProblem servo(panda(), config, x_rest);
+  servo.setCameraTarget(shiftedCameraTarget(servo, x_rest));
+  SolverFDDP<double> solver(servo.problem());
+  solver.solve({}, {}, 100);
+  const auto xs = solver.xs();
+  const auto us = solver.us();
+  int i = 0;
+  for (auto _ : state) {
+    VectorXd x0 = x_rest;
+    x0(0) += 1e-4 * double(i++ % 7);
+    servo.problem().setX0(x0);
+    solver.solve(xs, us, 1);
+    benchmark::DoNotOptimize(solver.us().front().data());
+  }
+}
+BENCHMARK(BM_Fddp_OneIteration)->Arg(30)->Arg(60)->Unit(benchmark::kMicrosecond);
+
+// Cold start to convergence (the first MPC step); reports the iteration count.
+void BM_Fddp_ColdSolve(benchmark::State& state) {
+  ServoConfig config;
+  config.knots = int(state.range(0));
+  const VectorXd x_rest = restState();
+  ServoProblem servo(panda(), config, x_rest);
+  servo.setCameraTarget(shiftedCameraTarget(servo, x_rest));
+  SolverFDDP<double> solver(servo.problem());
+  for (auto _ : state) {
+    solver.solve({}, {}, 200);
+    benchmark::DoNotOptimize(solver.us().front().data());
+  }
+  state.counters["iterations"] = solver.iterations();
+}
+BENCHMARK(BM_Fddp_ColdSolve)->Arg(30)->Arg(60)->Unit(benchmark::kMillisecond);
+
+void BM_RiccatiFeedback_Evaluate(benchmark::State& state) {
+  RiccatiFeedback<double> feedback(VectorXd::Constant(7, 87.0), std::chrono::milliseconds(50));
+  RiccatiCommand<double> command;
+  command.x0 = restState();
+  command.tau0 = VectorXd::Constant(7, 1.0);
+  command.K0 = Eigen::MatrixXd::Constant(7, 14, 0.5);
+  VectorXd x = restState(), tau(7);
+  x(3) += 0.01;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(feedback.evaluate(command, x, Timestamp::fromSeconds(0.001), tau));
+    benchmark::DoNotOptimize(tau.data());
+  }
+}
+BENCHMARK(BM_RiccatiFeedback_Evaluate);
+
+}  // namespace
+
+BENCHMARK_MAIN();
