@@ -9,6 +9,7 @@ add_library(poseservo
   core/lie.cpp
   core/log.cpp
   control/instantiate.cpp
+  control/kkt.cpp
   control/servo.cpp
   robot/algorithms.cpp
   robot/model.cpp
@@ -20,6 +21,12 @@ target_include_directories(poseservo PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(poseservo PUBLIC cxx_std_20)
+# SuiteSparse (UMFPACK) for the sparse KKT reference solver; Debian 12 ships no CMake package.
+find_path(UMFPACK_INCLUDE_DIR umfpack.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(UMFPACK_LIBRARY umfpack REQUIRED)
+target_include_directories(poseservo SYSTEM PRIVATE ${UMFPACK_INCLUDE_DIR})
+target_link_libraries(poseservo PRIVATE ${UMFPACK_LIBRARY})
+
 target_link_libraries(poseservo
   PUBLIC Eigen3::Eigen Threads::Threads
   PRIVATE yaml-cpp urdfdom::urdfdom_model $<BUILD_INTERFACE:poseservo_warnings>)

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "poseservo/control/kkt.hpp"
 #include "poseservo/control/servo.hpp"
 #include "poseservo/robot/configuration.hpp"
 #include "support/control_fixtures.hpp"
@@ -166,6 +167,91 @@ TEST_F(PandaServo, MpcClosesTheLoopOnTheSimulatedArm) {
   bad(2) = std::nan("");
   EXPECT_EQ(mpc.step(Timestamp::fromSeconds(2.0), bad, X_ref), MpcStatus::invalid_input);
   EXPECT_TRUE(mpc.command().tau0.isApprox(kept.tau0));
+}
+
+/// The FDDP direction rolled out through the linearised dynamics with gaps.
+void linearRollout(const SolverFDDP<double>& solver, ShootingProblem<double>& problem, std::vector<VectorXd>& dxs,
+                   std::vector<VectorXd>& dus) {
+  dxs = {solver.gaps()[0]};
+  dus.clear();
+  for (int t = 0; t < problem.T(); ++t) {
+    const ActionData<double>& d = problem.runningData(t);
+    dus.push_back(-solver.k()[std::size_t(t)] - solver.K()[std::size_t(t)] * dxs.back());
+    dxs.push_back(d.Fx * dxs.back() + d.Fu * dus.back() + solver.gaps()[std::size_t(t + 1)]);
+  }
+}
+
+TEST(SparseKkt, MatchesTheFddpDirectionOnLqrFromAnInfeasibleGuess) {
+  const Lqr lqr;
+  auto problem = lqr.problem(VectorXd::LinSpaced(lqr.n, 1.0, -2.0));
+  FddpConfig config;
+  config.regularization_init = 0.0;
+  SolverFDDP<double> solver(*problem, config);
+  std::vector<VectorXd> xs(std::size_t(lqr.T + 1), VectorXd::Constant(lqr.n, 0.3));
+  std::vector<VectorXd> us(std::size_t(lqr.T), VectorXd::Constant(lqr.m, -0.2));
+  ASSERT_TRUE(solver.computeDirection(xs, us));
+  std::vector<VectorXd> dxs, dus;
+  linearRollout(solver, *problem, dxs, dus);
+  const KktStep kkt = solveKkt(*problem, xs);
+  ASSERT_TRUE(kkt.ok);
+  for (int t = 0; t < lqr.T; ++t) {
+    EXPECT_LT((kkt.dus[std::size_t(t)] - dus[std::size_t(t)]).norm(), 1e-9 * (1 + dus[std::size_t(t)].norm()));
+    EXPECT_LT((kkt.dxs[std::size_t(t)] - dxs[std::size_t(t)]).norm(), 1e-9 * (1 + dxs[std::size_t(t)].norm()));
+  }
+}
+
+TEST_F(PandaServo, SparseKktStepEqualsTheFddpSearchDirection) {
+  config.knots = 15;
+  ServoProblem servo(model, config, x_rest);
+  servo.setCameraTarget(target(servo));
+  FddpConfig solver_config;
+  solver_config.regularization_init = 0.0;
+  SolverFDDP<double> solver(servo.problem(), solver_config);
+  // An infeasible iterate: perturbed states (gaps) and torques around gravity compensation.
+  robot::Datad data(servo.model());
+  const VectorXd g = robot::computeGeneralizedGravity(servo.model(), data, x_rest.head(7));
+  std::vector<VectorXd> xs, us;
+  for (int t = 0; t <= config.knots; ++t) xs.push_back(x_rest + 0.01 * test::randomVector(14));
+  for (int t = 0; t < config.knots; ++t) us.push_back(g + 0.5 * test::randomVector(7));
+  ASSERT_TRUE(solver.computeDirection(xs, us));
+  std::vector<VectorXd> dxs, dus;
+  linearRollout(solver, servo.problem(), dxs, dus);
+  const KktStep kkt = solveKkt(servo.problem(), xs);
+  ASSERT_TRUE(kkt.ok);
+  for (int t = 0; t < config.knots; ++t) {
+    EXPECT_LT((kkt.dus[std::size_t(t)] - dus[std::size_t(t)]).norm(), 1e-7 * (1 + dus[std::size_t(t)].norm())) << t;
+    EXPECT_LT((kkt.dxs[std::size_t(t + 1)] - dxs[std::size_t(t + 1)]).norm(), 1e-7 * (1 + dxs[std::size_t(t + 1)].norm()));
+  }
+}
+
+TEST(Fddp, PendulumSwingUpConverges) {
+  // One link hanging from a horizontal axis: centre of mass 0.5 m below it at q = 0.
+  const std::string urdf =
+      "<robot name=\"pendulum\"><link name=\"base\"/><link name=\"bob\"><inertial><origin xyz=\"0 0 -0.5\"/>"
+      "<mass value=\"1\"/><inertia ixx=\"0.01\" ixy=\"0\" ixz=\"0\" iyy=\"0.01\" iyz=\"0\" izz=\"0.001\"/>"
+      "</inertial></link><joint name=\"hinge\" type=\"continuous\"><parent link=\"base\"/>"
+      "<child link=\"bob\"/><axis xyz=\"0 1 0\"/></joint></robot>";
+  auto model = std::make_shared<robot::Modeld>(robot::buildModel(robot::parseUrdfString(urdf, "pendulum.urdf")));
+  const double pi = 3.14159265358979323846;
+  const VectorXd upright = (VectorXd(2) << pi, 0.0).finished();
+  auto knot = [&](bool terminal) {
+    CostSum<double> costs(2, 1);
+    if (terminal)
+      costs.add("upright", std::make_unique<StateCost<double>>(*model, 1, upright, VectorXd::Constant(2, 100.0)));
+    else
+      costs.add("effort", std::make_unique<ControlGravityCost<double>>(*model, VectorXd::Constant(1, 1e-2)));
+    return std::make_unique<DifferentialActionModelFreeFwdDynamics<double>>(model, std::move(costs));
+  };
+  const int T = 100;
+  std::vector<std::unique_ptr<ActionModel<double>>> running;
+  for (int t = 0; t < T; ++t) running.push_back(std::make_unique<IntegratedActionModelEuler<double>>(knot(false), 0.02));
+  ShootingProblem<double> problem(VectorXd::Zero(2), std::move(running),
+                                  std::make_unique<IntegratedActionModelEuler<double>>(knot(true), 0.0));
+  SolverFDDP<double> solver(problem);
+  const SolverStatus status = solver.solve({}, {}, 300);
+  EXPECT_EQ(status, SolverStatus::converged) << toString(status) << " after " << solver.iterations();
+  EXPECT_NEAR(solver.xs().back()(0), pi, 0.05);
+  EXPECT_NEAR(solver.xs().back()(1), 0.0, 0.1);
 }
 
 TEST(RiccatiFeedback, AppliesTheLawSaturatesAndHoldsOnBadInput) {

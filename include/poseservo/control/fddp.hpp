@@ -81,10 +81,16 @@ class SolverFDDP {
   std::function<void(const IterationInfo<S>&)> callback;
   FddpConfig config;
 
-  /// One backward pass at the current iterate (after calcDiff); false if Quu is not positive definite.
-  bool backwardPass();
+  /// Evaluates the problem at (xs, us), its gaps, and one backward pass: afterwards k() and K()
+  /// hold the search direction du_t = -k_t - K_t dx_t (the Newton step of the Gauss-Newton model
+  /// when the regularisation is zero). False if Quu is not positive definite.
+  bool computeDirection(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us);
+  /// Gaps f_0 = x0 (-) xs_0, f_{t+1} = f(xs_t, us_t) (-) xs_{t+1} of the last evaluated iterate.
+  const std::vector<VectorX<S>>& gaps() const { return fs_; }
 
  private:
+  bool backwardPass();
+
   void computeGaps();
   void updateExpectedImprovement();
   S expectedImprovement(S alpha);

@@ -67,6 +67,18 @@ void SolverFDDP<S>::computeGaps() {
 }
 
 template <class S>
+bool SolverFDDP<S>::computeDirection(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us) {
+  xs_ = xs;
+  us_ = us;
+  is_feasible_ = false;
+  reg_ = S(config.regularization_init);
+  cost_ = problem_.calc(xs_, us_);
+  problem_.calcDiff(xs_, us_);
+  computeGaps();
+  return backwardPass();
+}
+
+template <class S>
 bool SolverFDDP<S>::backwardPass() {
   const int T = problem_.T();
   ActionData<S>& dT = problem_.terminalData();
