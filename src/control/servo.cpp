@@ -90,8 +90,23 @@ void ServoProblem::setCameraTarget(const SE3d& X_BC_ref) {
   update(problem_->terminal());
 }
 
+namespace {
+// Box-FDDP on the robot's effort limits unless the caller chose other bounds.
+FddpConfig withEffortLimits(FddpConfig config, const robot::Modeld& model) {
+  if (config.control_lower.empty()) {
+    for (int i = 0; i < model.nv; ++i) {
+      config.control_lower.push_back(-model.effort_limit(i));
+      config.control_upper.push_back(model.effort_limit(i));
+    }
+  }
+  return config;
+}
+}  // namespace
+
 MpcController::MpcController(ServoProblem& servo, FddpConfig solver_config, int iterations_per_step)
-    : servo_(servo), solver_(servo.problem(), solver_config), iterations_(iterations_per_step) {
+    : servo_(servo),
+      solver_(servo.problem(), withEffortLimits(std::move(solver_config), servo.model())),
+      iterations_(iterations_per_step) {
   require(iterations_per_step >= 1, "MpcController: iterations_per_step must be >= 1");
 }
 

@@ -224,16 +224,16 @@ TEST_F(PandaServo, SparseKktStepEqualsTheFddpSearchDirection) {
   }
 }
 
-TEST(Fddp, PendulumSwingUpConverges) {
-  // One link hanging from a horizontal axis: centre of mass 0.5 m below it at q = 0.
+/// One link hanging from a horizontal axis: centre of mass 0.5 m below it at q = 0, so holding
+/// it horizontal takes m g l = 4.9 N m. Effort cost on the running knots, upright at the end.
+std::unique_ptr<ShootingProblem<double>> pendulumSwingUp(int T, double dt) {
   const std::string urdf =
       "<robot name=\"pendulum\"><link name=\"base\"/><link name=\"bob\"><inertial><origin xyz=\"0 0 -0.5\"/>"
       "<mass value=\"1\"/><inertia ixx=\"0.01\" ixy=\"0\" ixz=\"0\" iyy=\"0.01\" iyz=\"0\" izz=\"0.001\"/>"
       "</inertial></link><joint name=\"hinge\" type=\"continuous\"><parent link=\"base\"/>"
       "<child link=\"bob\"/><axis xyz=\"0 1 0\"/></joint></robot>";
   auto model = std::make_shared<robot::Modeld>(robot::buildModel(robot::parseUrdfString(urdf, "pendulum.urdf")));
-  const double pi = 3.14159265358979323846;
-  const VectorXd upright = (VectorXd(2) << pi, 0.0).finished();
+  const VectorXd upright = (VectorXd(2) << 3.14159265358979323846, 0.0).finished();
   auto knot = [&](bool terminal) {
     CostSum<double> costs(2, 1);
     if (terminal)
@@ -242,16 +242,42 @@ TEST(Fddp, PendulumSwingUpConverges) {
       costs.add("effort", std::make_unique<ControlGravityCost<double>>(*model, VectorXd::Constant(1, 1e-2)));
     return std::make_unique<DifferentialActionModelFreeFwdDynamics<double>>(model, std::move(costs));
   };
-  const int T = 100;
   std::vector<std::unique_ptr<ActionModel<double>>> running;
-  for (int t = 0; t < T; ++t) running.push_back(std::make_unique<IntegratedActionModelEuler<double>>(knot(false), 0.02));
-  ShootingProblem<double> problem(VectorXd::Zero(2), std::move(running),
-                                  std::make_unique<IntegratedActionModelEuler<double>>(knot(true), 0.0));
-  SolverFDDP<double> solver(problem);
+  for (int t = 0; t < T; ++t) running.push_back(std::make_unique<IntegratedActionModelEuler<double>>(knot(false), dt));
+  return std::make_unique<ShootingProblem<double>>(VectorXd::Zero(2), std::move(running),
+                                                   std::make_unique<IntegratedActionModelEuler<double>>(knot(true), 0.0));
+}
+
+TEST(Fddp, PendulumSwingUpConverges) {
+  auto problem = pendulumSwingUp(100, 0.02);
+  SolverFDDP<double> solver(*problem);
   const SolverStatus status = solver.solve({}, {}, 300);
   EXPECT_EQ(status, SolverStatus::converged) << toString(status) << " after " << solver.iterations();
-  EXPECT_NEAR(solver.xs().back()(0), pi, 0.05);
+  EXPECT_NEAR(solver.xs().back()(0), 3.14159265358979323846, 0.05);
   EXPECT_NEAR(solver.xs().back()(1), 0.0, 0.1);
+}
+
+TEST(BoxFddp, TorqueLimitedPendulumPumpsUpWithinItsLimits) {
+  // 2 N m cannot lift the bob directly (4.9 N m needed): the solution must swing back and forth.
+  auto problem = pendulumSwingUp(200, 0.02);
+  FddpConfig config;
+  config.control_lower = {-2.0};
+  config.control_upper = {2.0};
+  SolverFDDP<double> solver(*problem, config);
+  const SolverStatus status = solver.solve({}, {}, 500);
+  EXPECT_EQ(status, SolverStatus::converged) << toString(status) << " after " << solver.iterations();
+  double peak = 0;
+  for (const auto& u : solver.us()) peak = std::max(peak, std::abs(u(0)));
+  EXPECT_LE(peak, 2.0 + 1e-12);
+  EXPECT_GT(peak, 1.9);  // the limit is really used
+  EXPECT_NEAR(std::cos(solver.xs().back()(0)), -1.0, 0.01);
+  EXPECT_NEAR(solver.xs().back()(1), 0.0, 0.2);
+  // The same problem without limits uses more torque than the box allows.
+  SolverFDDP<double> unconstrained(*problem);
+  unconstrained.solve({}, {}, 500);
+  double free_peak = 0;
+  for (const auto& u : unconstrained.us()) free_peak = std::max(free_peak, std::abs(u(0)));
+  EXPECT_GT(free_peak, 2.0);
 }
 
 TEST(RiccatiFeedback, AppliesTheLawSaturatesAndHoldsOnBadInput) {

@@ -30,6 +30,11 @@ struct FddpConfig {
   double accept_step = 0.1;          ///< accept when actual >= accept_step * expected decrease
   double accept_negative_step = 2.0;  ///< ... or, closing gaps, when the increase is bounded
   int line_search_steps = 10;        ///< step lengths 1, 1/2, ..., 2^-(n-1)
+  /// Box constraints on every control (e.g. the effort limits); empty = unconstrained. With
+  /// them the solver is box-FDDP: each backward step solves a box QP by projected Newton
+  /// (Tassa et al. 2014), the gains of clamped controls are zero and the rollout clamps.
+  std::vector<double> control_lower;
+  std::vector<double> control_upper;
 };
 
 /// YAML keys = field names.
@@ -90,6 +95,10 @@ class SolverFDDP {
 
  private:
   bool backwardPass();
+  bool boxed() const { return lower_.size() > 0; }
+  /// Box QP at knot i: min 1/2 d^T Quu d + Qu^T d, lower <= us_i + d <= upper; sets k_i, K_i.
+  bool solveBoxQp(std::size_t i);
+  void clampControl(VectorX<S>& u) const;
 
   void computeGaps();
   void updateExpectedImprovement();
@@ -102,6 +111,8 @@ class SolverFDDP {
   std::vector<VectorX<S>> k_, Vx_, Qu_, Quuk_;
   std::vector<MatrixX<S>> K_, Vxx_;
   MatrixX<S> FxTV_, FuTV_, Qxx_, Qxu_, Quu_;
+  VectorX<S> lower_, upper_;
+  std::vector<std::vector<int>> free_;  // per knot: controls not clamped by the box
   VectorX<S> Qx_;
   Eigen::LLT<MatrixX<S>> llt_;
   S cost_ = S(0), cost_try_ = S(0), stop_ = S(0), reg_ = S(0), dg_ = S(0), dq_ = S(0);

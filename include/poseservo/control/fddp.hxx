@@ -30,6 +30,15 @@ SolverFDDP<S>::SolverFDDP(ShootingProblem<S>& problem, FddpConfig cfg) : config(
   Qxu_ = MatrixX<S>::Zero(ndx, nu);
   Quu_ = MatrixX<S>::Zero(nu, nu);
   Qx_ = VectorX<S>::Zero(ndx);
+  require(config.control_lower.size() == config.control_upper.size() &&
+              (config.control_lower.empty() || int(config.control_lower.size()) == nu),
+          "SolverFDDP: control_lower and control_upper must both be empty or have ", nu, " entries");
+  if (!config.control_lower.empty()) {
+    lower_ = Eigen::Map<const Eigen::VectorXd>(config.control_lower.data(), nu).template cast<S>();
+    upper_ = Eigen::Map<const Eigen::VectorXd>(config.control_upper.data(), nu).template cast<S>();
+    require((lower_.array() <= upper_.array()).all(), "SolverFDDP: control_lower must be <= control_upper");
+  }
+  free_.assign(std::size_t(T), std::vector<int>());
   reg_ = S(config.regularization_init);
 }
 
@@ -109,17 +118,92 @@ bool SolverFDDP<S>::backwardPass() {
     llt_.compute(Quu_);
     if (llt_.info() != Eigen::Success) return false;
     k_[i] = llt_.solve(Qu_[i]);
-    K_[i] = Qxu_.transpose();
-    llt_.solveInPlace(K_[i]);
-    Quuk_[i].noalias() = Quu_ * k_[i];
-    Vx_[i] = Qx_;
-    Vx_[i].noalias() -= K_[i].transpose() * Qu_[i];
-    Qxx_.noalias() -= Qxu_ * K_[i];
+    if (boxed()) {
+      if (!solveBoxQp(i)) return false;
+      // With clamped controls the value function is the Q function at du = -k - K dx.
+      Quuk_[i].noalias() = Quu_ * k_[i];
+      Vx_[i] = Qx_;
+      Vx_[i].noalias() -= K_[i].transpose() * Qu_[i];
+      Vx_[i].noalias() -= Qxu_ * k_[i];
+      Vx_[i].noalias() += K_[i].transpose() * Quuk_[i];
+      const MatrixX<S> QxuK = Qxu_ * K_[i];
+      Qxx_ -= QxuK + QxuK.transpose();
+      Qxx_.noalias() += K_[i].transpose() * Quu_ * K_[i];
+      for (int j : free_[i]) stop_ += Qu_[i](j) * Qu_[i](j);
+    } else {
+      K_[i] = Qxu_.transpose();
+      llt_.solveInPlace(K_[i]);
+      Quuk_[i].noalias() = Quu_ * k_[i];
+      Vx_[i] = Qx_;
+      Vx_[i].noalias() -= K_[i].transpose() * Qu_[i];
+      Qxx_.noalias() -= Qxu_ * K_[i];
+      stop_ += Qu_[i].squaredNorm();
+    }
     Vxx_[i] = S(0.5) * (Qxx_ + Qxx_.transpose());
     Vxx_[i].diagonal().array() += reg_;
     if (!is_feasible_) Vx_[i].noalias() += Vxx_[i] * fs_[i];
-    stop_ += Qu_[i].squaredNorm();
     if (!Vx_[i].allFinite() || !Vxx_[i].allFinite()) return false;
+  }
+  return true;
+}
+
+template <class S>
+void SolverFDDP<S>::clampControl(VectorX<S>& u) const {
+  if (boxed()) u = u.cwiseMax(lower_).cwiseMin(upper_);
+}
+
+template <class S>
+bool SolverFDDP<S>::solveBoxQp(std::size_t i) {
+  const int nu = int(Qu_[i].size());
+  const VectorX<S> lo = lower_ - us_[i], hi = upper_ - us_[i];
+  const auto objective = [&](const VectorX<S>& d) { return S(0.5) * d.dot(Quu_ * d) + Qu_[i].dot(d); };
+  VectorX<S> d = (-k_[i]).cwiseMax(lo).cwiseMin(hi);  // start from the clamped unconstrained step
+  std::vector<int>& free = free_[i];
+  std::vector<int> clamped;
+  const S eps = S(1e-12);
+  for (int iteration = 0; iteration < 50; ++iteration) {
+    const VectorX<S> g = Qu_[i] + Quu_ * d;
+    free.clear();
+    clamped.clear();
+    for (int j = 0; j < nu; ++j) {
+      const bool at_lower = d(j) <= lo(j) + eps && g(j) > S(0);
+      const bool at_upper = d(j) >= hi(j) - eps && g(j) < S(0);
+      (at_lower || at_upper ? clamped : free).push_back(j);
+    }
+    if (free.empty()) break;
+    const MatrixX<S> H = Quu_(free, free);
+    Eigen::LLT<MatrixX<S>> llt(H);
+    if (llt.info() != Eigen::Success) return false;
+    VectorX<S> rhs = Qu_[i](free);
+    if (!clamped.empty()) rhs.noalias() += Quu_(free, clamped) * d(clamped);
+    VectorX<S> target = d;
+    target(free) = -llt.solve(rhs);
+    // Projected line search along the Newton direction of the free controls.
+    const VectorX<S> direction = target - d;
+    if (direction.norm() < eps) break;
+    const S f0 = objective(d);
+    S alpha = S(1);
+    VectorX<S> candidate = d;
+    for (; alpha > S(1e-10); alpha *= S(0.5)) {
+      candidate = (d + alpha * direction).cwiseMax(lo).cwiseMin(hi);
+      if (objective(candidate) <= f0 + S(0.1) * g.dot(candidate - d)) break;
+    }
+    const S moved = (candidate - d).norm();
+    d = candidate;
+    if (moved < eps) break;
+  }
+  // Gains act on the controls that are free at the solution.
+  const VectorX<S> g = Qu_[i] + Quu_ * d;
+  free.clear();
+  for (int j = 0; j < nu; ++j)
+    if (!((d(j) <= lo(j) + eps && g(j) > S(0)) || (d(j) >= hi(j) - eps && g(j) < S(0)))) free.push_back(j);
+  k_[i] = -d;
+  K_[i].setZero();
+  if (!free.empty()) {
+    Eigen::LLT<MatrixX<S>> llt(Quu_(free, free));
+    if (llt.info() != Eigen::Success) return false;
+    const MatrixX<S> gains = llt.solve(MatrixX<S>(Qxu_(Eigen::all, free).transpose()));
+    K_[i](free, Eigen::all) = gains;
   }
   return true;
 }
@@ -168,6 +252,7 @@ S SolverFDDP<S>::forwardPass(S alpha) {
     xs_try_[i] = (is_feasible_ || alpha == S(1)) ? xnext : m.integrate(xnext, VectorX<S>(fs_[i] * (alpha - S(1))));
     const VectorX<S> dx = m.difference(xs_[i], xs_try_[i]);
     us_try_[i] = us_[i] - alpha * k_[i] - K_[i] * dx;
+    clampControl(us_try_[i]);
     ActionData<S>& d = problem_.runningData(t);
     m.calc(d, xs_try_[i], us_try_[i]);
     xnext = d.xnext;
@@ -196,6 +281,7 @@ SolverStatus SolverFDDP<S>::solve(const std::vector<VectorX<S>>& init_xs, const 
   for (int t = 0; t < T; ++t) {
     us_[std::size_t(t)] = init_us.empty() ? VectorX<S>::Zero(nu) : init_us[std::size_t(t)];
     if (us_[std::size_t(t)].size() != nu) return SolverStatus::invalid_input;
+    clampControl(us_[std::size_t(t)]);
   }
   if (!problem_.x0().allFinite()) return SolverStatus::invalid_input;
   is_feasible_ = feasible;

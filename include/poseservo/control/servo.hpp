@@ -64,6 +64,7 @@ enum class MpcStatus {
 
 /// One MPC step per new state: set x0 and target, warm-start from the previous solution shifted
 /// by one knot, run a fixed number of FDDP iterations, export the first knot's Riccati command.
+/// Unless `solver_config` sets control bounds, the solver is box-FDDP on the effort limits.
 class MpcController {
  public:
   MpcController(ServoProblem& servo, FddpConfig solver_config = {}, int iterations_per_step = 1);
