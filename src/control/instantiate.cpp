@@ -14,6 +14,7 @@ template class CostSum<double>;
 template struct DifferentialActionData<double>;
 template class DifferentialActionModelFreeFwdDynamics<double>;
 template class IntegratedActionModelEuler<double>;
+template class IntegratedActionModelRK4<double>;
 template class ShootingProblem<double>;
 template class SolverFDDP<double>;
 template class RiccatiFeedback<double>;

@@ -180,6 +180,39 @@ TEST_F(PandaActions, EulerModelDerivativesMatchFiniteDifferences) {
   EXPECT_TRUE(d->xnext.head(7).isApprox(x.head(7) + 0.01 * v_next, 1e-12));
 }
 
+TEST_F(PandaActions, Rk4ModelDerivativesMatchFiniteDifferences) {
+  const IntegratedActionModelRK4<double> rk4(makeDifferential(), 0.01);
+  auto d = rk4.createData();
+  auto fd = rk4.createData();
+  const VectorXd x = randomState(), u = test::randomVector(7, 5.0);
+  rk4.calc(*d, x, u);
+  rk4.calcDiff(*d, x, u);
+  auto next_x = [&](const VectorXd& xx) { rk4.calc(*fd, xx, u); return VectorXd(fd->xnext); };
+  auto next_u = [&](const VectorXd& uu) { rk4.calc(*fd, x, uu); return VectorXd(fd->xnext); };
+  const MatrixXd Fx_fd = test::tangentDifference(next_x, test::plus, x, 14);
+  const MatrixXd Fu_fd = test::tangentDifference(next_u, test::plus, u, 7);
+  EXPECT_LT((d->Fx - Fx_fd).norm(), 1e-6 * (1 + Fx_fd.norm()));
+  EXPECT_LT((d->Fu - Fu_fd).norm(), 1e-7 * (1 + Fu_fd.norm()));
+}
+
+TEST_F(PandaActions, Rk4IsMoreAccurateThanEulerOverOneStep) {
+  // Reference: 1000 RK4 substeps of 20 us. One 20 ms step of each integrator against it.
+  const IntegratedActionModelRK4<double> fine(makeDifferential(), 2e-5);
+  const IntegratedActionModelRK4<double> rk4(makeDifferential(), 0.02);
+  const IntegratedActionModelEuler<double> euler(makeDifferential(), 0.02);
+  auto fd = fine.createData(), rd = rk4.createData(), ed = euler.createData();
+  const VectorXd x0 = randomState(), u = test::randomVector(7, 2.0);
+  VectorXd x = x0;
+  for (int i = 0; i < 1000; ++i) {
+    fine.calc(*fd, x, u);
+    x = fd->xnext;
+  }
+  rk4.calc(*rd, x0, u);
+  euler.calc(*ed, x0, u);
+  const double rk4_error = (rd->xnext - x).norm(), euler_error = (ed->xnext - x).norm();
+  EXPECT_LT(rk4_error, 1e-3 * euler_error) << rk4_error << " vs " << euler_error;
+}
+
 TEST_F(PandaActions, TerminalModelKeepsTheStateAndIgnoresControls) {
   const IntegratedActionModelEuler<double> terminal(makeDifferential(), 0.0);
   auto d = terminal.createData();

@@ -4,6 +4,8 @@
 ///   (armature in the model's mass matrix), with a running cost.
 /// - IntegratedActionModelEuler: semi-implicit Euler, v' = v + dt a, q' = q (+) dt v', cost dt l;
 ///   with dt = 0 it is a terminal model (x' = x, cost l, u ignored).
+/// - IntegratedActionModelRK4: classical Runge-Kutta 4 on x = (q, v) with u held over the step,
+///   cost dt l(x, u) at the start of the step; derivatives by the chain rule through the stages.
 
 #include <memory>
 
@@ -77,9 +79,34 @@ class IntegratedActionModelEuler final : public ActionModel<S> {
   S dt_;
 };
 
+/// Data of the RK4 model: one differential data per stage.
+template <class S>
+struct RK4ActionData : ActionData<S> {
+  RK4ActionData(int nx, int ndx, int nu) : ActionData<S>(nx, ndx, nu) {}
+  std::unique_ptr<DifferentialActionData<S>> stages[4];
+};
+
+template <class S>
+class IntegratedActionModelRK4 final : public ActionModel<S> {
+ public:
+  IntegratedActionModelRK4(std::unique_ptr<DifferentialActionModelFreeFwdDynamics<S>> differential, S dt);
+
+  std::unique_ptr<ActionData<S>> createData() const override;
+  void calc(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const override;
+  void calcDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const override;
+
+  DifferentialActionModelFreeFwdDynamics<S>& differential() { return *differential_; }
+  S dt() const { return dt_; }
+
+ private:
+  std::unique_ptr<DifferentialActionModelFreeFwdDynamics<S>> differential_;
+  S dt_;
+};
+
 extern template struct DifferentialActionData<double>;
 extern template class DifferentialActionModelFreeFwdDynamics<double>;
 extern template class IntegratedActionModelEuler<double>;
+extern template class IntegratedActionModelRK4<double>;
 
 }  // namespace poseservo::control
 

@@ -148,4 +148,82 @@ VectorX<S> IntegratedActionModelEuler<S>::integrate(const VectorX<S>& x, const V
   return out;
 }
 
+template <class S>
+IntegratedActionModelRK4<S>::IntegratedActionModelRK4(
+    std::unique_ptr<DifferentialActionModelFreeFwdDynamics<S>> differential, S dt)
+    : ActionModel<S>(differential->nx(), differential->ndx(), differential->nu()),
+      differential_(std::move(differential)),
+      dt_(dt) {
+  require(dt > S(0), "IntegratedActionModelRK4: dt must be > 0 (use Euler with dt = 0 as terminal), got ", dt);
+  require(differential_->model().nq == differential_->model().nv,
+          "IntegratedActionModelRK4: needs Euclidean joints (nq == nv)");
+}
+
+template <class S>
+std::unique_ptr<ActionData<S>> IntegratedActionModelRK4<S>::createData() const {
+  auto d = std::make_unique<RK4ActionData<S>>(this->nx(), this->ndx(), this->nu());
+  for (auto& stage : d->stages) stage = differential_->createData();
+  return d;
+}
+
+template <class S>
+void IntegratedActionModelRK4<S>::calc(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const {
+  auto& d = static_cast<RK4ActionData<S>&>(data);
+  const int nv = differential_->model().nv;
+  const S c[4] = {S(0), S(0.5) * dt_, S(0.5) * dt_, dt_};  // stage offsets
+  const S w[4] = {S(1), S(2), S(2), S(1)};
+  VectorX<S> k = VectorX<S>::Zero(2 * nv), sum = VectorX<S>::Zero(2 * nv), xi = x;
+  for (int s = 0; s < 4; ++s) {
+    xi = x + c[s] * k;
+    differential_->calc(*d.stages[s], xi, u);
+    k.head(nv) = xi.tail(nv);
+    k.tail(nv) = d.stages[s]->a;
+    sum += w[s] * k;
+  }
+  d.xnext = x + (dt_ / S(6)) * sum;
+  d.cost = dt_ * d.stages[0]->cost;
+}
+
+template <class S>
+void IntegratedActionModelRK4<S>::calcDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const {
+  auto& d = static_cast<RK4ActionData<S>&>(data);
+  const int nv = differential_->model().nv, ndx = 2 * nv, nu = this->nu();
+  const S c[4] = {S(0), S(0.5) * dt_, S(0.5) * dt_, dt_};
+  const S w[4] = {S(1), S(2), S(2), S(1)};
+  VectorX<S> k = VectorX<S>::Zero(ndx), xi = x;
+  MatrixX<S> dk_dx = MatrixX<S>::Zero(ndx, ndx), dk_du = MatrixX<S>::Zero(ndx, nu);
+  MatrixX<S> sum_x = MatrixX<S>::Zero(ndx, ndx), sum_u = MatrixX<S>::Zero(ndx, nu);
+  for (int s = 0; s < 4; ++s) {
+    // Stage state x_s = x + c_s k_{s-1}, so d x_s = (I + c_s dk_{s-1}) dx + c_s dk_{s-1} du.
+    xi = x + c[s] * k;
+    DifferentialActionData<S>& st = *d.stages[s];
+    differential_->calc(st, xi, u);
+    differential_->calcDiff(st, xi, u);
+    MatrixX<S> dxs_dx = c[s] * dk_dx;
+    dxs_dx.diagonal().array() += S(1);
+    const MatrixX<S> dxs_du = c[s] * dk_du;
+    // k_s = (v_s, a_s): its rows follow from d v_s = [0 I] d x_s and d a_s = Fx d x_s + Fu du.
+    MatrixX<S> next_dx(ndx, ndx), next_du(ndx, nu);
+    next_dx.topRows(nv) = dxs_dx.bottomRows(nv);
+    next_du.topRows(nv) = dxs_du.bottomRows(nv);
+    next_dx.bottomRows(nv).noalias() = st.Fx * dxs_dx;
+    next_du.bottomRows(nv).noalias() = st.Fx * dxs_du + st.Fu;
+    dk_dx = next_dx;
+    dk_du = next_du;
+    k.head(nv) = xi.tail(nv);
+    k.tail(nv) = st.a;
+    sum_x += w[s] * dk_dx;
+    sum_u += w[s] * dk_du;
+  }
+  d.Fx = (dt_ / S(6)) * sum_x;
+  d.Fx.diagonal().array() += S(1);
+  d.Fu = (dt_ / S(6)) * sum_u;
+  const DifferentialActionData<S>& first = *d.stages[0];
+  d.Lx = dt_ * first.Lx;
+  d.Lu = dt_ * first.Lu;
+  d.Lxx = dt_ * first.Lxx;
+  d.Lxu = dt_ * first.Lxu;
+  d.Luu = dt_ * first.Luu;
+}
+
 }  // namespace poseservo::control
