@@ -9,6 +9,7 @@ template class ActionModelLQR<double>;
 template class CostModel<double>;
 template class FramePlacementCost<double>;
 template class StateCost<double>;
+template class FrameVelocityCost<double>;
 template class ControlGravityCost<double>;
 template class CostSum<double>;
 template struct DifferentialActionData<double>;

@@ -86,6 +86,13 @@ TEST_F(PandaCosts, FramePlacementResidualIsZeroAtTheTarget) {
   EXPECT_NEAR(d.cost, 0.5 * 0.01, 1e-14);
 }
 
+TEST_F(PandaCosts, FrameVelocityResidualJacobianMatchesFiniteDifferences) {
+  robot::Vector6<double> v_ref;
+  v_ref << 0.1, -0.2, 0.05, 0.3, 0.0, -0.1;
+  FrameVelocityCost<double> cost(*model, 7, camera, v_ref, VectorXd::LinSpaced(6, 1.0, 2.0));
+  checkCost(cost);
+}
+
 TEST_F(PandaCosts, StateResidualJacobianMatchesFiniteDifferences) {
   StateCost<double> cost(*model, 7, randomState(), VectorXd::LinSpaced(14, 0.3, 3.0));
   checkCost(cost);

@@ -80,6 +80,23 @@ class FramePlacementCost final : public CostModel<S> {
   SE3<S> X_ref_;
 };
 
+/// r = v_frame(q, v) - v_ref: the frame's spatial velocity in its own axes (linear first).
+template <class S>
+class FrameVelocityCost final : public CostModel<S> {
+ public:
+  FrameVelocityCost(const robot::Model<S>& model, int nu, int frame_id, const robot::Vector6<S>& v_ref,
+                    VectorX<S> weights);
+  void setReference(const robot::Vector6<S>& v_ref);
+
+ protected:
+  void residual(CostData<S>&, robot::Data<S>&, const VectorX<S>& x, const VectorX<S>& u) const override;
+  void residualDiff(CostData<S>&, robot::Data<S>&, const VectorX<S>& x, const VectorX<S>& u) const override;
+
+ private:
+  int frame_id_;
+  robot::Vector6<S> v_ref_;
+};
+
 /// r = x (-) x_ref = [q (-) q_ref; v - v_ref].
 template <class S>
 class StateCost final : public CostModel<S> {
@@ -148,6 +165,7 @@ class CostSum {
 extern template class CostModel<double>;
 extern template class FramePlacementCost<double>;
 extern template class StateCost<double>;
+extern template class FrameVelocityCost<double>;
 extern template class ControlGravityCost<double>;
 extern template class CostSum<double>;
 

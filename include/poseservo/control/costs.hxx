@@ -71,6 +71,55 @@ void FramePlacementCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, con
   d.Ru.setZero();
 }
 
+// ---- frame velocity ----
+
+template <class S>
+FrameVelocityCost<S>::FrameVelocityCost(const robot::Model<S>& model, int nu, int frame_id,
+                                        const robot::Vector6<S>& v_ref, VectorX<S> weights)
+    : CostModel<S>(model, nu, std::move(weights)), frame_id_(frame_id) {
+  require(this->nr() == 6, "FrameVelocityCost: needs 6 weights, got ", this->nr());
+  require(frame_id >= 0 && std::size_t(frame_id) < model.frames.size(), "FrameVelocityCost: no frame ", frame_id);
+  setReference(v_ref);
+}
+
+template <class S>
+void FrameVelocityCost<S>::setReference(const robot::Vector6<S>& v_ref) {
+  require(v_ref.allFinite(), "FrameVelocityCost: reference velocity has NaN or infinite entries");
+  v_ref_ = v_ref;
+}
+
+template <class S>
+void FrameVelocityCost<S>::residual(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>&) const {
+  const robot::Model<S>& m = this->model_;
+  robot::forwardKinematics(m, rd, x.head(m.nq), x.tail(m.nv));  // velocities are this cost's own business
+  d.r = robot::frameVelocity(m, rd, frame_id_, robot::ReferenceFrame::local) - v_ref_;
+}
+
+template <class S>
+void FrameVelocityCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x,
+                                        const VectorX<S>&) const {
+  // d v_f / d v = J_local. Moving q_j moves the subtree of j rigidly, so in the frame's axes
+  // d v_f / d q_j = v_parent(j) x J_local,j, with v_parent(j) the velocity of j's parent body
+  // expressed in the frame (the part of the motion that q_j does not carry along).
+  const robot::Model<S>& m = this->model_;
+  const int nv = m.nv;
+  robot::forwardKinematics(m, rd, x.head(m.nq), x.tail(nv));
+  robot::computeJointJacobians(m, rd, x.head(m.nq));
+  Eigen::Matrix<S, 6, Eigen::Dynamic> J(6, nv);
+  robot::frameJacobian(m, rd, frame_id_, robot::ReferenceFrame::local, J);
+  const SE3<S> fMo = rd.oMf[std::size_t(frame_id_)].inverse();
+  d.Rx.setZero();
+  for (int j = m.frames[std::size_t(frame_id_)].parent_joint; j > 0; j = m.parents[std::size_t(j)]) {
+    const int parent = m.parents[std::size_t(j)];
+    if (parent == 0) continue;  // the base does not move
+    const robot::Vector6<S> v_parent_world =
+        robot::actMotion(rd.oMi[std::size_t(parent)], rd.v[std::size_t(parent)]);
+    d.Rx.col(j - 1) = robot::crossMotion(robot::actMotion(fMo, v_parent_world), robot::Vector6<S>(J.col(j - 1)));
+  }
+  d.Rx.rightCols(nv) = J;
+  d.Ru.setZero();
+}
+
 // ---- state ----
 
 template <class S>
