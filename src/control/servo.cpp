@@ -103,10 +103,13 @@ FddpConfig withEffortLimits(FddpConfig config, const robot::Modeld& model) {
 }
 }  // namespace
 
-MpcController::MpcController(ServoProblem& servo, FddpConfig solver_config, int iterations_per_step)
+MpcController::MpcController(ServoProblem& servo, FddpConfig solver_config, int iterations_per_step,
+                             Duration time_budget, Clock* clock)
     : servo_(servo),
       solver_(servo.problem(), withEffortLimits(std::move(solver_config), servo.model())),
-      iterations_(iterations_per_step) {
+      iterations_(iterations_per_step),
+      time_budget_(time_budget),
+      clock_(clock ? clock : &real_clock_) {
   require(iterations_per_step >= 1, "MpcController: iterations_per_step must be >= 1");
 }
 
@@ -130,10 +133,19 @@ MpcStatus MpcController::step(Timestamp stamp, const Eigen::VectorXd& x, const S
     us_.back() = solver_.us().back();
     xs_.front() = x;
   }
-  last_status_ = solver_.solve(xs_, us_, iterations_, false);
-  if (last_status_ == SolverStatus::regularization_limit || last_status_ == SolverStatus::invalid_input) {
-    warm_ = false;
-    return MpcStatus::solver_failed;
+  const Timestamp started = clock_->now();
+  last_iterations_ = 0;
+  bool feasible = false;
+  for (int i = 0; i < iterations_; ++i) {
+    last_status_ = i == 0 ? solver_.solve(xs_, us_, 1, feasible) : solver_.solve(solver_.xs(), solver_.us(), 1, feasible);
+    if (last_status_ == SolverStatus::regularization_limit || last_status_ == SolverStatus::invalid_input) {
+      warm_ = false;
+      return MpcStatus::solver_failed;
+    }
+    ++last_iterations_;
+    feasible = solver_.isFeasible();
+    if (last_status_ == SolverStatus::converged) break;
+    if (time_budget_ > Duration::zero() && clock_->now() - started >= time_budget_) break;
   }
   warm_ = true;
   command_.stamp = stamp;

@@ -181,6 +181,36 @@ void linearRollout(const SolverFDDP<double>& solver, ShootingProblem<double>& pr
   }
 }
 
+TEST_F(PandaServo, UnreachableTargetStillGivesBoundedTorques) {
+  ServoProblem servo(model, config, x_rest);
+  MpcController mpc(servo, {}, 5);
+  const SE3d far_away(SO3d::rotX(2.5), Eigen::Vector3d(3.0, -2.0, 4.0));  // metres outside the workspace
+  ASSERT_EQ(mpc.step(Timestamp{}, x_rest, far_away), MpcStatus::ok);
+  EXPECT_TRUE(mpc.command().valid());
+  EXPECT_TRUE((mpc.command().tau0.array().abs() <= servo.model().effort_limit.array() + 1e-9).all())
+      << mpc.command().tau0.transpose();
+}
+
+TEST_F(PandaServo, MpcStopsAtItsTimeBudget) {
+  ServoProblem servo(model, config, x_rest);
+  VirtualClock clock;
+  // Each read of the clock moves it 1 ms on: a 2.5 ms budget allows three iterations of 100.
+  struct TickingClock : Clock {
+    VirtualClock& inner;
+    explicit TickingClock(VirtualClock& c) : inner(c) {}
+    Timestamp now() const override {
+      inner.advance(std::chrono::milliseconds(1));
+      return inner.now();
+    }
+    void sleepUntil(Timestamp t) override { inner.sleepUntil(t); }
+  } ticking(clock);
+  FddpConfig solver_config;
+  solver_config.stop_tolerance = 0.0;  // never converges: only the budget stops it
+  MpcController mpc(servo, solver_config, 100, std::chrono::microseconds(2500), &ticking);
+  ASSERT_EQ(mpc.step(Timestamp{}, x_rest, target(servo)), MpcStatus::ok);
+  EXPECT_EQ(mpc.lastIterations(), 3);
+}
+
 TEST(SparseKkt, MatchesTheFddpDirectionOnLqrFromAnInfeasibleGuess) {
   const Lqr lqr;
   auto problem = lqr.problem(VectorXd::LinSpaced(lqr.n, 1.0, -2.0));

@@ -67,18 +67,27 @@ enum class MpcStatus {
 /// Unless `solver_config` sets control bounds, the solver is box-FDDP on the effort limits.
 class MpcController {
  public:
-  MpcController(ServoProblem& servo, FddpConfig solver_config = {}, int iterations_per_step = 1);
+  /// Runs up to `iterations_per_step` FDDP iterations per step, and stops early once
+  /// `time_budget` (> 0) has passed on `clock` (a RealClock when null), or on convergence.
+  MpcController(ServoProblem& servo, FddpConfig solver_config = {}, int iterations_per_step = 1,
+                Duration time_budget = Duration::zero(), Clock* clock = nullptr);
 
   MpcStatus step(Timestamp stamp, const Eigen::VectorXd& x, const SE3d& X_BC_ref);
   /// The command of the last successful step (invalid before the first).
   const RiccatiCommand<double>& command() const { return command_; }
   SolverFDDP<double>& solver() { return solver_; }
   SolverStatus lastSolverStatus() const { return last_status_; }
+  /// Iterations run by the last step.
+  int lastIterations() const { return last_iterations_; }
 
  private:
   ServoProblem& servo_;
   SolverFDDP<double> solver_;
   int iterations_;
+  Duration time_budget_;
+  RealClock real_clock_;
+  Clock* clock_;
+  int last_iterations_ = 0;
   bool warm_ = false;
   std::vector<Eigen::VectorXd> xs_, us_;
   RiccatiCommand<double> command_;
