@@ -22,10 +22,16 @@ target_include_directories(poseservo PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(poseservo PUBLIC cxx_std_20)
 # SuiteSparse (UMFPACK) for the sparse KKT reference solver; Debian 12 ships no CMake package.
-find_path(UMFPACK_INCLUDE_DIR umfpack.h PATH_SUFFIXES suitesparse REQUIRED)
-find_library(UMFPACK_LIBRARY umfpack REQUIRED)
-target_include_directories(poseservo SYSTEM PRIVATE ${UMFPACK_INCLUDE_DIR})
-target_link_libraries(poseservo PRIVATE ${UMFPACK_LIBRARY})
+# UMFPACK is GPL-2.0+: binaries linked with it are covered by the GPL. OFF falls back to
+# Eigen's SparseLU (MPL-2.0) and keeps the whole library under permissive licenses.
+option(POSESERVO_WITH_UMFPACK "Factorise the KKT reference system with SuiteSparse UMFPACK (GPL-2.0+)" ON)
+if(POSESERVO_WITH_UMFPACK)
+  find_path(UMFPACK_INCLUDE_DIR umfpack.h PATH_SUFFIXES suitesparse REQUIRED)
+  find_library(UMFPACK_LIBRARY umfpack REQUIRED)
+  target_include_directories(poseservo SYSTEM PRIVATE ${UMFPACK_INCLUDE_DIR})
+  target_link_libraries(poseservo PRIVATE ${UMFPACK_LIBRARY})
+  target_compile_definitions(poseservo PRIVATE POSESERVO_WITH_UMFPACK=1)
+endif()
 
 target_link_libraries(poseservo
   PUBLIC Eigen3::Eigen Threads::Threads

@@ -1,7 +1,12 @@
 #include "poseservo/control/kkt.hpp"
 
 #include <Eigen/SparseCore>
+#ifdef POSESERVO_WITH_UMFPACK
 #include <Eigen/UmfPackSupport>
+#else
+#include <Eigen/OrderingMethods>
+#include <Eigen/SparseLU>
+#endif
 
 namespace poseservo::control {
 
@@ -55,7 +60,11 @@ KktStep solveKkt(ShootingProblem<double>& problem, const std::vector<Eigen::Vect
   K.makeCompressed();
 
   KktStep step;
+#ifdef POSESERVO_WITH_UMFPACK
   Eigen::UmfPackLU<Eigen::SparseMatrix<double>> lu;
+#else
+  Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::COLAMDOrdering<int>> lu;
+#endif
   lu.compute(K);
   if (lu.info() != Eigen::Success) return step;
   const Eigen::VectorXd z = lu.solve(rhs);

@@ -68,6 +68,24 @@ void BM_Fddp_ColdSolve(benchmark::State& state) {
 }
 BENCHMARK(BM_Fddp_ColdSolve)->Arg(30)->Arg(60)->Unit(benchmark::kMillisecond);
 
+// One MPC step as the controller runs it: shift warm start, box-FDDP on the effort limits,
+// one iteration, export of (x0, tau0, K0).
+void BM_Mpc_Step(benchmark::State& state) {
+  ServoConfig config;
+  config.knots = int(state.range(0));
+  const VectorXd x_rest = restState();
+  ServoProblem servo(panda(), config, x_rest);
+  const SE3d target = shiftedCameraTarget(servo, x_rest);
+  MpcController mpc(servo, {}, 1);
+  int i = 0;
+  for (auto _ : state) {
+    VectorXd x = x_rest;
+    x(0) += 1e-4 * double(i++ % 7);
+    benchmark::DoNotOptimize(mpc.step(Timestamp::fromSeconds(0.01 * i), x, target));
+  }
+}
+BENCHMARK(BM_Mpc_Step)->Arg(30)->Unit(benchmark::kMicrosecond);
+
 void BM_RiccatiFeedback_Evaluate(benchmark::State& state) {
   RiccatiFeedback<double> feedback(VectorXd::Constant(7, 87.0), std::chrono::milliseconds(50));
   RiccatiCommand<double> command;

@@ -1,6 +1,7 @@
 #pragma once
 /// A sparse reference solver for the multiple-shooting problem: the whole-horizon Gauss-Newton
-/// KKT system, assembled as one sparse matrix and factorised by SuiteSparse's UMFPACK. Slower
+/// KKT system, assembled as one sparse matrix and factorised by SuiteSparse's UMFPACK (or by
+/// Eigen's SparseLU when built with POSESERVO_WITH_UMFPACK=OFF). Slower
 /// than the Riccati recursion but independent of it: used to cross-check DDP/FDDP steps and as
 /// the base for constrained solves.
 
