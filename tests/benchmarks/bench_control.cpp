@@ -30,14 +30,20 @@ SE3d shiftedCameraTarget(const ServoProblem& servo, const VectorXd& x) {
          SE3d(SO3d::rotY(0.17), Eigen::Vector3d(0.05, 0.0, 0.03));
 }
 
+/// The servo OCP with `knots` knots, starting at rest, aimed at the shifted camera target.
+std::unique_ptr<ServoProblem> servoProblem(int knots) {
+  ServoConfig config;
+  config.knots = knots;
+  auto servo = std::make_unique<ServoProblem>(panda(), config, restState());
+  servo->setCameraTarget(shiftedCameraTarget(*servo, restState()));
+  return servo;
+}
+
 // One MPC-style FDDP iteration from the converged solution, with a slightly moved x0 each time.
 void BM_Fddp_OneIteration(benchmark::State& state) {
-  ServoConfig config;
-  config.knots = int(state.range(0));
+  const auto servo = servoProblem(int(state.range(0)));
   const VectorXd x_rest = restState();
-  ServoProblem servo(panda(), config, x_rest);
-  servo.setCameraTarget(shiftedCameraTarget(servo, x_rest));
-  SolverFDDP<double> solver(servo.problem());
+  SolverFDDP<double> solver(servo->problem());
   solver.solve({}, {}, 100);
   const auto xs = solver.xs();
   const auto us = solver.us();
@@ -45,7 +51,7 @@ void BM_Fddp_OneIteration(benchmark::State& state) {
   for (auto _ : state) {
     VectorXd x0 = x_rest;
     x0(0) += 1e-4 * double(i++ % 7);
-    servo.problem().setX0(x0);
+    servo->problem().setX0(x0);
     solver.solve(xs, us, 1);
     benchmark::DoNotOptimize(solver.us().front().data());
   }
@@ -54,12 +60,8 @@ BENCHMARK(BM_Fddp_OneIteration)->Arg(30)->Arg(60)->Unit(benchmark::kMicrosecond)
 
 // Cold start to convergence (the first MPC step); reports the iteration count.
 void BM_Fddp_ColdSolve(benchmark::State& state) {
-  ServoConfig config;
-  config.knots = int(state.range(0));
-  const VectorXd x_rest = restState();
-  ServoProblem servo(panda(), config, x_rest);
-  servo.setCameraTarget(shiftedCameraTarget(servo, x_rest));
-  SolverFDDP<double> solver(servo.problem());
+  const auto servo = servoProblem(int(state.range(0)));
+  SolverFDDP<double> solver(servo->problem());
   for (auto _ : state) {
     solver.solve({}, {}, 200);
     benchmark::DoNotOptimize(solver.us().front().data());
@@ -71,12 +73,10 @@ BENCHMARK(BM_Fddp_ColdSolve)->Arg(30)->Arg(60)->Unit(benchmark::kMillisecond);
 // One MPC step as the controller runs it: shift warm start, box-FDDP on the effort limits,
 // one iteration, export of (x0, tau0, K0).
 void BM_Mpc_Step(benchmark::State& state) {
-  ServoConfig config;
-  config.knots = int(state.range(0));
+  const auto servo = servoProblem(int(state.range(0)));
   const VectorXd x_rest = restState();
-  ServoProblem servo(panda(), config, x_rest);
-  const SE3d target = shiftedCameraTarget(servo, x_rest);
-  MpcController mpc(servo, {}, 1);
+  const SE3d target = servo->cameraTarget();
+  MpcController mpc(*servo, {}, 1);
   int i = 0;
   for (auto _ : state) {
     VectorXd x = x_rest;

@@ -6,6 +6,7 @@
 
 #include "poseservo/core/camera.hpp"
 #include "poseservo/core/config.hpp"
+#include "support/expect_error.hpp"
 
 namespace poseservo {
 namespace {
@@ -35,17 +36,7 @@ void readConfig(ConfigMap& map, SolverConfig& c) {
       .field("camera", c.camera);
 }
 
-/// Runs `body`, expects an InputError and returns its message.
-template <class Body>
-std::string errorOf(Body&& body) {
-  try {
-    body();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected an InputError";
-  return {};
-}
+const auto errorOf = [](auto&& body) { return test::inputErrorOf(body); };
 
 TEST(Config, MissingKeysKeepDefaults) {
   const auto c = loadConfigFromString<SolverConfig>("verbose: true\n");

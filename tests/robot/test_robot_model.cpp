@@ -4,6 +4,7 @@
 #include "poseservo/robot/description.hpp"
 #include "poseservo/robot/dynamics.hpp"
 #include "poseservo/robot/kinematics.hpp"
+#include "support/expect_error.hpp"
 #include "support/robot_fixtures.hpp"
 
 namespace poseservo::robot {
@@ -22,16 +23,7 @@ std::string inertial(double mass, double ixx, double iyy, double izz) {
          "\"/></inertial>";
 }
 
-template <class Body>
-std::string inputErrorOf(Body&& body) {
-  try {
-    body();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected an InputError";
-  return {};
-}
+using test::inputErrorOf;
 
 TEST(RobotModel, PandaHasSevenArmJointsAndItsFrames) {
   const Modeld model = test::pandaModel();
