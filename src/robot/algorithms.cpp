@@ -28,5 +28,6 @@ template double kineticEnergy<double>(const Modeld&, Datad&, const RefXd&, const
 template double potentialEnergy<double>(const Modeld&, Datad&, const RefXd&);
 template void computeRNEADerivatives<double>(const Modeld&, Datad&, const RefXd&, const RefXd&, const RefXd&);
 template void computeABADerivatives<double>(const Modeld&, Datad&, const RefXd&, const RefXd&, const RefXd&);
+template void computeABADerivativesAt<double>(const Modeld&, Datad&, const RefXd&, const RefXd&, const RefXd&);
 
 }  // namespace poseservo::robot

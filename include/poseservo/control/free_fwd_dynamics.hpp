@@ -36,6 +36,7 @@ class DifferentialActionModelFreeFwdDynamics {
 
   std::unique_ptr<DifferentialActionData<S>> createData() const;
   void calc(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+  /// Derivatives at (x, u); calc() must have been called at the same point.
   void calcDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
 
   const robot::Model<S>& model() const { return *model_; }

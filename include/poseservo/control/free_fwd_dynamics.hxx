@@ -53,8 +53,8 @@ void DifferentialActionModelFreeFwdDynamics<S>::calcDiff(DifferentialActionData<
   const int nv = m.nv;
   const auto q = x.head(m.nq);
   const auto v = x.tail(nv);
-  d.tau = u - m.damping.cwiseProduct(v);
-  robot::computeABADerivatives(m, d.robot, q, v, d.tau);
+  // calc() at this point already ran ABA: reuse its accelerations.
+  robot::computeABADerivativesAt(m, d.robot, q, v, d.a);
   d.Fx.leftCols(nv) = d.robot.ddq_dq;
   d.Fx.rightCols(nv) = d.robot.ddq_dv;
   d.Fx.rightCols(nv).noalias() -= d.robot.Minv * m.damping.asDiagonal();

@@ -20,6 +20,10 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
 template <class S>
 void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
                            const VectorXRef<S>& tau);
+/// The same derivatives when ddq = ABA(q, v, tau) is already known (skips the ABA pass).
+template <class S>
+void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
+                             const VectorXRef<S>& ddq);
 
 }  // namespace poseservo::robot
 
@@ -31,4 +35,6 @@ extern template void computeRNEADerivatives<double>(const Modeld&, Datad&, const
                                                     const VectorXRef<double>&, const VectorXRef<double>&);
 extern template void computeABADerivatives<double>(const Modeld&, Datad&, const VectorXRef<double>&,
                                                    const VectorXRef<double>&, const VectorXRef<double>&);
+extern template void computeABADerivativesAt<double>(const Modeld&, Datad&, const VectorXRef<double>&,
+                                                     const VectorXRef<double>&, const VectorXRef<double>&);
 }  // namespace poseservo::robot

@@ -90,10 +90,8 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
 }
 
 template <class S>
-void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
-                           const VectorXRef<S>& tau) {
-  aba(model, data, q, v, tau);
-  const typename Data<S>::VectorX ddq = data.ddq;
+void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
+                             const VectorXRef<S>& ddq) {
   computeRNEADerivatives(model, data, q, v, ddq);  // also fills data.M
   data.llt.compute(data.M);
   data.Minv.setIdentity();
@@ -101,7 +99,14 @@ void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRe
   // Coefficient-wise products: fewer instructions than the blocked GEMM path at this size.
   data.ddq_dq.noalias() = -data.Minv.lazyProduct(data.dtau_dq);
   data.ddq_dv.noalias() = -data.Minv.lazyProduct(data.dtau_dv);
-  data.ddq = ddq;
+  if (ddq.data() != data.ddq.data()) data.ddq = ddq;
+}
+
+template <class S>
+void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
+                           const VectorXRef<S>& tau) {
+  aba(model, data, q, v, tau);
+  computeABADerivativesAt(model, data, q, v, data.ddq);  // nothing below writes data.ddq until the end
 }
 
 }  // namespace poseservo::robot
