@@ -162,23 +162,31 @@ TEST_F(PandaActions, DifferentialModelDerivativesMatchFiniteDifferences) {
   }
 }
 
-TEST_F(PandaActions, EulerModelDerivativesMatchFiniteDifferences) {
-  const IntegratedActionModelEuler<double> euler(makeDifferential(), 0.01);
-  auto d = euler.createData();
-  auto fd = euler.createData();
-  const VectorXd x = randomState(), u = test::randomVector(7, 5.0);
-  euler.calc(*d, x, u);
-  euler.calcDiff(*d, x, u);
-  auto next_x = [&](const VectorXd& xx) { euler.calc(*fd, xx, u); return euler.difference(d->xnext, fd->xnext); };
-  auto next_u = [&](const VectorXd& uu) { euler.calc(*fd, x, uu); return euler.difference(d->xnext, fd->xnext); };
-  auto cost_x = [&](const VectorXd& xx) { euler.calc(*fd, xx, u); return VectorXd::Constant(1, fd->cost); };
-  auto integrate = [&](const VectorXd& xx, const VectorXd& dx) { return euler.integrate(xx, dx); };
-  const MatrixXd Fx_fd = test::tangentDifference(next_x, integrate, x, 14);
-  const MatrixXd Fu_fd = test::tangentDifference(next_u, test::plus, u, 7);
+/// Fx, Fu and Lx of a discrete action model against central differences in its tangent space.
+void expectDiscreteDerivativesMatch(const ActionModel<double>& model, const VectorXd& x, const VectorXd& u) {
+  auto d = model.createData();
+  auto fd = model.createData();
+  model.calc(*d, x, u);
+  model.calcDiff(*d, x, u);
+  auto next_x = [&](const VectorXd& xx) { model.calc(*fd, xx, u); return model.difference(d->xnext, fd->xnext); };
+  auto next_u = [&](const VectorXd& uu) { model.calc(*fd, x, uu); return model.difference(d->xnext, fd->xnext); };
+  auto cost_x = [&](const VectorXd& xx) { model.calc(*fd, xx, u); return VectorXd::Constant(1, fd->cost); };
+  auto integrate = [&](const VectorXd& xx, const VectorXd& dx) { return model.integrate(xx, dx); };
+  const MatrixXd Fx_fd = test::tangentDifference(next_x, integrate, x, model.ndx());
+  const MatrixXd Fu_fd = test::tangentDifference(next_u, test::plus, u, model.nu());
   EXPECT_LT((d->Fx - Fx_fd).norm(), 1e-6 * (1 + Fx_fd.norm()));
   EXPECT_LT((d->Fu - Fu_fd).norm(), 1e-7 * (1 + Fu_fd.norm()));
-  EXPECT_LT((d->Lx - test::tangentDifference(cost_x, integrate, x, 14).transpose()).norm(), 1e-6 * (1 + d->Lx.norm()));
+  EXPECT_LT((d->Lx - test::tangentDifference(cost_x, integrate, x, model.ndx()).transpose()).norm(),
+            1e-6 * (1 + d->Lx.norm()));
+}
+
+TEST_F(PandaActions, EulerModelDerivativesMatchFiniteDifferences) {
+  const IntegratedActionModelEuler<double> euler(makeDifferential(), 0.01);
+  const VectorXd x = randomState(), u = test::randomVector(7, 5.0);
+  expectDiscreteDerivativesMatch(euler, x, u);
   // Semi-implicit Euler by hand: v' = v + dt a, q' = q + dt v'.
+  auto d = euler.createData();
+  euler.calc(*d, x, u);
   auto dd = makeDifferential();
   auto ddata = dd->createData();
   dd->calc(*ddata, x, u);
@@ -189,17 +197,7 @@ TEST_F(PandaActions, EulerModelDerivativesMatchFiniteDifferences) {
 
 TEST_F(PandaActions, Rk4ModelDerivativesMatchFiniteDifferences) {
   const IntegratedActionModelRK4<double> rk4(makeDifferential(), 0.01);
-  auto d = rk4.createData();
-  auto fd = rk4.createData();
-  const VectorXd x = randomState(), u = test::randomVector(7, 5.0);
-  rk4.calc(*d, x, u);
-  rk4.calcDiff(*d, x, u);
-  auto next_x = [&](const VectorXd& xx) { rk4.calc(*fd, xx, u); return VectorXd(fd->xnext); };
-  auto next_u = [&](const VectorXd& uu) { rk4.calc(*fd, x, uu); return VectorXd(fd->xnext); };
-  const MatrixXd Fx_fd = test::tangentDifference(next_x, test::plus, x, 14);
-  const MatrixXd Fu_fd = test::tangentDifference(next_u, test::plus, u, 7);
-  EXPECT_LT((d->Fx - Fx_fd).norm(), 1e-6 * (1 + Fx_fd.norm()));
-  EXPECT_LT((d->Fu - Fu_fd).norm(), 1e-7 * (1 + Fu_fd.norm()));
+  expectDiscreteDerivativesMatch(rk4, randomState(), test::randomVector(7, 5.0));
 }
 
 TEST_F(PandaActions, Rk4IsMoreAccurateThanEulerOverOneStep) {
