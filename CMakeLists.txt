@@ -23,6 +23,11 @@ include(PoseservoSanitizers)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(urdfdom REQUIRED)
+include(PoseservoOpenCV)
+poseservo_find_opencv(REQUIRED core imgproc imgcodecs)
+find_package(assimp 5 REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
 
 add_subdirectory(src)
 

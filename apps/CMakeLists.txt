@@ -2,3 +2,7 @@
 add_executable(poseservo_pipeline_demo pipeline_demo.cpp)
 target_link_libraries(poseservo_pipeline_demo PRIVATE poseservo::poseservo poseservo_warnings)
 install(TARGETS poseservo_pipeline_demo RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+add_executable(poseservo-synth synth.cpp)
+target_link_libraries(poseservo-synth PRIVATE poseservo::poseservo poseservo_warnings)
+install(TARGETS poseservo-synth RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

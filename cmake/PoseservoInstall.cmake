@@ -19,6 +19,8 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/poseservoConfigVers
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/poseservoConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/poseservoConfigVersion.cmake
+              ${CMAKE_CURRENT_SOURCE_DIR}/cmake/PoseservoOpenCV.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/poseservo)
 
 install(FILES data/panda.urdf DESTINATION ${CMAKE_INSTALL_DATADIR}/poseservo)
+install(DIRECTORY data/objects DESTINATION ${CMAKE_INSTALL_DATADIR}/poseservo)

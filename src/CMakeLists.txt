@@ -11,7 +11,13 @@ add_library(poseservo
   control/instantiate.cpp
   control/kkt.cpp
   control/servo.cpp
+  geometry/mesh.cpp
+  geometry/primitives.cpp
+  render/renderer.cpp
+  render/sensor.cpp
+  dataset/bop.cpp
   robot/algorithms.cpp
+  sim/synthetic_sequence.cpp
   robot/model.cpp
   robot/urdf.cpp
 )
@@ -33,9 +39,11 @@ if(POSESERVO_WITH_UMFPACK)
   target_compile_definitions(poseservo PRIVATE POSESERVO_WITH_UMFPACK=1)
 endif()
 
+# OpenCV images (cv::Mat) appear in the public headers; assimp, Embree and nlohmann-json do not.
 target_link_libraries(poseservo
-  PUBLIC Eigen3::Eigen Threads::Threads
-  PRIVATE yaml-cpp urdfdom::urdfdom_model $<BUILD_INTERFACE:poseservo_warnings>)
+  PUBLIC Eigen3::Eigen Threads::Threads opencv_core opencv_imgproc opencv_imgcodecs
+  PRIVATE yaml-cpp urdfdom::urdfdom_model assimp::assimp embree nlohmann_json::nlohmann_json
+          $<BUILD_INTERFACE:poseservo_warnings>)
 # Where the data/ files (panda.urdf) are, for tests and apps run from the build tree and after install.
 target_compile_definitions(poseservo PRIVATE
   POSESERVO_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"

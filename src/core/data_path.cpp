@@ -16,7 +16,7 @@ std::string dataPath(const std::string& relative) {
   std::string searched;
   for (const auto& root : roots) {
     const auto candidate = root / relative;
-    if (std::filesystem::is_regular_file(candidate)) return candidate.string();
+    if (std::filesystem::exists(candidate)) return candidate.string();
     searched += (searched.empty() ? "" : ", ") + root.string();
   }
   throw InputError({relative, -1, {}}, "data file not found (searched " + searched +

@@ -8,3 +8,7 @@ target_link_libraries(bench_robot PRIVATE poseservo::poseservo benchmark::benchm
 
 add_executable(bench_control bench_control.cpp)
 target_link_libraries(bench_control PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
+
+add_executable(bench_render bench_render.cpp)
+target_link_libraries(bench_render PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
+target_compile_definitions(bench_render PRIVATE POSESERVO_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -5,7 +5,7 @@
 
 namespace poseservo {
 
-/// Full path of `relative` inside the data directory: $POSESERVO_DATA_DIR if set, else the
+/// Full path of `relative` (a file or a folder) inside the data directory: $POSESERVO_DATA_DIR if set, else the
 /// installed share/poseservo, else the source tree's data/. Throws InputError listing the
 /// places searched if the file is in none of them.
 std::string dataPath(const std::string& relative);

@@ -1,0 +1,217 @@
+// Meshes: procedural shapes against closed forms, PLY round trip, assimp loading of OBJ/STL with
+// missing textures and broken files, built-in objects, and the YCB models when present.
+#include <cmath>
+
+#include <fstream>
+#include <numbers>
+#include <opencv2/core.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include "poseservo/core/error.hpp"
+#include "poseservo/core/log.hpp"
+#include "poseservo/geometry/mesh.hpp"
+#include "poseservo/geometry/primitives.hpp"
+#include "support/data_fixtures.hpp"
+#include "support/expect_error.hpp"
+
+namespace poseservo {
+namespace {
+
+// Signed volume by the divergence theorem: positive iff the faces are oriented outwards.
+double signedVolume(const TriangleMesh& mesh) {
+  double volume = 0.0;
+  for (Eigen::Index f = 0; f < mesh.triangleCount(); ++f) {
+    const Eigen::Vector3d a = mesh.vertices.col(mesh.faces(0, f)).cast<double>();
+    const Eigen::Vector3d b = mesh.vertices.col(mesh.faces(1, f)).cast<double>();
+    const Eigen::Vector3d c = mesh.vertices.col(mesh.faces(2, f)).cast<double>();
+    volume += a.dot(b.cross(c)) / 6.0;
+  }
+  return volume;
+}
+
+void writeText(const std::filesystem::path& path, const std::string& text) { std::ofstream(path) << text; }
+
+TEST(Primitives, BoxMatchesClosedForms) {
+  const Eigen::Vector3f size(0.1f, 0.2f, 0.3f);
+  const TriangleMesh box = makeBox(size);
+  EXPECT_EQ(box.triangleCount(), 12);
+  EXPECT_NEAR(signedVolume(box), 0.1 * 0.2 * 0.3, 1e-9);
+  EXPECT_NEAR(meshArea(box), 2 * (0.1 * 0.2 + 0.2 * 0.3 + 0.1 * 0.3), 1e-7);  // float vertices
+  EXPECT_NEAR(meshDiameter(box), std::sqrt(0.01 + 0.04 + 0.09), 1e-7);
+  const Aabb bounds = meshBounds(box);
+  EXPECT_TRUE(bounds.size().isApprox(size, 1e-6f));
+  EXPECT_TRUE(bounds.center().isZero(1e-7f));
+  // Flat outward normals: each face's normal points along its vertices' dominant axis.
+  for (Eigen::Index v = 0; v < box.vertexCount(); ++v)
+    EXPECT_NEAR(box.normals.col(v).dot(box.vertices.col(v).cwiseQuotient(0.5f * size)), 1.0, 1e-5);
+  // UVs cover the 3 x 2 atlas cells without leaving [0, 1].
+  EXPECT_GE(box.uvs.minCoeff(), 0.f);
+  EXPECT_LE(box.uvs.maxCoeff(), 1.f);
+}
+
+TEST(Primitives, CylinderVolumeIsThePrismOfItsPolygon) {
+  const int n = 48;
+  const float r = 0.04f, h = 0.1f;
+  const TriangleMesh can = makeCylinder(r, h, n);
+  // Inscribed n-gon area = n/2 r^2 sin(2 pi / n).
+  const double polygon = 0.5 * n * double(r) * double(r) * std::sin(2 * std::numbers::pi / n);
+  EXPECT_NEAR(signedVolume(can), polygon * double(h), 1e-9);
+  // Side normals are radial, cap normals axial.
+  for (Eigen::Index v = 0; v < can.vertexCount(); ++v) {
+    const Eigen::Vector3f p = can.vertices.col(v), nrm = can.normals.col(v);
+    EXPECT_NEAR(nrm.norm(), 1.f, 1e-5f);
+    if (std::abs(nrm.z()) < 1e-6f) {
+      EXPECT_NEAR(nrm.head<2>().dot(p.head<2>() / r), 1.f, 1e-4f);
+    }
+  }
+  validateMesh(can, "cylinder");
+}
+
+TEST(Primitives, SphereAndBottleAreClosedAndOutward) {
+  const TriangleMesh sphere = makeSphere(0.05f, 24, 48);
+  EXPECT_GT(signedVolume(sphere), 0.95 * 4.0 / 3.0 * std::numbers::pi * 1.25e-4);
+  EXPECT_LT(signedVolume(sphere), 4.0 / 3.0 * std::numbers::pi * 1.25e-4);
+  for (Eigen::Index v = 0; v < sphere.vertexCount(); ++v)
+    EXPECT_NEAR(sphere.normals.col(v).dot(sphere.vertices.col(v) / 0.05f), 1.f, 1e-4f);
+  const TriangleMesh bottle = makeBottle(0.035f, 0.19f);
+  EXPECT_GT(signedVolume(bottle), 0.0);
+  EXPECT_LT(signedVolume(bottle), std::numbers::pi * 0.035 * 0.035 * 0.19);
+  EXPECT_NEAR(meshBounds(bottle).size().z(), 0.19f, 1e-6f);
+}
+
+TEST(Primitives, ProceduralTexturesAreDeterministic) {
+  TextureConfig config;
+  config.text = "ABC";
+  const cv::Mat a = makeTexture(config), b = makeTexture(config);
+  ASSERT_EQ(a.type(), CV_8UC3);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0);
+  config.seed = 2;
+  EXPECT_GT(cv::norm(a, makeTexture(config), cv::NORM_L1), 0.0);
+  config.pattern = "zigzag";
+  EXPECT_THROW(makeTexture(config), InvalidArgument);
+}
+
+TEST(Primitives, EveryBuiltinObjectLoads) {
+  const auto names = builtinObjectNames();
+  ASSERT_GE(names.size(), 3u);
+  for (const auto& name : names) {
+    const TriangleMesh mesh = loadObject(name);
+    EXPECT_EQ(mesh.name, name);
+    EXPECT_GT(signedVolume(mesh), 0.0) << name;
+    validateMesh(mesh, name);
+  }
+  EXPECT_TRUE(loadObject("textured_box").hasTexture());
+}
+
+TEST(Primitives, BadObjectSpecNamesTheFile) {
+  const auto dir = test::scratchDir();
+  writeText(dir / "bad.yaml", "shape: box\nsize: [0.1, 0.2]\n");
+  const std::string message = test::inputErrorOf([&] { loadObject((dir / "bad.yaml").string()); });
+  EXPECT_NE(message.find("bad.yaml"), std::string::npos) << message;
+  EXPECT_NE(message.find("[x, y, z]"), std::string::npos) << message;
+  writeText(dir / "typo.yaml", "shape: box\nsize: [0.1, 0.2, 0.3]\nsegmnets: 4\n");
+  const std::string typo = test::inputErrorOf([&] { loadObject((dir / "typo.yaml").string()); });
+  EXPECT_NE(typo.find(":3"), std::string::npos) << typo;
+}
+
+TEST(MeshIo, PlyRoundTripInMillimetres) {
+  const auto dir = test::scratchDir();
+  TriangleMesh can = loadObject("labelled_can");
+  writePly((dir / "obj_000001.ply").string(), can, LengthUnit::millimeter, "obj_000001.png");
+  MeshLoadOptions options;
+  options.unit = LengthUnit::millimeter;
+  const TriangleMesh back = loadMesh((dir / "obj_000001.ply").string(), options);
+  // assimp merges identical vertices, so compare faces (kept in order) rather than vertex lists.
+  ASSERT_EQ(back.triangleCount(), can.triangleCount());
+  EXPECT_NEAR(meshArea(back), meshArea(can), 1e-6 * meshArea(can));  // mm floats
+  EXPECT_TRUE(meshBounds(back).min.isApprox(meshBounds(can).min, 1e-6f));
+  EXPECT_TRUE(back.hasTexture());
+  EXPECT_EQ(cv::norm(back.material.texture, can.material.texture, cv::NORM_INF), 0.0);
+  for (Eigen::Index f = 0; f < can.triangleCount(); f += 17)
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_LT((back.vertices.col(back.faces(k, f)) - can.vertices.col(can.faces(k, f))).norm(), 1e-6f);
+      EXPECT_LT((back.uvs.col(back.faces(k, f)) - can.uvs.col(can.faces(k, f))).norm(), 1e-6f);
+    }
+}
+
+TEST(MeshIo, ObjWithMissingTextureWarnsAndFallsBack) {
+  const auto dir = test::scratchDir();
+  writeText(dir / "tri.mtl", "newmtl red\nKd 0.9 0.1 0.1\nmap_Kd missing.png\n");
+  writeText(dir / "tri.obj",
+            "mtllib tri.mtl\nusemtl red\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 0 1\n"
+            "f 1/1 3/3 2/2\nf 1/1 2/2 4/3\nf 1/1 4/3 3/2\nf 2/2 3/3 4/1\n");
+  std::string warnings;
+  const auto previous = log::setSink([&](log::Level level, std::string_view message) {
+    if (level == log::Level::warn) warnings += std::string(message) + "\n";
+  });
+  const TriangleMesh mesh = loadMesh((dir / "tri.obj").string());
+  log::setSink(previous);
+  EXPECT_NE(warnings.find("missing.png"), std::string::npos) << warnings;
+  EXPECT_FALSE(mesh.hasTexture());
+  EXPECT_TRUE(mesh.material.diffuse.isApprox(Eigen::Vector3f(0.9f, 0.1f, 0.1f)));
+  EXPECT_EQ(mesh.triangleCount(), 4);
+  EXPECT_NEAR(signedVolume(mesh), 1.0 / 6.0, 1e-7);  // faces were given outwards
+  // Normals were missing and are computed: unit, pointing away from the centroid.
+  for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) {
+    EXPECT_NEAR(mesh.normals.col(v).norm(), 1.f, 1e-5f);
+    EXPECT_GT(mesh.normals.col(v).dot(mesh.vertices.col(v) - Eigen::Vector3f::Constant(0.25f)), 0.f);
+  }
+}
+
+TEST(MeshIo, StlInMillimetres) {
+  const auto dir = test::scratchDir();
+  writeText(dir / "tri.stl",
+            "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 100 0 0\nvertex 0 50 0\nendloop\n"
+            "endfacet\nendsolid t\n");
+  MeshLoadOptions options;
+  options.unit = LengthUnit::millimeter;
+  const TriangleMesh mesh = loadMesh((dir / "tri.stl").string(), options);
+  EXPECT_NEAR(meshArea(mesh), 0.5 * 0.1 * 0.05, 1e-9);
+  EXPECT_NEAR(mesh.normals.col(0).z(), 1.f, 1e-6f);
+}
+
+TEST(MeshIo, BrokenFilesNameTheFile) {
+  const auto dir = test::scratchDir();
+  EXPECT_NE(test::inputErrorOf([&] { loadMesh((dir / "nope.obj").string()); }).find("not found"),
+            std::string::npos);
+  writeText(dir / "points.obj", "v 0 0 0\nv 1 0 0\n");
+  const std::string empty = test::inputErrorOf([&] { loadMesh((dir / "points.obj").string()); });
+  EXPECT_NE(empty.find("points.obj"), std::string::npos) << empty;
+  writeText(dir / "garbage.ply",
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n1\n");
+  const std::string garbage = test::inputErrorOf([&] { loadMesh((dir / "garbage.ply").string()); });
+  EXPECT_NE(garbage.find("garbage.ply"), std::string::npos) << garbage;
+  TriangleMesh bad = makeBox(Eigen::Vector3f::Constant(0.1f));
+  bad.vertices(1, 5) = std::numeric_limits<float>::quiet_NaN();
+  const std::string nan = test::inputErrorOf([&] { validateMesh(bad, "in-memory box"); });
+  EXPECT_NE(nan.find("vertex 5"), std::string::npos) << nan;
+  bad = makeBox(Eigen::Vector3f::Constant(0.1f));
+  bad.faces(2, 3) = 99;
+  EXPECT_NE(test::inputErrorOf([&] { validateMesh(bad, "box"); }).find("face 3"), std::string::npos);
+}
+
+TEST(MeshIo, YcbModelsMatchTheirModelsInfo) {
+  const auto ycb = test::sharedData("ycb/models_info.json");
+  if (!ycb) GTEST_SKIP() << "../shared/data/ycb is absent: the YCB model check is skipped";
+  std::ifstream in(*ycb);
+  const auto info = nlohmann::json::parse(in);
+  int checked = 0;
+  for (const auto& [id, entry] : info.items()) {
+    if (checked == 3) break;  // three models keep the test quick; the benchmarks load the rest
+    MeshLoadOptions options;
+    options.max_texture_size = 512;
+    const TriangleMesh mesh =
+        loadMesh((ycb->parent_path() / entry["mesh"].get<std::string>()).string(), options);
+    EXPECT_TRUE(mesh.hasTexture()) << id;
+    EXPECT_GT(mesh.triangleCount(), 10000) << id;
+    EXPECT_NEAR(1000.0 * meshDiameter(mesh), entry["diameter"].get<double>(), 0.05) << id;
+    const Aabb box = meshBounds(mesh);
+    EXPECT_NEAR(1000.0 * double(box.min.x()), entry["min_x"].get<double>(), 0.05) << id;
+    EXPECT_NEAR(1000.0 * double(box.size().z()), entry["size_z"].get<double>(), 0.05) << id;
+    ++checked;
+  }
+}
+
+}  // namespace
+}  // namespace poseservo
