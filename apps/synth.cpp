@@ -1,0 +1,148 @@
+// poseservo-synth: writes a BOP-format synthetic RGB-D video sequence (see sim/synthetic_sequence.hpp).
+//
+//   poseservo-synth --out DIR [--config FILE.yaml] [--objects a,b] [--distractors c,d]
+//                   [--motion slow|shake|fast|occluder|leave] [--frames N] [--fps F] [--seed S]
+//                   [--scene-id ID] [--width W --height H] [--distance M] [--threads T]
+//                   [--mesh-unit m|mm] [--no-blur] [--quiet]
+// Objects are built-in names (see data/objects/) or mesh paths. Options override the config file.
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "poseservo/core/config.hpp"
+#include "poseservo/core/error.hpp"
+#include "poseservo/geometry/primitives.hpp"
+#include "poseservo/sim/synthetic_sequence.hpp"
+
+namespace {
+
+using namespace poseservo;
+
+void usage(std::FILE* out) {
+  std::fputs(
+      "usage: poseservo-synth --out DIR [--config FILE.yaml] [--objects a,b] [--distractors c,d]\n"
+      "         [--motion slow|shake|fast|occluder|leave] [--frames N] [--fps F] [--seed S] [--scene-id ID]\n"
+      "         [--width W --height H] [--distance M] [--threads T] [--mesh-unit m|mm] [--no-blur] "
+      "[--quiet]\n",
+      out);
+  std::fputs("built-in objects:", out);
+  try {
+    for (const auto& name : builtinObjectNames()) std::fprintf(out, " %s", name.c_str());
+  } catch (const std::exception&) {
+    std::fputs(" (data folder not found)", out);
+  }
+  std::fputs("\n", out);
+}
+
+std::vector<std::string> splitList(const std::string& text) {
+  std::vector<std::string> items;
+  std::stringstream in(text);
+  for (std::string item; std::getline(in, item, ',');)
+    if (!item.empty()) items.push_back(item);
+  return items;
+}
+
+template <class T>
+T parseNumber(const std::string& option, const std::string& text) {
+  std::istringstream in(text);
+  T value{};
+  if (!(in >> value) || !in.eof())
+    throw InvalidArgument("option " + option + ": expected a number, got '" + text + "'");
+  return value;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    std::vector<std::string> args(argv + 1, argv + argc);
+    std::string out, config_path;
+    bool quiet = false;
+    for (std::size_t i = 0; i < args.size(); ++i)
+      if (args[i] == "--config" && i + 1 < args.size()) config_path = args[i + 1];
+    SyntheticSequenceConfig config =
+        config_path.empty() ? SyntheticSequenceConfig{} : loadConfig<SyntheticSequenceConfig>(config_path);
+    int width = 0, height = 0;
+    for (std::size_t i = 0; i < args.size(); ++i) {
+      const std::string& a = args[i];
+      auto value = [&]() -> const std::string& {
+        if (i + 1 >= args.size()) throw InvalidArgument("option " + a + " needs a value");
+        return args[++i];
+      };
+      if (a == "--help" || a == "-h") {
+        usage(stdout);
+        return 0;
+      } else if (a == "--out") {
+        out = value();
+      } else if (a == "--config") {
+        value();
+      } else if (a == "--objects") {
+        config.objects = splitList(value());
+      } else if (a == "--distractors") {
+        config.distractors = splitList(value());
+      } else if (a == "--motion") {
+        config.motion = value();
+        parseMotionProfile(config.motion);
+      } else if (a == "--frames") {
+        config.frames = parseNumber<int>(a, value());
+      } else if (a == "--fps") {
+        config.fps = parseNumber<double>(a, value());
+      } else if (a == "--seed") {
+        config.seed = parseNumber<int>(a, value());
+      } else if (a == "--scene-id") {
+        config.scene_id = parseNumber<int>(a, value());
+      } else if (a == "--width") {
+        width = parseNumber<int>(a, value());
+      } else if (a == "--height") {
+        height = parseNumber<int>(a, value());
+      } else if (a == "--distance") {
+        config.distance = parseNumber<double>(a, value());
+      } else if (a == "--threads") {
+        config.threads = parseNumber<int>(a, value());
+      } else if (a == "--mesh-unit") {
+        config.mesh_unit = value();
+      } else if (a == "--no-blur") {
+        config.motion_blur = false;
+      } else if (a == "--quiet") {
+        quiet = true;
+      } else {
+        usage(stderr);
+        throw InvalidArgument("unknown option '" + a + "'");
+      }
+    }
+    if (out.empty()) {
+      usage(stderr);
+      throw InvalidArgument("--out DIR is required");
+    }
+    if (width > 0 || height > 0) {  // keep the field of view: scale the intrinsics
+      const double sx =
+          width > 0 ? double(width) / config.camera.width : double(height) / config.camera.height;
+      const double sy = height > 0 ? double(height) / config.camera.height : sx;
+      config.camera.fx *= sx, config.camera.cx = (config.camera.cx + 0.5) * sx - 0.5;
+      config.camera.fy *= sy, config.camera.cy = (config.camera.cy + 0.5) * sy - 0.5;
+      config.camera.width = width > 0 ? width : int(std::lround(config.camera.width * sx));
+      config.camera.height = height > 0 ? height : int(std::lround(config.camera.height * sy));
+    }
+    const auto progress = [quiet](int done, int total) {
+      if (quiet) return;
+      const int width_bar = 30, filled = done * width_bar / total;
+      std::fprintf(stderr, "\r[%.*s%.*s] %d/%d frames", filled, "##############################",
+                   width_bar - filled, "..............................", done, total);
+      if (done == total) std::fputc('\n', stderr);
+      std::fflush(stderr);
+    };
+    const SequenceSummary summary = writeSyntheticSequence(out, config, progress);
+    std::printf(
+        "wrote %d frames (%s motion, %zu object(s)) to %s in %.1f s (%.1f frames/s); mean visible fraction "
+        "%.2f\n",
+        summary.frames, config.motion.c_str(), config.objects.size(), summary.scene_dir.c_str(),
+        summary.seconds, summary.frames / summary.seconds, summary.mean_visib_fract);
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "poseservo-synth: %s\n", e.what());
+    return 1;
+  }
+}
