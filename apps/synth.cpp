@@ -3,8 +3,9 @@
 //   poseservo-synth --out DIR [--config FILE.yaml] [--objects a,b] [--distractors c,d]
 //                   [--motion slow|shake|fast|occluder|leave] [--frames N] [--fps F] [--seed S]
 //                   [--scene-id ID] [--width W --height H] [--distance M] [--threads T]
-//                   [--mesh-unit m|mm] [--no-blur] [--quiet]
+//                   [--mesh-unit m|mm] [--no-blur] [--quiet] [--preview FILE.png [--preview-frame N]]
 // Objects are built-in names (see data/objects/) or mesh paths. Options override the config file.
+// --preview writes colour | depth | visible masks of one written frame side by side, at half size.
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -12,8 +13,13 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
+#include "poseservo/dataset/bop.hpp"
 #include "poseservo/geometry/primitives.hpp"
 #include "poseservo/sim/synthetic_sequence.hpp"
 
@@ -54,12 +60,38 @@ T parseNumber(const std::string& option, const std::string& text) {
   return value;
 }
 
+// Colour | depth (turbo colour map, black = no reading) | visible masks over a dimmed colour image.
+void writePreview(const std::string& path, const std::string& root, const SyntheticSequenceConfig& config,
+                  int frame) {
+  const bop::ScenePaths scene = bop::scenePaths(root, config.split, config.scene_id);
+  const cv::Mat color = cv::imread(scene.rgb(frame), cv::IMREAD_COLOR);
+  if (color.empty()) throw InputError({scene.rgb(frame), -1, {}}, "cannot read the frame to preview");
+  const cv::Mat depth = bop::readDepthPng(scene.depth(frame), config.depth_scale);
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(depth, &lo, &hi, nullptr, nullptr, depth > 0);
+  cv::Mat scaled, depth_view;
+  depth.convertTo(scaled, CV_8U, 255.0 / std::max(1e-6, hi - lo), -255.0 * lo / std::max(1e-6, hi - lo));
+  cv::applyColorMap(scaled, depth_view, cv::COLORMAP_TURBO);
+  depth_view.setTo(cv::Scalar::all(0), depth == 0);
+  cv::Mat masks = color * 0.35;
+  const cv::Scalar palette[] = {{60, 220, 255}, {255, 140, 40}, {80, 255, 80}, {220, 80, 255}, {40, 40, 255}};
+  for (std::size_t k = 0; k < config.objects.size(); ++k) {
+    const cv::Mat visib = cv::imread(scene.maskVisib(frame, int(k)), cv::IMREAD_GRAYSCALE);
+    if (!visib.empty()) masks.setTo(palette[k % 5], visib);
+  }
+  cv::Mat row;
+  cv::hconcat(std::vector<cv::Mat>{color, depth_view, masks}, row);
+  cv::resize(row, row, cv::Size(), 0.5, 0.5, cv::INTER_AREA);  // half size: a preview, not data
+  if (!cv::imwrite(path, row)) throw InputError({path, -1, {}}, "cannot write the preview");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
     std::vector<std::string> args(argv + 1, argv + argc);
-    std::string out, config_path;
+    std::string out, config_path, preview;
+    int preview_frame = -1;
     bool quiet = false;
     for (std::size_t i = 0; i < args.size(); ++i)
       if (args[i] == "--config" && i + 1 < args.size()) config_path = args[i + 1];
@@ -108,6 +140,10 @@ int main(int argc, char** argv) {
         config.motion_blur = false;
       } else if (a == "--quiet") {
         quiet = true;
+      } else if (a == "--preview") {
+        preview = value();
+      } else if (a == "--preview-frame") {
+        preview_frame = parseNumber<int>(a, value());
       } else {
         usage(stderr);
         throw InvalidArgument("unknown option '" + a + "'");
@@ -140,6 +176,11 @@ int main(int argc, char** argv) {
         "%.2f\n",
         summary.frames, config.motion.c_str(), config.objects.size(), summary.scene_dir.c_str(),
         summary.seconds, summary.frames / summary.seconds, summary.mean_visib_fract);
+    if (!preview.empty()) {
+      const int frame = preview_frame >= 0 ? std::min(preview_frame, config.frames - 1) : config.frames / 2;
+      writePreview(preview, out, config, frame);
+      std::printf("preview of frame %d: %s\n", frame, preview.c_str());
+    }
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "poseservo-synth: %s\n", e.what());

@@ -109,6 +109,8 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
 
   Assimp::Importer importer;
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+  // Robot meshes (URDF) are Z-up Collada: keep the file's axes instead of turning them Y-up.
+  importer.SetPropertyBool(AI_CONFIG_IMPORT_COLLADA_IGNORE_UP_DIRECTION, true);
   const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_SortByPType |
                          aiProcess_PreTransformVertices | aiProcess_ValidateDataStructure;
   const aiScene* scene = importer.ReadFile(path, flags);

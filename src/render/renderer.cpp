@@ -721,11 +721,11 @@ std::vector<std::pair<int, int>> projectedRect(const RenderScene::Impl& s, int i
           {clampTo(std::floor(u0) - 1, camera.width()), clampTo(std::ceil(u1) + 2, camera.width())}};
 }
 
-void visibility(const VisibilityJob& job, std::vector<Hit>& hits) {
+// Fills `hits` inside `region` = {y0, y1, x0, x1}: the whole image, or for one object alone its box.
+void visibility(const VisibilityJob& job, std::vector<Hit>& hits, std::array<int, 4>& region) {
   const RenderScene::Impl& s = job.s;
   const PinholeCamera<double>& camera = job.camera;
   const int w = camera.width(), h = camera.height();
-  hits.assign(std::size_t(w) * std::size_t(h), Hit{});
   const SE3d X_CW = job.X_WC.inverse();
   const std::vector<int> ids = instancesOf(job);
 
@@ -740,11 +740,20 @@ void visibility(const VisibilityJob& job, std::vector<Hit>& hits) {
   // Vertices of each rasterised mesh instance in image coordinates (u, v, 1 / z).
   std::vector<std::vector<Vec3d>> screens(ids.size());
   std::vector<std::vector<std::pair<int, int>>> rects(ids.size());
+  if (raster)
+    for (std::size_t k = 0; k < ids.size(); ++k) rects[k] = projectedRect(s, ids[k], camera, X_CW);
+  // One object alone (silhouettes on enlarged canvases): only its box needs clearing; the caller
+  // reads nothing else (`region`).
+  region = {0, h, 0, w};
+  if (raster && job.only >= 0 && !plane)
+    region = {rects[0][0].first, rects[0][0].second, rects[0][1].first, rects[0][1].second};
+  hits.resize(std::size_t(w) * std::size_t(h));
+  for (int y = region[0]; y < region[1]; ++y)
+    std::fill_n(hits.begin() + std::ptrdiff_t(y) * w + region[2], region[3] - region[2], Hit{});
   if (raster) {
     for (std::size_t k = 0; k < ids.size(); ++k) {
       const auto& inst = s.instances[std::size_t(ids[k])];
       const auto& entry = s.meshes[std::size_t(inst.mesh)];
-      rects[k] = projectedRect(s, ids[k], camera, X_CW);
       if (!entry.mesh) continue;
       const SE3d X_CO = X_CW * inst.X_WO;
       const Eigen::Matrix3d R = X_CO.rotationMatrix();
@@ -842,9 +851,10 @@ void Renderer::render(const RenderScene& scene, const PinholeCamera<double>& cam
   const int w = camera.width(), h = camera.height();
   thread_local std::vector<Hit> scratch;
   std::vector<Hit>& hits = scratch;  // a named reference: worker threads must see this thread's buffer
+  std::array<int, 4> region{};
   visibility(VisibilityJob{s, camera, X_WC, -1, true, settings_.threads, settings_.cull_to_bounds,
                            settings_.rasterize},
-             hits);
+             hits, region);
 
   if (request.depth) images.depth.create(h, w, CV_32F);
   if (request.normals) images.normals.create(h, w, CV_32FC3);
@@ -945,16 +955,18 @@ void Renderer::renderInstance(const RenderScene& scene, int instance, const Pinh
   X_WC.requireFinite("Renderer::renderInstance: camera pose X_WC");
   const int w = camera.width(), h = camera.height();
   thread_local std::vector<Hit> hits;
+  std::array<int, 4> region{};
   visibility(VisibilityJob{s, camera, X_WC, instance, false, settings_.threads, settings_.cull_to_bounds,
                            settings_.rasterize},
-             hits);
+             hits, region);
   depth.create(h, w, CV_32F);
-  if (mask) mask->create(h, w, CV_8U);
-  for (int y = 0; y < h; ++y) {
+  depth.setTo(0);
+  if (mask) mask->create(h, w, CV_8U), mask->setTo(0);
+  for (int y = region[0]; y < region[1]; ++y) {
     const Hit* row = hits.data() + std::size_t(y) * std::size_t(w);
     float* depth_row = depth.ptr<float>(y);
     uchar* mask_row = mask ? mask->ptr<uchar>(y) : nullptr;
-    for (int x = 0; x < w; ++x) {
+    for (int x = region[2]; x < region[3]; ++x) {
       const bool hit = row[x].instance >= 0;
       depth_row[x] = hit ? row[x].t : 0.f;
       if (mask_row) mask_row[x] = hit ? 255 : 0;

@@ -40,10 +40,19 @@ struct Noise {
   explicit Noise(std::uint64_t seed) : engine(seed) {}
   double uniform() { return double(engine() >> 11) * (1.0 / 9007199254740992.0); }
   double normal() {
-    // Box-Muller; 1 - u keeps the logarithm finite.
-    const double u1 = 1.0 - uniform(), u2 = uniform();
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+    // Box-Muller gives two independent values per pair of uniforms: keep the second for next time.
+    if (has_spare) {
+      has_spare = false;
+      return spare;
+    }
+    const double u1 = 1.0 - uniform(), u2 = uniform();  // 1 - u keeps the logarithm finite
+    const double r = std::sqrt(-2.0 * std::log(u1)), angle = 2.0 * std::numbers::pi * u2;
+    spare = r * std::sin(angle);
+    has_spare = true;
+    return r * std::cos(angle);
   }
+  double spare = 0.0;
+  bool has_spare = false;
 };
 
 }  // namespace

@@ -1,6 +1,7 @@
 // Renderer benchmarks on one core: 640 x 480 depth + instance mask and shaded colour of a
 // ~16k-triangle object at 0.6 m (the YCB cracker box when ../shared/data is there, otherwise a
-// procedural 16k-triangle sphere), with and without bounding-box culling (the baseline).
+// procedural 16k-triangle sphere): the rasteriser against Embree ray casting (the baseline), with
+// and without the table plane, and shading on one and two threads.
 // Run: build/release/tests/benchmarks/bench_render --benchmark_repetitions=5
 // --benchmark_report_aggregates_only=true
 #include <cstdlib>
@@ -56,7 +57,8 @@ Setup& setup() {
   return s;
 }
 
-void run(benchmark::State& state, const RenderRequest& request, bool cull, bool plane) {
+void run(benchmark::State& state, const RenderRequest& request, bool cull, bool plane, int threads = 1,
+         bool rasterize = true) {
   Setup& s = setup();
   if (plane)
     s.scene.setBackgroundPlane(BackgroundPlane{Eigen::Vector3d(0, 0, -1), -0.75, 0.5, {}});
@@ -64,6 +66,8 @@ void run(benchmark::State& state, const RenderRequest& request, bool cull, bool 
     s.scene.clearBackgroundPlane();
   RenderSettings settings;
   settings.cull_to_bounds = cull;
+  settings.threads = threads;
+  settings.rasterize = rasterize;
   const Renderer renderer(settings);
   RenderImages images;
   for (auto _ : state) {
@@ -75,16 +79,24 @@ void run(benchmark::State& state, const RenderRequest& request, bool cull, bool 
 }
 
 void BM_DepthMask(benchmark::State& state) { run(state, {true, false, true, false}, true, false); }
-void BM_DepthMask_NoCulling(benchmark::State& state) { run(state, {true, false, true, false}, false, false); }
+void BM_DepthMask_RayCast(benchmark::State& state) {
+  run(state, {true, false, true, false}, true, false, 1, false);
+}
+void BM_DepthMask_RayCastNoCulling(benchmark::State& state) {
+  run(state, {true, false, true, false}, false, false, 1, false);
+}
 void BM_DepthMask_WithTablePlane(benchmark::State& state) {
   run(state, {true, false, true, false}, true, true);
 }
 void BM_ShadedColor(benchmark::State& state) { run(state, {true, true, true, true}, true, true); }
+void BM_ShadedColor_2Threads(benchmark::State& state) { run(state, {true, true, true, true}, true, true, 2); }
 
 BENCHMARK(BM_DepthMask)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_DepthMask_NoCulling)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DepthMask_RayCast)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DepthMask_RayCastNoCulling)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DepthMask_WithTablePlane)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ShadedColor)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ShadedColor_2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

@@ -171,6 +171,32 @@ TEST(MeshIo, StlInMillimetres) {
   EXPECT_NEAR(mesh.normals.col(0).z(), 1.f, 1e-6f);
 }
 
+TEST(MeshIo, ColladaKeepsItsAxesAndAppliesItsUnit) {
+  // Declared in millimetres with z up: vertices come out in metres, axes untouched.
+  const auto dir = test::scratchDir();
+  writeText(dir / "tri.dae", R"(<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="millimeter" meter="0.001"/><up_axis>Z_UP</up_axis></asset>
+  <library_geometries><geometry id="tri" name="tri"><mesh>
+    <source id="pos"><float_array id="pos-array" count="9">0 0 0 100 0 0 0 200 0</float_array>
+      <technique_common><accessor source="#pos-array" count="3" stride="3">
+        <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+      </accessor></technique_common></source>
+    <vertices id="vtx"><input semantic="POSITION" source="#pos"/></vertices>
+    <triangles count="1"><input semantic="VERTEX" source="#vtx" offset="0"/><p>0 1 2</p></triangles>
+  </mesh></geometry></library_geometries>
+  <library_visual_scenes><visual_scene id="Scene" name="Scene">
+    <node id="n" name="n"><instance_geometry url="#tri"/></node>
+  </visual_scene></library_visual_scenes>
+  <scene><instance_visual_scene url="#Scene"/></scene>
+</COLLADA>)");
+  const TriangleMesh mesh = loadMesh((dir / "tri.dae").string());
+  const Aabb box = meshBounds(mesh);
+  EXPECT_TRUE(box.max.isApprox(Eigen::Vector3f(0.1f, 0.2f, 0.f), 1e-6f)) << box.max.transpose();
+  EXPECT_NEAR(box.min.norm(), 0.f, 1e-7f);
+  EXPECT_NEAR(mesh.normals.col(0).z(), 1.f, 1e-6f);
+}
+
 TEST(MeshIo, BrokenFilesNameTheFile) {
   const auto dir = test::scratchDir();
   EXPECT_NE(test::inputErrorOf([&] { loadMesh((dir / "nope.obj").string()); }).find("not found"),

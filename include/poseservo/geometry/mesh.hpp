@@ -55,7 +55,8 @@ struct MeshLoadOptions {
 };
 void readConfig(ConfigMap& map, MeshLoadOptions& options);
 
-/// Loads every triangle of a mesh file into one mesh (node transforms applied). Throws InputError
+/// Loads every triangle of a mesh file into one mesh (node transforms applied; Collada keeps its
+/// axes and converts its declared unit to metres, so load it with unit m). Throws InputError
 /// naming the file when it is missing, unreadable, has no triangles or non-finite vertices. A
 /// missing texture file is a warning: the mesh falls back to its flat diffuse colour. Sub-meshes
 /// with different colours and no texture get vertex colours; only the first texture is kept.
