@@ -6,3 +6,7 @@ install(TARGETS poseservo_pipeline_demo RUNTIME DESTINATION ${CMAKE_INSTALL_BIND
 add_executable(poseservo-synth synth.cpp)
 target_link_libraries(poseservo-synth PRIVATE poseservo::poseservo poseservo_warnings)
 install(TARGETS poseservo-synth RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+add_executable(poseservo-eval eval.cpp)
+target_link_libraries(poseservo-eval PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
+install(TARGETS poseservo-eval RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

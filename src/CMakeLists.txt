@@ -16,6 +16,8 @@ add_library(poseservo
   render/renderer.cpp
   render/sensor.cpp
   dataset/bop.cpp
+  eval/bop_evaluation.cpp
+  eval/pose_error.cpp
   robot/algorithms.cpp
   sim/synthetic_sequence.cpp
   robot/model.cpp

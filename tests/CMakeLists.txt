@@ -43,6 +43,8 @@ poseservo_add_test(test_renderer SOURCES render/test_renderer.cpp LABELS render)
 poseservo_add_test(test_sensor SOURCES render/test_sensor.cpp LABELS render)
 poseservo_add_test(test_bop SOURCES dataset/test_bop.cpp LABELS dataset)
 poseservo_add_test(test_synthetic_sequence SOURCES sim/test_synthetic_sequence.cpp LABELS sim)
+poseservo_add_test(test_pose_error SOURCES eval/test_pose_error.cpp LABELS eval)
+poseservo_add_test(test_bop_evaluation SOURCES eval/test_bop_evaluation.cpp LABELS eval)
 
 # The camera test checks projection against OpenCV's cv::projectPoints when OpenCV is there.
 poseservo_find_opencv(OPTIONAL calib3d)

@@ -12,3 +12,6 @@ target_link_libraries(bench_control PRIVATE poseservo::poseservo benchmark::benc
 add_executable(bench_render bench_render.cpp)
 target_link_libraries(bench_render PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
 target_compile_definitions(bench_render PRIVATE POSESERVO_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+add_executable(bench_eval bench_eval.cpp)
+target_link_libraries(bench_eval PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)

@@ -1,0 +1,77 @@
+#pragma once
+/// The BOP-19 evaluation protocol: errors of every estimate against every ground-truth instance
+/// of its object in its image, greedy matching in decreasing score per threshold, recall pooled
+/// over the targets of test_targets_bop19.json, AR_VSD, AR_MSSD, AR_MSPD and AR, overall, per
+/// object and per scene (bop_toolkit's eval_bop19_pose.py; facts in ../shared/reference).
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "poseservo/dataset/bop.hpp"
+
+namespace poseservo::eval {
+
+/// Protocol parameters; the defaults are BOP-19's. Lengths in metres.
+struct Bop19Config {
+  std::string split = "test";
+  double vsd_delta = 0.015;                   ///< m (YCB-V, T-LESS... use 15 mm)
+  std::vector<double> vsd_taus{};             ///< fractions of the diameter; empty: 0.05, 0.10, ..., 0.50
+  std::vector<double> vsd_thresholds{};       ///< VSD error thresholds; empty: 0.05, ..., 0.50
+  std::vector<double> mssd_thresholds{};      ///< fractions of the diameter; empty: 0.05, ..., 0.50
+  std::vector<double> mspd_thresholds{};      ///< pixels at 640 px image width; empty: 5, 10, ..., 50
+  double max_symmetry_step = 0.01;            ///< rad, discretisation of continuous symmetries
+  double min_visib_fract = 0.1;               ///< ground truth below counts as no target
+  bool vsd = true, mssd = true, mspd = true;  ///< which errors to compute
+  int threads = 2;                            ///< images are scored in parallel
+};
+
+/// Recall at each threshold of one error type (VSD: averaged over its taus).
+struct RecallCurve {
+  std::vector<double> thresholds;
+  std::vector<double> recall;
+};
+
+/// Scores of a set of targets.
+struct ArScores {
+  double ar = 0.0, ar_vsd = 0.0, ar_mssd = 0.0, ar_mspd = 0.0;
+  int targets = 0;
+  RecallCurve vsd, mssd, mspd;
+};
+
+struct Bop19Scores {
+  ArScores overall;
+  std::map<int, ArScores> per_object;  ///< by obj_id
+  std::map<int, ArScores> per_scene;   ///< by scene_id
+  int estimates_used = 0;              ///< after keeping the top inst_count per (image, object)
+  int estimates_ignored = 0;           ///< for images or objects that are not targets
+  double seconds = 0.0;
+};
+
+/// One estimate's errors against each ground-truth instance of its object in its image, for
+/// each (tau, threshold) combination flattened as errors[gt][k] (the caller's convention).
+struct EstimateErrors {
+  double score = 0.0;
+  std::vector<std::vector<double>> errors;  ///< [gt instance][parameter set]
+};
+
+/// Greedy BOP matching for one (image, object) and one parameter set `k` with threshold `th`:
+/// estimates in decreasing score, each to the still unmatched ground truth with the lowest error
+/// strictly below th. Returns the number of matches to ground truths flagged valid.
+int matchGreedy(const std::vector<EstimateErrors>& estimates, const std::vector<bool>& gt_valid,
+                std::size_t k, double threshold);
+
+/// Progress: (images scored, images in all); called from worker threads.
+using EvalProgress = std::function<void(int, int)>;
+
+/// Scores `results` on the dataset at `root` (models/, test_targets_bop19.json, <split>/<scene>/).
+/// Throws InputError for missing or malformed dataset files, results naming unknown scenes,
+/// images or objects, non-orthonormal rotations, or different times within one image.
+Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result>& results,
+                          const Bop19Config& config = {}, const EvalProgress& progress = {});
+
+/// Area under the accuracy-threshold curve of ADD(-S) errors up to `max_error` (0.1 m usually),
+/// normalised to [0, 1]: mean of max(0, 1 - e / max_error).
+double areaUnderCurve(const std::vector<double>& errors, double max_error = 0.1);
+
+}  // namespace poseservo::eval

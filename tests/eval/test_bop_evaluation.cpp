@@ -1,0 +1,159 @@
+// The BOP-19 protocol end to end on a synthetic dataset: ground truth scores 1, a known offset
+// passes exactly the thresholds above it, the matching rules (top inst_count, duplicates, score
+// order), targets below the visibility threshold, and the promised input errors.
+#include <cmath>
+
+#include "poseservo/dataset/bop.hpp"
+#include "poseservo/eval/bop_evaluation.hpp"
+#include "poseservo/sim/synthetic_sequence.hpp"
+#include "support/data_fixtures.hpp"
+#include "support/expect_error.hpp"
+
+namespace poseservo::eval {
+namespace {
+
+namespace fs = std::filesystem;
+
+// One small dataset shared by the tests of this file (4 frames, 2 objects, 160 x 120).
+const std::string& dataset() {
+  static const std::string root = [] {
+    const fs::path dir = fs::path(::testing::TempDir()) / "poseservo_eval_dataset";
+    fs::remove_all(dir);
+    SyntheticSequenceConfig c;
+    c.objects = {"textured_box", "labelled_can"};
+    c.frames = 4;
+    c.camera.width = 160, c.camera.height = 120, c.camera.fx = c.camera.fy = 150, c.camera.cx = 79.5;
+    c.camera.cy = 59.5;
+    c.scene_id = 3;
+    c.seed = 11;
+    writeSyntheticSequence(dir.string(), c);
+    return dir.string();
+  }();
+  return root;
+}
+
+std::vector<bop::Result> groundTruthResults(double time = 0.25) {
+  const auto gt = bop::readSceneGt(bop::scenePaths(dataset(), "test", 3).sceneGt());
+  std::vector<bop::Result> results;
+  for (const auto& [im, entries] : gt)
+    for (const auto& e : entries) results.push_back({3, im, e.obj_id, 1.0, e.R_m2c, e.t_m2c, time});
+  return results;
+}
+
+TEST(Bop19, GroundTruthScoresOne) {
+  const Bop19Scores s = evaluateBop19(dataset(), groundTruthResults());
+  EXPECT_EQ(s.overall.targets, 8);
+  EXPECT_DOUBLE_EQ(s.overall.ar_vsd, 1.0);
+  EXPECT_DOUBLE_EQ(s.overall.ar_mssd, 1.0);
+  EXPECT_DOUBLE_EQ(s.overall.ar_mspd, 1.0);
+  EXPECT_DOUBLE_EQ(s.overall.ar, 1.0);
+  ASSERT_EQ(s.per_object.size(), 2u);
+  EXPECT_DOUBLE_EQ(s.per_object.at(2).ar, 1.0);
+  EXPECT_EQ(s.per_scene.at(3).targets, 8);
+  EXPECT_EQ(s.estimates_used, 8);
+}
+
+TEST(Bop19, KnownOffsetPassesTheThresholdsAboveIt) {
+  // Move every estimate by 12 % of its object's diameter along the camera's x axis: MSSD = 0.12,
+  // so exactly the thresholds 0.15 ... 0.50 (8 of 10) accept it.
+  const auto info = bop::readModelsInfo((fs::path(dataset()) / "models" / "models_info.json").string());
+  auto results = groundTruthResults();
+  for (auto& r : results) r.t.x() += 0.12 * info.at(r.obj_id).diameter;
+  Bop19Config config;
+  config.vsd = false;
+  const Bop19Scores s = evaluateBop19(dataset(), results, config);
+  EXPECT_DOUBLE_EQ(s.overall.ar_mssd, 0.8);
+  for (std::size_t t = 0; t < 10; ++t) EXPECT_EQ(s.overall.mssd.recall[t], t >= 2 ? 1.0 : 0.0) << t;
+  EXPECT_DOUBLE_EQ(s.overall.ar, 0.5 * (s.overall.ar_mssd + s.overall.ar_mspd));
+}
+
+TEST(Bop19, MatchingKeepsTheTopScoredEstimates) {
+  Bop19Config config;
+  config.vsd = false;
+  config.mspd = false;
+  auto results = groundTruthResults();
+  // A duplicate of a correct estimate changes nothing (only the top inst_count = 1 is kept).
+  auto duplicated = results;
+  duplicated.push_back(results[0]);
+  EXPECT_DOUBLE_EQ(evaluateBop19(dataset(), duplicated, config).overall.ar_mssd, 1.0);
+  // A wrong estimate with a lower score is dropped; with a higher score it displaces the right one.
+  auto wrong = results[0];
+  wrong.t.z() += 500.0;  // half a metre off
+  auto low = results;
+  wrong.score = 0.5;
+  low.push_back(wrong);
+  EXPECT_DOUBLE_EQ(evaluateBop19(dataset(), low, config).overall.ar_mssd, 1.0);
+  auto high = results;
+  wrong.score = 2.0;
+  high.push_back(wrong);
+  const Bop19Scores s = evaluateBop19(dataset(), high, config);
+  EXPECT_DOUBLE_EQ(s.overall.ar_mssd, 7.0 / 8.0);
+  EXPECT_EQ(s.estimates_used, 8);
+  // The greedy rule itself: two estimates, two ground truths; the higher score picks first.
+  std::vector<EstimateErrors> ests{{0.9, {{0.1}, {0.3}}}, {0.8, {{0.2}, {0.9}}}};
+  EXPECT_EQ(matchGreedy(ests, {true, true}, 0, 0.25), 1);  // est 0 takes gt 0; est 1 has nothing below 0.25
+  EXPECT_EQ(matchGreedy(ests, {true, true}, 0, 0.35), 1);  // est 0 takes gt 0, est 1 would need gt 1 (0.9)
+  EXPECT_EQ(matchGreedy(ests, {true, true}, 0, 1.0), 2);
+  EXPECT_EQ(matchGreedy(ests, {false, true}, 0, 1.0), 1);  // a match to an invalid gt does not count
+  EXPECT_EQ(matchGreedy(ests, {true, true}, 0, 0.1), 0);   // strictly below
+}
+
+TEST(Bop19, MissingEstimatesCountAsMisses) {
+  auto results = groundTruthResults();
+  results.resize(results.size() / 2);
+  const Bop19Scores s = evaluateBop19(dataset(), results);
+  EXPECT_DOUBLE_EQ(s.overall.ar, 0.5);
+}
+
+TEST(Bop19, InvisibleObjectsAreNoTargets) {
+  // Ground truth below the visibility threshold gives no target; estimates there are left out.
+  const fs::path dir = test::scratchDir();
+  SyntheticSequenceConfig c;
+  c.objects = {"labelled_can"};
+  c.motion = "leave";
+  c.frames = 60;
+  c.fps = 10.0;  // 6 s: the can leaves and comes back
+  c.camera.width = 80, c.camera.height = 60, c.camera.fx = c.camera.fy = 75, c.camera.cx = 39.5,
+  c.camera.cy = 29.5;
+  writeSyntheticSequence(dir.string(), c);
+  const auto gt = bop::readSceneGt(bop::scenePaths(dir.string(), "test", 1).sceneGt());
+  const auto info = bop::readSceneGtInfo(bop::scenePaths(dir.string(), "test", 1).sceneGtInfo());
+  std::vector<bop::Result> results;
+  int visible = 0;
+  for (const auto& [im, entries] : gt) {
+    results.push_back({1, im, 1, 1.0, entries[0].R_m2c, entries[0].t_m2c, -1.0});
+    visible += info.at(im)[0].visib_fract >= 0.1;
+  }
+  ASSERT_GT(visible, 5);
+  ASSERT_LT(visible, 55);
+  Bop19Config config;
+  config.vsd = false;
+  const Bop19Scores s = evaluateBop19(dir.string(), results, config);
+  EXPECT_EQ(s.overall.targets, visible);
+  EXPECT_EQ(s.estimates_ignored, 60 - visible);
+  EXPECT_DOUBLE_EQ(s.overall.ar_mssd, 1.0);
+}
+
+TEST(Bop19, BadResultsAreRejected) {
+  auto results = groundTruthResults();
+  auto unknown = results;
+  unknown[0].obj_id = 42;
+  EXPECT_NE(test::inputErrorOf([&] { evaluateBop19(dataset(), unknown); }).find("unknown object"),
+            std::string::npos);
+  auto skewed = results;
+  skewed[1].R(0, 0) += 0.01;
+  EXPECT_NE(test::inputErrorOf([&] { evaluateBop19(dataset(), skewed); }).find("not a rotation"),
+            std::string::npos);
+  auto times = results;
+  times[1].time = 9.0;  // same image as results[0]
+  ASSERT_EQ(times[1].im_id, times[0].im_id);
+  EXPECT_NE(test::inputErrorOf([&] { evaluateBop19(dataset(), times); }).find("differs"), std::string::npos);
+  auto scene = results;
+  scene[0].scene_id = 99;
+  EXPECT_NE(test::inputErrorOf([&] { evaluateBop19(dataset(), scene); }).find("unknown scene"),
+            std::string::npos);
+  EXPECT_THROW(evaluateBop19((test::scratchDir() / "nothing").string(), results), InputError);
+}
+
+}  // namespace
+}  // namespace poseservo::eval
