@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <mutex>
 #include <numeric>
 #include <set>
@@ -64,6 +65,7 @@ std::vector<double> steps(double first, double step, int count) {
 struct Counts {
   std::vector<long> vsd, mssd, mspd;
   long targets = 0;
+  std::vector<double> add, adds, add_s;  // per target instance (m; infinity without an estimate)
   void resize(std::size_t n_vsd, std::size_t n_th_mssd, std::size_t n_th_mspd) {
     vsd.assign(n_vsd, 0), mssd.assign(n_th_mssd, 0), mspd.assign(n_th_mspd, 0);
   }
@@ -72,6 +74,9 @@ struct Counts {
     for (std::size_t i = 0; i < mssd.size(); ++i) mssd[i] += o.mssd[i];
     for (std::size_t i = 0; i < mspd.size(); ++i) mspd[i] += o.mspd[i];
     targets += o.targets;
+    add.insert(add.end(), o.add.begin(), o.add.end());
+    adds.insert(adds.end(), o.adds.begin(), o.adds.end());
+    add_s.insert(add_s.end(), o.add_s.begin(), o.add_s.end());
     return *this;
   }
 };
@@ -81,7 +86,9 @@ struct Model {
   Eigen::Matrix3Xd points;
   double diameter = 0.0;  // m
   std::vector<SE3d> symmetries;
-  int instance = -1;  // in the VSD render scene
+  bool symmetric = false;
+  std::shared_ptr<NearestNeighbors> index;  // for ADD-S
+  int instance = -1;                        // in the VSD render scene
 };
 
 struct Scene {
@@ -123,6 +130,11 @@ ArScores toScores(const Counts& c, const std::vector<double>& taus, const std::v
   if (config.mssd) s.mssd = curve(c.mssd, th_mssd, 1), s.ar_mssd = mean(s.mssd), sum += s.ar_mssd, ++used;
   if (config.mspd) s.mspd = curve(c.mspd, th_mspd, 1), s.ar_mspd = mean(s.mspd), sum += s.ar_mspd, ++used;
   s.ar = used ? sum / used : 0.0;
+  if (config.add) {
+    s.auc_add = areaUnderCurve(c.add, config.add_max_error);
+    s.auc_adds = areaUnderCurve(c.adds, config.add_max_error);
+    s.auc_add_s = areaUnderCurve(c.add_s, config.add_max_error);
+  }
   return s;
 }
 
@@ -165,6 +177,8 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
     m.points = m.mesh->vertices.cast<double>();
     m.diameter = info->second.diameter / 1000.0;
     m.symmetries = bop::symmetryTransformations(info->second, config.max_symmetry_step);
+    m.symmetric = m.symmetries.size() > 1;
+    if (config.add) m.index = std::make_shared<NearestNeighbors>(m.points);
     if (config.vsd) m.instance = render_scene.addInstance(render_scene.addMesh(m.mesh), SE3d());
     models[t.obj_id] = std::move(m);
   }
@@ -192,6 +206,7 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
   // Results: checked, grouped by (scene, image, object).
   std::map<std::tuple<int, int, int>, std::vector<const bop::Result*>> grouped;
   std::map<std::pair<int, int>, double> image_time;
+  std::map<int, std::set<int>> scene_images;  // image ids of scenes holding non-target estimates
   Bop19Scores scores;
   for (std::size_t i = 0; i < results.size(); ++i) {
     const bop::Result& r = results[i];
@@ -211,8 +226,16 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
     if (image == target_images.end() || !image->second.count(r.obj_id)) {
       // Not a target: check that the ids exist at all, then leave it out as the protocol does.
       std::error_code ec;
-      if (!fs::exists(bop::scenePaths(root, config.split, r.scene_id).dir, ec))
-        fail("results", -1, where, "unknown scene id");
+      const bop::ScenePaths paths = bop::scenePaths(root, config.split, r.scene_id);
+      if (!fs::exists(paths.dir, ec)) fail("results", -1, where, "unknown scene id");
+      auto known = scene_images.find(r.scene_id);
+      if (known == scene_images.end()) {
+        std::set<int> ids;
+        for (const auto& [im, entries] : bop::readSceneGt(paths.sceneGt())) ids.insert(im);
+        known = scene_images.emplace(r.scene_id, std::move(ids)).first;
+      }
+      if (!known->second.count(r.im_id))
+        fail("results", -1, where, "unknown image id (not in " + paths.sceneGt() + ")");
       ++scores.estimates_ignored;
       continue;
     }
@@ -233,6 +256,9 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
   std::mutex error_mutex;
   const Renderer renderer;
   auto work = [&]() {
+    // Render buffers reused across images: megabyte images allocated afresh cost page faults.
+    cv::Mat depth_est;
+    std::vector<cv::Mat> depth_gt;
     try {
       for (std::size_t i = next++; i < images.size(); i = next++) {
         const auto [scene_id, im_id] = images[i].first;
@@ -272,20 +298,22 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
           if (int(ests.size()) > inst_count) ests.resize(std::size_t(inst_count));
           out.used += int(ests.size());
           std::vector<EstimateErrors> e_vsd(ests.size()), e_mssd(ests.size()), e_mspd(ests.size());
-          std::vector<cv::Mat> depth_gt(gt_ids.size());
+          if (depth_gt.size() < gt_ids.size()) depth_gt.resize(gt_ids.size());
+          std::vector<bool> gt_rendered(gt_ids.size(), false);
           for (std::size_t e = 0; e < ests.size(); ++e) {
             const SE3d X_est = ests[e]->X_CO();
             e_vsd[e].score = e_mssd[e].score = e_mspd[e].score = ests[e]->score;
-            cv::Mat depth_est;
             if (config.vsd)
               renderer.renderInstance(render_scene, model.instance, camera, X_est.inverse(), depth_est,
                                       nullptr);
             for (std::size_t g = 0; g < gt_ids.size(); ++g) {
               const SE3d X_gt = gt->second[gt_ids[g]].X_CO();
               if (config.vsd) {
-                if (depth_gt[g].empty())
+                if (!gt_rendered[g]) {
+                  gt_rendered[g] = true;
                   renderer.renderInstance(render_scene, model.instance, camera, X_gt.inverse(), depth_gt[g],
                                           nullptr);
+                }
                 std::vector<double> taus_m;
                 for (double tau : taus) taus_m.push_back(tau * model.diameter);
                 const std::vector<double> errs =
@@ -307,6 +335,29 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
             counts.mssd[t] = matchGreedy(e_mssd, gt_valid, 0, config.mssd_thresholds[t]);
           for (std::size_t t = 0; config.mspd && t < config.mspd_thresholds.size(); ++t)
             counts.mspd[t] = matchGreedy(e_mspd, gt_valid, 0, config.mspd_thresholds[t]);
+          if (config.add) {
+            // Each valid ground truth takes the error of its best (lowest-ADD) remaining estimate,
+            // estimates in score order; a target without one counts as a miss (infinite error).
+            std::vector<bool> used_est(ests.size(), false);
+            for (std::size_t g = 0; g < gt_ids.size(); ++g) {
+              if (!gt_valid[g]) continue;
+              const SE3d X_gt = gt->second[gt_ids[g]].X_CO();
+              double best_add = std::numeric_limits<double>::infinity(), best_adds = best_add;
+              int best = -1;
+              for (std::size_t e = 0; e < ests.size(); ++e) {
+                if (used_est[e]) continue;
+                const double a = add(ests[e]->X_CO(), X_gt, model.points);
+                if (a < best_add) best_add = a, best = int(e);
+              }
+              if (best >= 0) {
+                used_est[std::size_t(best)] = true;
+                best_adds = adds(ests[std::size_t(best)]->X_CO(), X_gt, model.points, *model.index);
+              }
+              counts.add.push_back(best_add);
+              counts.adds.push_back(best_adds);
+              counts.add_s.push_back(model.symmetric ? best_adds : best_add);
+            }
+          }
           out.per_object[obj_id] = counts;
         }
         const int finished = ++done;

@@ -47,6 +47,8 @@ TEST(Bop19, GroundTruthScoresOne) {
   EXPECT_DOUBLE_EQ(s.overall.ar_mssd, 1.0);
   EXPECT_DOUBLE_EQ(s.overall.ar_mspd, 1.0);
   EXPECT_DOUBLE_EQ(s.overall.ar, 1.0);
+  EXPECT_NEAR(s.overall.auc_add, 1.0, 1e-9);
+  EXPECT_NEAR(s.overall.auc_add_s, 1.0, 1e-9);
   ASSERT_EQ(s.per_object.size(), 2u);
   EXPECT_DOUBLE_EQ(s.per_object.at(2).ar, 1.0);
   EXPECT_EQ(s.per_scene.at(3).targets, 8);
@@ -65,6 +67,12 @@ TEST(Bop19, KnownOffsetPassesTheThresholdsAboveIt) {
   EXPECT_DOUBLE_EQ(s.overall.ar_mssd, 0.8);
   for (std::size_t t = 0; t < 10; ++t) EXPECT_EQ(s.overall.mssd.recall[t], t >= 2 ? 1.0 : 0.0) << t;
   EXPECT_DOUBLE_EQ(s.overall.ar, 0.5 * (s.overall.ar_mssd + s.overall.ar_mspd));
+  // ADD of a pure translation is its length: AUC = 1 - 0.12 d / 10 cm per object.
+  for (int obj : {1, 2}) {
+    const double offset = 0.12 * info.at(obj).diameter / 1000.0;
+    EXPECT_NEAR(s.per_object.at(obj).auc_add, 1.0 - offset / 0.1, 1e-6) << obj;
+    EXPECT_LE(s.per_object.at(obj).auc_add, s.per_object.at(obj).auc_adds + 1e-12);  // ADD-S <= ADD
+  }
 }
 
 TEST(Bop19, MatchingKeepsTheTopScoredEstimates) {
@@ -148,6 +156,10 @@ TEST(Bop19, BadResultsAreRejected) {
   times[1].time = 9.0;  // same image as results[0]
   ASSERT_EQ(times[1].im_id, times[0].im_id);
   EXPECT_NE(test::inputErrorOf([&] { evaluateBop19(dataset(), times); }).find("differs"), std::string::npos);
+  auto image = results;
+  image[0].im_id = 77;
+  EXPECT_NE(test::inputErrorOf([&] { evaluateBop19(dataset(), image); }).find("unknown image"),
+            std::string::npos);
   auto scene = results;
   scene[0].scene_id = 99;
   EXPECT_NE(test::inputErrorOf([&] { evaluateBop19(dataset(), scene); }).find("unknown scene"),

@@ -23,6 +23,8 @@ struct Bop19Config {
   double max_symmetry_step = 0.01;            ///< rad, discretisation of continuous symmetries
   double min_visib_fract = 0.1;               ///< ground truth below counts as no target
   bool vsd = true, mssd = true, mspd = true;  ///< which errors to compute
+  bool add = true;                            ///< ADD / ADD-S areas under the curve
+  double add_max_error = 0.1;                 ///< m, end of the ADD(-S) accuracy curve
   int threads = 2;                            ///< images are scored in parallel
 };
 
@@ -37,6 +39,9 @@ struct ArScores {
   double ar = 0.0, ar_vsd = 0.0, ar_mssd = 0.0, ar_mspd = 0.0;
   int targets = 0;
   RecallCurve vsd, mssd, mspd;
+  /// Tracking metrics: area under the ADD, ADD-S and ADD(-S) (ADD-S for objects with symmetries)
+  /// accuracy curves up to 10 cm, over the targets' best-scored estimates (a missing one scores 0).
+  double auc_add = 0.0, auc_adds = 0.0, auc_add_s = 0.0;
 };
 
 struct Bop19Scores {
@@ -67,6 +72,7 @@ using EvalProgress = std::function<void(int, int)>;
 /// Scores `results` on the dataset at `root` (models/, test_targets_bop19.json, <split>/<scene>/).
 /// Throws InputError for missing or malformed dataset files, results naming unknown scenes,
 /// images or objects, non-orthonormal rotations, or different times within one image.
+/// Estimates for existing images and objects that are not targets are counted and left out.
 Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result>& results,
                           const Bop19Config& config = {}, const EvalProgress& progress = {});
 
