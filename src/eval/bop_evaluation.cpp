@@ -34,13 +34,13 @@ int matchGreedy(const std::vector<EstimateErrors>& estimates, const std::vector<
     int best = -1;
     double best_error = threshold;  // strictly below the threshold
     for (std::size_t g = 0; g < gt_valid.size(); ++g) {
-      if (taken[g]) continue;
+      if (taken[g] || !gt_valid[g]) continue;  // as the toolkit: only valid, unmatched ground truths
       const double error = estimates[e].errors[g][k];
       if (error < best_error) best_error = error, best = int(g);
     }
     if (best < 0) continue;
     taken[std::size_t(best)] = true;
-    matched_valid += gt_valid[std::size_t(best)] ? 1 : 0;
+    ++matched_valid;
   }
   return matched_valid;
 }

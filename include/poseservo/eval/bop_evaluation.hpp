@@ -61,8 +61,9 @@ struct EstimateErrors {
 };
 
 /// Greedy BOP matching for one (image, object) and one parameter set `k` with threshold `th`:
-/// estimates in decreasing score, each to the still unmatched ground truth with the lowest error
-/// strictly below th. Returns the number of matches to ground truths flagged valid.
+/// estimates in decreasing score, each to the still unmatched valid ground truth (a target
+/// visible enough) with the lowest error strictly below th; invalid ones are never candidates, as
+/// in bop_toolkit's pose_matching. Returns the number of matches.
 int matchGreedy(const std::vector<EstimateErrors>& estimates, const std::vector<bool>& gt_valid,
                 std::size_t k, double threshold);
 
