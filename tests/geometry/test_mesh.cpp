@@ -1,6 +1,7 @@
 // Meshes: procedural shapes against closed forms, PLY round trip, assimp loading of OBJ/STL with
 // missing textures and broken files, built-in objects, and the YCB models when present.
 #include <cmath>
+#include <cstring>
 
 #include <fstream>
 #include <numbers>
@@ -195,6 +196,45 @@ TEST(MeshIo, ColladaKeepsItsAxesAndAppliesItsUnit) {
   EXPECT_TRUE(box.max.isApprox(Eigen::Vector3f(0.1f, 0.2f, 0.f), 1e-6f)) << box.max.transpose();
   EXPECT_NEAR(box.min.norm(), 0.f, 1e-7f);
   EXPECT_NEAR(mesh.normals.col(0).z(), 1.f, 1e-6f);
+}
+
+// A binary glTF (GLB) of one triangle written byte by byte: header, JSON chunk, BIN chunk.
+void writeGlbTriangle(const std::filesystem::path& path) {
+  const std::string json =
+      R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],)"
+      R"("meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1}]}],"buffers":[{"byteLength":44}],)"
+      R"("bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":6}],)"
+      R"("accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,2,0]},)"
+      R"({"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}]})";
+  std::string json_chunk = json;
+  while (json_chunk.size() % 4) json_chunk += ' ';
+  std::string bin(44, '\0');
+  const float positions[9] = {0, 0, 0, 1, 0, 0, 0, 2, 0};
+  const std::uint16_t indices[3] = {0, 1, 2};
+  std::memcpy(bin.data(), positions, sizeof positions);
+  std::memcpy(bin.data() + 36, indices, sizeof indices);
+  std::string out;
+  auto u32 = [&out](std::uint32_t v) { out.append(reinterpret_cast<const char*>(&v), 4); };
+  out += "glTF";
+  u32(2);
+  u32(std::uint32_t(12 + 8 + json_chunk.size() + 8 + bin.size()));
+  u32(std::uint32_t(json_chunk.size()));
+  out += "JSON";
+  out += json_chunk;
+  u32(std::uint32_t(bin.size()));
+  out += std::string("BIN\0", 4);
+  out += bin;
+  std::ofstream(path, std::ios::binary) << out;
+}
+
+TEST(MeshIo, GlbTriangle) {
+  const auto dir = test::scratchDir();
+  writeGlbTriangle(dir / "tri.glb");
+  const TriangleMesh mesh = loadMesh((dir / "tri.glb").string());
+  EXPECT_EQ(mesh.triangleCount(), 1);
+  EXPECT_NEAR(meshArea(mesh), 1.0, 1e-7);
+  EXPECT_TRUE(meshBounds(mesh).max.isApprox(Eigen::Vector3f(1.f, 2.f, 0.f)));
+  EXPECT_NEAR(std::abs(mesh.normals.col(0).z()), 1.f, 1e-6f);
 }
 
 TEST(MeshIo, BrokenFilesNameTheFile) {
