@@ -490,7 +490,8 @@ struct Surface {
 Eigen::Vector3f sampleFiltered(const std::vector<cv::Mat>& mips, float u, float v, float density,
                                float pixel_area) {
   const float texels_per_pixel = density * pixel_area;
-  int level = texels_per_pixel > 1.f ? int(0.5f * std::log2(texels_per_pixel)) : 0;
+  // floor(log2(x) / 2) = floor(ilogb(x) / 2): the exponent bits, no logarithm.
+  int level = texels_per_pixel > 1.f ? std::ilogb(texels_per_pixel) / 2 : 0;
   level = std::min(level, int(mips.size()) - 1);
   return sampleTexture(mips[std::size_t(level)], u, v);
 }
