@@ -497,8 +497,9 @@ Eigen::Vector3f sampleFiltered(const std::vector<cv::Mat>& mips, float u, float 
 }
 
 // `footprint`: area of the pixel's cone at unit depth, head-on (1 / (fx fy)).
+// `albedo`: false when only the normal is wanted (no texture lookup).
 Surface surfaceAt(const RenderScene::Impl& s, const Hit& hit, const Vec3f& p_W, const Vec3f& dir_W,
-                  float footprint) {
+                  float footprint, bool albedo = true) {
   Surface out;
   // Pixel area on a surface of normal n: footprint t^2 |dir|^2 ... / cos; |dir| ~ 1 near the centre.
   auto pixelArea = [&](const Vec3f& n) {
@@ -509,7 +510,7 @@ Surface surfaceAt(const RenderScene::Impl& s, const Hit& hit, const Vec3f& p_W, 
     const BackgroundPlane& plane = *s.plane;
     out.normal_W = plane.normal_W.cast<float>();
     out.albedo = plane.material.diffuse;
-    if (!s.plane_mips.empty()) {
+    if (albedo && !s.plane_mips.empty()) {
       const Vec3d p = p_W.cast<double>();
       const float density = float(plane.material.texture.cols * plane.material.texture.rows) /
                             float(plane.tile_size * plane.tile_size);
@@ -535,7 +536,9 @@ Surface surfaceAt(const RenderScene::Impl& s, const Hit& hit, const Vec3f& p_W, 
       out.normal_W =
           (R_WO * (w0 * mesh.normals.col(i0) + hit.u * mesh.normals.col(i1) + hit.v * mesh.normals.col(i2)))
               .normalized();
-      if (!entry.mips.empty()) {
+      if (!albedo) {
+        // normals only
+      } else if (!entry.mips.empty()) {
         const Eigen::Vector2f uv =
             w0 * mesh.uvs.col(i0) + hit.u * mesh.uvs.col(i1) + hit.v * mesh.uvs.col(i2);
         out.albedo = sampleFiltered(entry.mips, uv.x(), uv.y(), entry.texel_density[hit.prim],
@@ -665,7 +668,10 @@ void rasterizeMesh(const TriangleMesh& mesh, bool cull_back_faces, const std::ve
       double wa = wa0 + dwa_dx * x0, wb = wb0 + dwb_dx * x0;
       for (int x = x0; x <= x1; ++x, wa += dwa_dx, wb += dwb_dx) {
         const double wc = 1.0 - wa - wb;
-        if (wa < 0.0 || wb < 0.0 || wc < 0.0) continue;  // the span's end pixels, checked exactly
+        // A pixel centre on a shared edge has w = 0 for both triangles; rounding could reject it
+        // from both (a crack), so edges are inclusive by a margin. Covering it twice is harmless.
+        constexpr double kEdge = -1e-9;
+        if (wa < kEdge || wb < kEdge || wc < kEdge) continue;
         const double inv_z = wa * a.z() + wb * b.z() + wc * c.z();
         Hit& hit = row[x];
         if (!(inv_z * double(hit.t) > 1.0)) continue;  // z = 1 / inv_z is not nearer (no division)
@@ -909,7 +915,7 @@ void Renderer::render(const RenderScene& scene, const PinholeCamera<double>& cam
       if (!normal_row && !color_row) continue;
       const Vec3f dir_W = R_WC * dirs[std::size_t(x)].cast<float>();
       const Vec3f p_W = origin + hit.t * dir_W;
-      const Surface surface = surfaceAt(s, hit, p_W, dir_W, footprint);
+      const Surface surface = surfaceAt(s, hit, p_W, dir_W, footprint, color_row != nullptr);
       if (normal_row) {
         const Vec3f n_C = R_CW * surface.normal_W;
         normal_row[x] = cv::Vec3f(n_C.x(), n_C.y(), n_C.z());

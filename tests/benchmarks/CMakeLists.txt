@@ -15,3 +15,6 @@ target_compile_definitions(bench_render PRIVATE POSESERVO_BENCH_SOURCE_DIR="${PR
 
 add_executable(bench_eval bench_eval.cpp)
 target_link_libraries(bench_eval PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
+
+add_executable(bench_perception bench_perception.cpp)
+target_link_libraries(bench_perception PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)

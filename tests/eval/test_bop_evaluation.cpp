@@ -3,6 +3,8 @@
 // order), targets below the visibility threshold, and the promised input errors.
 #include <cmath>
 
+#include <unistd.h>
+
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
 #include "poseservo/sim/synthetic_sequence.hpp"
@@ -14,10 +16,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// One small dataset shared by the tests of this file (4 frames, 2 objects, 160 x 120).
+// One small dataset shared by the tests of this process (4 frames, 2 objects, 160 x 120). ctest
+// runs each test in its own process, in parallel: the folder is per process.
 const std::string& dataset() {
   static const std::string root = [] {
-    const fs::path dir = fs::path(::testing::TempDir()) / "poseservo_eval_dataset";
+    const fs::path dir =
+        fs::path(::testing::TempDir()) / ("poseservo_eval_dataset_" + std::to_string(::getpid()));
     fs::remove_all(dir);
     SyntheticSequenceConfig c;
     c.objects = {"textured_box", "labelled_can"};

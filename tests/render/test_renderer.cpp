@@ -308,6 +308,30 @@ TEST(Renderer, DistortedCameraPutsPointsWhereTheModelProjectsThem) {
   EXPECT_LT((centroid - projected).norm(), 0.6);
 }
 
+TEST(Renderer, RasteriserIsWatertight) {
+  // A UV sphere seen along its axis with the pole on a pixel corner: its 45-degree edges pass
+  // exactly through pixel centres, where rounding must not open cracks between triangles.
+  RenderScene scene;
+  scene.addInstance(scene.addMesh(std::make_shared<TriangleMesh>(makeSphere(0.06f, 48, 96))), SE3d());
+  scene.commit();
+  const auto camera = PinholeCamera<double>::fromK(
+      (Eigen::Matrix3d() << 1200, 0, 99.5, 0, 1200, 99.5, 0, 0, 1).finished(), 200, 200);
+  // Above the north pole looking down, and below the south pole looking up.
+  for (const SE3d& X_WC : {SE3d(SO3d::rotX(M_PI), Vector3d(0, 0, 0.8)), SE3d(SO3d(), Vector3d(0, 0, -0.8))}) {
+    RenderImages images;
+    Renderer().render(scene, camera, X_WC, {}, images);
+    int holes = 0;
+    for (int y = 1; y < 199; ++y)
+      for (int x = 1; x < 199; ++x)
+        if (!images.instances.at<std::uint16_t>(y, x) && images.instances.at<std::uint16_t>(y - 1, x) &&
+            images.instances.at<std::uint16_t>(y + 1, x) && images.instances.at<std::uint16_t>(y, x - 1) &&
+            images.instances.at<std::uint16_t>(y, x + 1))
+          ++holes;
+    EXPECT_EQ(holes, 0) << X_WC.translation().transpose();
+    EXPECT_GT(cv::countNonZero(images.instances), 20000);
+  }
+}
+
 TEST(Renderer, BadCallsAreRejected) {
   RenderScene scene;
   EXPECT_THROW(scene.addInstance(3, SE3d()), InvalidArgument);

@@ -1,0 +1,138 @@
+// Sparse view models: the geodesic sphere, contour and surface points against the closed forms of
+// a box and a sphere, the closest-view lookup, and a cache that is rebuilt when stale or corrupt.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "poseservo/core/error.hpp"
+#include "poseservo/geometry/primitives.hpp"
+#include "poseservo/perception/view_model.hpp"
+#include "support/data_fixtures.hpp"
+
+namespace poseservo {
+namespace {
+
+TEST(GeodesicSphere, CountsAndUniformity) {
+  const int expected[] = {12, 42, 162, 642, 2562};
+  for (int n = 0; n <= 4; ++n) {
+    const auto v = geodesicSphere(n);
+    ASSERT_EQ(int(v.size()), expected[n]);
+    for (const auto& p : v) EXPECT_NEAR(p.norm(), 1.0, 1e-12);
+  }
+  // Every direction has a view within half the spacing (~3.9 degrees for 2,562 views).
+  const auto v = geodesicSphere(4);
+  for (int k = 0; k < 200; ++k) {
+    const Eigen::Vector3d d =
+        Eigen::Vector3d(std::sin(k * 1.7), std::cos(k * 0.9), std::sin(k * 0.37)).normalized();
+    double best = -1;
+    for (const auto& p : v) best = std::max(best, p.dot(d));
+    EXPECT_GT(best, std::cos(3.0 * M_PI / 180.0));
+  }
+}
+
+ViewModelConfig smallConfig() {
+  ViewModelConfig c;
+  c.sphere_subdivisions = 1;  // 42 views
+  c.contour_points = 60;
+  c.surface_points = 60;
+  c.image_size = 200;
+  return c;
+}
+
+TEST(ViewModel, BoxPointsLieOnTheBoxAndTheContour) {
+  const Eigen::Vector3f half(0.08f, 0.05f, 0.11f);
+  const ViewModel model = ViewModel::build(makeBox(2.f * half), smallConfig());
+  ASSERT_EQ(model.views().size(), 42u);
+  for (const auto& view : model.views()) {
+    ASSERT_GE(view.contour.size(), 50u);
+    ASSERT_GE(view.surface.size(), 50u);
+    for (const auto& p : view.contour) {
+      // On the surface: one coordinate at its half size, none beyond.
+      const Eigen::Vector3f q = p.p_O.cwiseAbs().cwiseQuotient(half);
+      EXPECT_LT(q.maxCoeff(), 1.0f + 2e-3f);
+      EXPECT_GT(q.maxCoeff(), 1.0f - 2e-3f);
+      // The contour normal is a unit vector perpendicular to the view direction, pointing away
+      // from the object's centre line.
+      EXPECT_NEAR(p.normal_O.norm(), 1.f, 1e-4f);
+      EXPECT_NEAR(p.normal_O.dot(view.direction_O), 0.f, 1e-4f);
+      const Eigen::Vector3f lateral = p.p_O - p.p_O.dot(view.direction_O) * view.direction_O;
+      EXPECT_GT(p.normal_O.dot(lateral), 0.f);
+      EXPECT_GT(p.foreground_distance, 0.f);
+      EXPECT_GT(p.background_distance, 0.f);
+    }
+    for (const auto& p : view.surface) {
+      const Eigen::Vector3f q = p.p_O.cwiseAbs().cwiseQuotient(half);
+      EXPECT_NEAR(q.maxCoeff(), 1.f, 2e-3f);
+      EXPECT_GT(p.normal_O.dot(view.direction_O), 0.f);           // visible from the view
+      EXPECT_NEAR(p.normal_O.cwiseAbs().maxCoeff(), 1.f, 1e-4f);  // a face normal
+    }
+  }
+}
+
+TEST(ViewModel, SphereContourIsTheGreatCircleSeenFromTheView) {
+  // Seen from distance d, a sphere's outline is the circle of tangency: |p| = r and p.v = r^2 / d.
+  const float r = 0.06f;
+  const ViewModelConfig c = smallConfig();
+  const ViewModel model = ViewModel::build(makeSphere(r, 48, 96), c);
+  for (const auto& view : model.views())
+    for (const auto& p : view.contour) {
+      EXPECT_NEAR(p.p_O.norm(), r, 2e-4f);
+      // Boundary pixels lie up to a pixel inside the limb, where the surface turns towards the view:
+      // at 90 px image radius that moves the point ~0.15 rad round the sphere (r sin 0.15 = 9 mm).
+      EXPECT_NEAR(p.p_O.dot(view.direction_O), r * r / float(c.sphere_radius), 0.012f);
+      const Eigen::Vector3f radial = (p.p_O - p.p_O.dot(view.direction_O) * view.direction_O).normalized();
+      EXPECT_GT(p.normal_O.dot(radial), 0.99f);
+      // Across the disc: the foreground run is about the apparent diameter.
+      EXPECT_NEAR(p.foreground_distance, 2 * r, 0.01f);
+    }
+}
+
+TEST(ViewModel, ClosestViewIsTheBestAligned) {
+  const ViewModel model = ViewModel::build(makeBox(Eigen::Vector3f::Constant(0.1f)), smallConfig());
+  for (int k = 0; k < 50; ++k) {
+    const Eigen::Vector3d d(std::cos(k * 0.7), std::sin(k * 1.3), std::cos(k * 0.29) - 0.2);
+    const std::size_t i = model.closestView(d);
+    for (const auto& v : model.views())
+      EXPECT_LE(v.direction_O.dot(d.normalized().cast<float>()),
+                model.views()[i].direction_O.dot(d.normalized().cast<float>()) + 1e-6f);
+  }
+  EXPECT_THROW(model.closestView(Eigen::Vector3d::Zero()), InvalidArgument);
+}
+
+TEST(ViewModel, CacheIsReusedOnlyWhenIntact) {
+  const auto dir = test::scratchDir();
+  const std::string path = (dir / "box.psvm").string();
+  const TriangleMesh box = makeBox(Eigen::Vector3f(0.1f, 0.06f, 0.04f));
+  std::string why;
+  const ViewModel built = ViewModel::loadOrBuild(box, smallConfig(), path, &why);
+  EXPECT_EQ(why, "no cache file");
+  const ViewModel loaded = ViewModel::loadOrBuild(box, smallConfig(), path, &why);
+  EXPECT_TRUE(why.empty()) << why;
+  ASSERT_EQ(loaded.views().size(), built.views().size());
+  for (std::size_t i = 0; i < built.views().size(); ++i) {
+    ASSERT_EQ(loaded.views()[i].contour.size(), built.views()[i].contour.size());
+    EXPECT_EQ(loaded.views()[i].contour.back().p_O, built.views()[i].contour.back().p_O);
+    EXPECT_EQ(loaded.views()[i].surface.front().normal_O, built.views()[i].surface.front().normal_O);
+  }
+  // Another config or mesh: stale.
+  ViewModelConfig other = smallConfig();
+  other.contour_points = 61;
+  ViewModel::loadOrBuild(box, other, path, &why);
+  EXPECT_NE(why.find("another mesh or configuration"), std::string::npos) << why;
+  // A flipped byte in the middle, or a truncated file: corrupt.
+  {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(200);
+    f.put('\x7f');
+  }
+  ViewModel::loadOrBuild(box, other, path, &why);
+  EXPECT_NE(why.find("checksum"), std::string::npos) << why;
+  std::filesystem::resize_file(path, 100);
+  ViewModel::loadOrBuild(box, other, path, &why);
+  EXPECT_FALSE(why.empty());
+  ViewModel::loadOrBuild(box, other, path, &why);
+  EXPECT_TRUE(why.empty()) << why;  // rebuilt and rewritten: now intact
+}
+
+}  // namespace
+}  // namespace poseservo
