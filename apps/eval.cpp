@@ -17,6 +17,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "command_line.hpp"
 #include "poseservo/core/error.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
@@ -24,14 +25,8 @@
 namespace {
 
 using namespace poseservo;
-
-std::vector<std::string> splitList(const std::string& text) {
-  std::vector<std::string> items;
-  std::stringstream in(text);
-  for (std::string item; std::getline(in, item, ',');)
-    if (!item.empty()) items.push_back(item);
-  return items;
-}
+using apps::parseNumber;
+using apps::splitList;
 
 nlohmann::json toJson(const eval::ArScores& s) {
   auto curve = [](const eval::RecallCurve& c) {
@@ -121,7 +116,7 @@ int main(int argc, char** argv) {
       } else if (a == "--split") {
         config.split = value();
       } else if (a == "--threads") {
-        config.threads = std::stoi(value());
+        config.threads = parseNumber<int>(a, value());
       } else if (a == "--json") {
         json_path = value();
       } else if (a == "--plot") {

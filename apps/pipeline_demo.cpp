@@ -160,8 +160,8 @@ int run(double seconds, const DemoConfig& config) {
               config.camera_rate_hz, config.control_rate_hz);
   std::printf("  frames: %d captured, %d solved, %zu dropped by the ring buffer\n", frames_made.load(),
               frames_solved.load(), frames.droppedCount());
-  std::printf("  pose error: median %.3f mm, %.3f deg (pixel noise %.2f px)\n",
-              median(translation_errors_mm), median(rotation_errors_deg), config.pixel_noise);
+  std::printf("  pose error: median %.3f mm, %.3f deg (pixel noise %.2f px)\n", median(translation_errors_mm),
+              median(rotation_errors_deg), config.pixel_noise);
   std::printf("  control loop: %d ticks, %d with a pose; pose age mean %.2f ms, max %.2f ms\n", ticks,
               ticks_with_pose, ticks_with_pose ? sum_age_ms / ticks_with_pose : 0.0, max_age_ms);
   const bool ok = frames_solved.load() > 0 && median(translation_errors_mm) < 5.0;

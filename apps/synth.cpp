@@ -17,6 +17,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "command_line.hpp"
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
 #include "poseservo/dataset/bop.hpp"
@@ -26,6 +27,8 @@
 namespace {
 
 using namespace poseservo;
+using apps::parseNumber;
+using apps::splitList;
 
 void usage(std::FILE* out) {
   std::fputs(
@@ -41,23 +44,6 @@ void usage(std::FILE* out) {
     std::fputs(" (data folder not found)", out);
   }
   std::fputs("\n", out);
-}
-
-std::vector<std::string> splitList(const std::string& text) {
-  std::vector<std::string> items;
-  std::stringstream in(text);
-  for (std::string item; std::getline(in, item, ',');)
-    if (!item.empty()) items.push_back(item);
-  return items;
-}
-
-template <class T>
-T parseNumber(const std::string& option, const std::string& text) {
-  std::istringstream in(text);
-  T value{};
-  if (!(in >> value) || !in.eof())
-    throw InvalidArgument("option " + option + ": expected a number, got '" + text + "'");
-  return value;
 }
 
 // Colour | depth (turbo colour map, black = no reading) | visible masks over a dimmed colour image.

@@ -1,0 +1,30 @@
+#pragma once
+// Small command-line helpers shared by the apps.
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "poseservo/core/error.hpp"
+
+namespace poseservo::apps {
+
+/// "a,b,,c" -> {"a", "b", "c"}.
+inline std::vector<std::string> splitList(const std::string& text) {
+  std::vector<std::string> items;
+  std::stringstream in(text);
+  for (std::string item; std::getline(in, item, ',');)
+    if (!item.empty()) items.push_back(item);
+  return items;
+}
+
+/// The whole of `text` as a number, or InvalidArgument naming the option.
+template <class T>
+T parseNumber(const std::string& option, const std::string& text) {
+  std::istringstream in(text);
+  T value{};
+  if (!(in >> value) || !in.eof())
+    throw InvalidArgument("option " + option + ": expected a number, got '" + text + "'");
+  return value;
+}
+
+}  // namespace poseservo::apps
