@@ -297,6 +297,8 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
           std::stable_sort(ests.begin(), ests.end(), [](auto* a, auto* b) { return a->score > b->score; });
           if (int(ests.size()) > inst_count) ests.resize(std::size_t(inst_count));
           out.used += int(ests.size());
+          std::vector<double> taus_m;  // the VSD taus of this object, in metres
+          for (double tau : taus) taus_m.push_back(tau * model.diameter);
           std::vector<EstimateErrors> e_vsd(ests.size()), e_mssd(ests.size()), e_mspd(ests.size());
           if (depth_gt.size() < gt_ids.size()) depth_gt.resize(gt_ids.size());
           std::vector<bool> gt_rendered(gt_ids.size(), false);
@@ -314,8 +316,6 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
                   renderer.renderInstance(render_scene, model.instance, camera, X_gt.inverse(), depth_gt[g],
                                           nullptr);
                 }
-                std::vector<double> taus_m;
-                for (double tau : taus) taus_m.push_back(tau * model.diameter);
                 const std::vector<double> errs =
                     vsd(depth_est, depth_gt[g], depth_test, K, config.vsd_delta, taus_m);
                 e_vsd[e].errors.push_back(errs);

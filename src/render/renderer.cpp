@@ -324,6 +324,19 @@ struct PixelSpans {
   std::vector<std::vector<std::pair<int, int>>> rows;
 };
 
+// The 8 corners of an instance's bounding box in the camera frame.
+std::array<Vec3d, 8> boxCornersInCamera(const RenderScene::Impl& s, std::size_t instance, const SE3d& X_CW) {
+  const auto& inst = s.instances[instance];
+  const Aabb& box = s.meshes[std::size_t(inst.mesh)].bounds;
+  const SE3d X_CO = X_CW * inst.X_WO;
+  std::array<Vec3d, 8> corners;
+  for (int corner = 0; corner < 8; ++corner)
+    corners[std::size_t(corner)] =
+        X_CO * Vec3d((corner & 1 ? box.max : box.min).x(), (corner & 2 ? box.max : box.min).y(),
+                     (corner & 4 ? box.max : box.min).z());
+  return corners;
+}
+
 PixelSpans objectSpans(const RenderScene::Impl& s, const PinholeCamera<double>& camera, const SE3d& X_CW,
                        bool cull, const std::vector<int>& only) {
   const int w = camera.width(), h = camera.height();
@@ -340,14 +353,10 @@ PixelSpans objectSpans(const RenderScene::Impl& s, const PinholeCamera<double>& 
     const auto& inst = s.instances[i];
     if (!only.empty() && std::find(only.begin(), only.end(), int(i)) == only.end()) continue;
     if (only.empty() && !inst.visible) continue;
-    const Aabb& box = s.meshes[std::size_t(inst.mesh)].bounds;
-    const SE3d X_CO = X_CW * inst.X_WO;
+    const std::array<Vec3d, 8> corners = boxCornersInCamera(s, i, X_CW);
     double u0 = 1e300, v0 = 1e300, u1 = -1e300, v1 = -1e300;
     bool behind = false;
-    for (int corner = 0; corner < 8; ++corner) {
-      const Vec3d p_O((corner & 1 ? box.max : box.min).x(), (corner & 2 ? box.max : box.min).y(),
-                      (corner & 4 ? box.max : box.min).z());
-      const Vec3d p_C = X_CO * p_O;
+    for (const Vec3d& p_C : corners) {
       if (p_C.z() < 1e-6) {
         behind = true;
         break;
@@ -358,12 +367,8 @@ PixelSpans objectSpans(const RenderScene::Impl& s, const PinholeCamera<double>& 
     }
     if (behind) {
       // The box reaches behind the camera: its projection is unbounded, unless it is all behind.
-      bool all_behind = true;
-      for (int corner = 0; corner < 8 && all_behind; ++corner) {
-        const Vec3d p_O((corner & 1 ? box.max : box.min).x(), (corner & 2 ? box.max : box.min).y(),
-                        (corner & 4 ? box.max : box.min).z());
-        all_behind = (X_CO * p_O).z() <= 0.0;
-      }
+      const bool all_behind =
+          std::all_of(corners.begin(), corners.end(), [](const Vec3d& p_C) { return p_C.z() <= 0.0; });
       if (all_behind) continue;
       full();
       return spans;
@@ -615,15 +620,8 @@ std::vector<int> instancesOf(const VisibilityJob& job) {
 }
 
 bool inFront(const RenderScene::Impl& s, int instance, const SE3d& X_CW, double near) {
-  const auto& inst = s.instances[std::size_t(instance)];
-  const Aabb& box = s.meshes[std::size_t(inst.mesh)].bounds;
-  const SE3d X_CO = X_CW * inst.X_WO;
-  for (int corner = 0; corner < 8; ++corner) {
-    const Vec3d p_O((corner & 1 ? box.max : box.min).x(), (corner & 2 ? box.max : box.min).y(),
-                    (corner & 4 ? box.max : box.min).z());
-    if ((X_CO * p_O).z() < near) return false;
-  }
-  return true;
+  const std::array<Vec3d, 8> corners = boxCornersInCamera(s, std::size_t(instance), X_CW);
+  return std::all_of(corners.begin(), corners.end(), [near](const Vec3d& p_C) { return p_C.z() >= near; });
 }
 
 // Rasterises one mesh instance into the rows [y0, y1) of the hit buffer (z-test against it).
@@ -712,13 +710,8 @@ void rasterizeSphere(const Vec3d& c_C, double radius, int instance, const Pinhol
 // Pixel rectangle [y0, y1) x [x0, x1) covered by an instance's projected bounding box.
 std::vector<std::pair<int, int>> projectedRect(const RenderScene::Impl& s, int instance,
                                                const PinholeCamera<double>& camera, const SE3d& X_CW) {
-  const auto& inst = s.instances[std::size_t(instance)];
-  const Aabb& box = s.meshes[std::size_t(inst.mesh)].bounds;
-  const SE3d X_CO = X_CW * inst.X_WO;
   double u0 = 1e300, v0 = 1e300, u1 = -1e300, v1 = -1e300;
-  for (int corner = 0; corner < 8; ++corner) {
-    const Vec3d p_C = X_CO * Vec3d((corner & 1 ? box.max : box.min).x(), (corner & 2 ? box.max : box.min).y(),
-                                   (corner & 4 ? box.max : box.min).z());
+  for (const Vec3d& p_C : boxCornersInCamera(s, std::size_t(instance), X_CW)) {
     const double u = camera.fx() * p_C.x() / p_C.z() + camera.cx(),
                  v = camera.fy() * p_C.y() / p_C.z() + camera.cy();
     u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);

@@ -365,12 +365,12 @@ SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticS
         job.X_CO.push_back(X_CW * scene.pose(id));
       }
       // Where each surface was when the shutter opened: the world is static, the occluder moves.
-      const SE3d X_C0C = motion.cameraPose(t - shutter).inverse() * job.X_WC;
+      const SE3d X_C0W = motion.cameraPose(t - shutter).inverse();  // camera when the shutter opened
+      const SE3d X_C0C = X_C0W * job.X_WC;
       job.X_C0C.assign(std::size_t(scene.instanceCount()) + 1, X_C0C);
       if (occluder >= 0)
-        job.X_C0C[std::size_t(occluder) + 1] = motion.cameraPose(t - shutter).inverse() *
-                                               motion.occluderPose(t - shutter) *
-                                               motion.occluderPose(t).inverse() * job.X_WC;
+        job.X_C0C[std::size_t(occluder) + 1] =
+            X_C0W * motion.occluderPose(t - shutter) * motion.occluderPose(t).inverse() * job.X_WC;
       while (queue.push(shared_job) == PushResult::full && !writer_failed.load(std::memory_order_acquire))
         std::this_thread::sleep_for(std::chrono::microseconds(200));
     }
