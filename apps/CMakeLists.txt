@@ -10,3 +10,7 @@ install(TARGETS poseservo-synth RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 add_executable(poseservo-eval eval.cpp)
 target_link_libraries(poseservo-eval PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
 install(TARGETS poseservo-eval RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+add_executable(poseservo-track track.cpp)
+target_link_libraries(poseservo-track PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
+install(TARGETS poseservo-track RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

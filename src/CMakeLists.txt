@@ -12,6 +12,7 @@ add_library(poseservo
   control/kkt.cpp
   control/servo.cpp
   geometry/mesh.cpp
+  perception/tracker.cpp
   perception/view_model.cpp
   geometry/primitives.cpp
   render/renderer.cpp

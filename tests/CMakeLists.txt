@@ -46,6 +46,7 @@ poseservo_add_test(test_synthetic_sequence SOURCES sim/test_synthetic_sequence.c
 poseservo_add_test(test_pose_error SOURCES eval/test_pose_error.cpp LABELS eval)
 poseservo_add_test(test_bop_evaluation SOURCES eval/test_bop_evaluation.cpp LABELS eval)
 poseservo_add_test(test_view_model SOURCES perception/test_view_model.cpp LABELS perception)
+poseservo_add_test(test_tracker SOURCES perception/test_tracker.cpp LABELS perception)
 
 # The camera test checks projection against OpenCV's cv::projectPoints when OpenCV is there.
 poseservo_find_opencv(OPTIONAL calib3d)

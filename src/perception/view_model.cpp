@@ -22,7 +22,7 @@ namespace poseservo {
 
 namespace {
 constexpr char kMagic[4] = {'P', 'S', 'V', 'M'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2: contour points on the silhouette edge, not the pixel centre
 
 // FNV-1a, 64 bit: a cheap checksum that catches truncation and flipped bytes.
 struct Fnv1a {
@@ -188,8 +188,9 @@ ViewModel ViewModel::build(const TriangleMesh& mesh, const ViewModelConfig& c) {
       const float z = images.depth.at<float>(p.y, p.x);
       const float metres_per_px = z / float(f);
       ContourPoint point;
-      point.p_O = unproject(p);
       point.normal_O = R_OC * Eigen::Vector3f(n.x(), n.y(), 0.f);
+      // The boundary pixel's centre lies about half a pixel inside the silhouette edge.
+      point.p_O = unproject(p) + (0.5f * metres_per_px) * point.normal_O;
       point.foreground_distance =
           runLength(mask, float(p.x), float(p.y), -n.x(), -n.y(), true) * metres_per_px;
       point.background_distance =

@@ -1,12 +1,18 @@
 // Perception benchmarks: building a sparse view model (2,562 views, 200 + 200 points, 400 px
 // renders) of the built-in textured box and of the 16k-triangle bottle-like procedural mesh, and
-// the closest-view lookup.
+// the closest-view lookup, and tracking one object per 640x480 RGB-D frame (the box on a wood
+// table, a slow 1 deg/frame orbit, default 4 correspondence x 2 update iterations).
 // Run: build/release/tests/benchmarks/bench_perception --benchmark_repetitions=2
 #include <benchmark/benchmark.h>
 #include <Eigen/Geometry>
 
+#include <cmath>
+#include <filesystem>
 #include "poseservo/geometry/primitives.hpp"
+
+#include "poseservo/perception/tracker.hpp"
 #include "poseservo/perception/view_model.hpp"
+#include "poseservo/render/renderer.hpp"
 
 namespace {
 
@@ -40,6 +46,76 @@ void BM_ClosestView(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_ClosestView);
+
+SE3d orbitCamera(double azimuth, double elevation, const Eigen::Vector3d& target) {
+  const Eigen::Vector3d eye =
+      target + 0.6 * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                                     std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+  const Eigen::Vector3d z = (target - eye).normalized();
+  const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
+  Eigen::Matrix3d R;
+  R << x, z.cross(x), z;
+  return SE3d(SO3d::fromMatrix(R, 1e-9), eye);
+}
+
+// One object-frame of tracking with the default (2,562-view) model, cached in the temp folder.
+struct TrackingFrames {
+  std::shared_ptr<const ViewModel> model;
+  std::vector<RgbdFrame> frames;
+  std::vector<SE3d> truth;
+};
+
+const TrackingFrames& trackingFrames() {
+  static const TrackingFrames data = [] {
+    TrackingFrames d;
+    const auto mesh = std::make_shared<const TriangleMesh>(loadObject("textured_box"));
+    const auto cache = std::filesystem::temp_directory_path() / "poseservo_bench_textured_box.psvm";
+    d.model = std::make_shared<const ViewModel>(ViewModel::loadOrBuild(*mesh, {}, cache.string()));
+    RenderScene scene;
+    const int box = scene.addInstance(scene.addMesh(mesh), SE3d::fromTranslation({0, 0, 0.11}));
+    BackgroundPlane table;
+    TextureConfig wood;
+    wood.pattern = "wood";
+    table.material.texture = makeTexture(wood);
+    scene.setBackgroundPlane(table);
+    scene.commit();
+    const Renderer renderer;
+    for (int k = 0; k < 60; ++k) {
+      const SE3d X_WC = orbitCamera(k * M_PI / 180.0, 0.5, {0, 0, 0.11});
+      RenderImages images;
+      renderer.render(scene, PinholeCamerad(CameraIntrinsics{}), X_WC, {true, false, false, true}, images);
+      d.frames.push_back({k / 30.0, images.color, images.depth});
+      d.truth.push_back(X_WC.inverse() * scene.pose(box));
+    }
+    return d;
+  }();
+  return data;
+}
+
+// One object-frame of tracking with the default (2,562-view) model, cached in the temp folder.
+void BM_TrackObjectFrame(benchmark::State& state) {
+  const auto& [model, frames, truth] = trackingFrames();
+  const PinholeCamerad camera(CameraIntrinsics{});
+  Tracker tracker(camera);
+  tracker.addObject("box", model);
+  std::size_t k = 0;
+  double region = 0, depth = 0, solve = 0, quality = 0, error = 0;
+  for (auto _ : state) {
+    if (k % frames.size() == 0) tracker.initialize(0, truth[0], frames[0]), k = 1;
+    const TrackedPose& out = tracker.track(frames[k])[0];
+    const TrackerTiming& t = tracker.timing();
+    region += t.region_ms, depth += t.depth_ms, solve += t.solve_ms, quality += t.quality_ms;
+    error = std::max(error, (out.X_CO.translation() - truth[k].translation()).norm());
+    ++k;
+  }
+  const double n = double(state.iterations());
+  state.counters["region_ms"] = region / n;
+  state.counters["depth_ms"] = depth / n;
+  state.counters["solve_ms"] = solve / n;
+  state.counters["quality_hist_ms"] = quality / n;
+  state.counters["max_t_err_mm"] = 1000.0 * error;
+}
+BENCHMARK(BM_TrackObjectFrame)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 }  // namespace
 

@@ -47,10 +47,10 @@ TEST(ViewModel, BoxPointsLieOnTheBoxAndTheContour) {
     ASSERT_GE(view.contour.size(), 50u);
     ASSERT_GE(view.surface.size(), 50u);
     for (const auto& p : view.contour) {
-      // On the surface: one coordinate at its half size, none beyond.
-      const Eigen::Vector3f q = p.p_O.cwiseAbs().cwiseQuotient(half);
-      EXPECT_LT(q.maxCoeff(), 1.0f + 2e-3f);
-      EXPECT_GT(q.maxCoeff(), 1.0f - 2e-3f);
+      // On the silhouette edge of the box: within half a render pixel (0.8 mm here) of its surface.
+      const Eigen::Vector3f d = p.p_O.cwiseAbs() - half;
+      EXPECT_LT(d.cwiseMax(0.f).norm(), 1e-3f);
+      EXPECT_GT(d.maxCoeff(), -1e-3f);
       // The contour normal is a unit vector perpendicular to the view direction, pointing away
       // from the object's centre line.
       EXPECT_NEAR(p.normal_O.norm(), 1.f, 1e-4f);
@@ -73,10 +73,20 @@ TEST(ViewModel, SphereContourIsTheGreatCircleSeenFromTheView) {
   // Seen from distance d, a sphere's outline is the circle of tangency: |p| = r and p.v = r^2 / d.
   const float r = 0.06f;
   const ViewModelConfig c = smallConfig();
-  const ViewModel model = ViewModel::build(makeSphere(r, 48, 96), c);
+  const TriangleMesh sphere = makeSphere(r, 48, 96);
+  const ViewModel model = ViewModel::build(sphere, c);
+  // The view cameras' focal length: the bounding sphere spans 90 % of the image.
+  const double f =
+      0.45 * c.image_size * c.sphere_radius / double(sphere.vertices.colwise().norm().maxCoeff());
+  const double limb_px = f * std::tan(std::asin(double(r) / c.sphere_radius));
   for (const auto& view : model.views())
     for (const auto& p : view.contour) {
-      EXPECT_NEAR(p.p_O.norm(), r, 2e-4f);
+      // On the silhouette edge, not at a boundary pixel's centre: within half a pixel (0.33 mm).
+      EXPECT_NEAR(p.p_O.norm(), r, 4e-4f);
+      const Eigen::Vector3f lateral = p.p_O - p.p_O.dot(view.direction_O) * view.direction_O;
+      const double image_radius =
+          f * double(lateral.norm()) / (c.sphere_radius - double(p.p_O.dot(view.direction_O)));
+      EXPECT_NEAR(image_radius, limb_px, 0.6);
       // Boundary pixels lie up to a pixel inside the limb, where the surface turns towards the view:
       // at 90 px image radius that moves the point ~0.15 rad round the sphere (r sin 0.15 = 9 mm).
       EXPECT_NEAR(p.p_O.dot(view.direction_O), r * r / float(c.sphere_radius), 0.012f);

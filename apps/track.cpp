@@ -1,0 +1,391 @@
+// poseservo-track: runs the region + depth tracker over BOP-format RGB-D sequences (as written by
+// poseservo-synth), initialised at the ground truth of each scene's first frame, and reports
+// speed (per object-frame distribution and per modality), accuracy (ADD / ADD-S area under the
+// curve to 10 cm), lost tracks versus inter-frame motion, and how well the quality score
+// separates correct frames from lost ones (ROC AUC). Optionally measures the convergence basin.
+//
+//   poseservo-track --dataset DIR [--split test] [--scenes 1,2] [--mode rgbd|rgb|depth]
+//                   [--results est.csv] [--json summary.json] [--frames-csv frames.csv]
+//                   [--reset-lost] [--basin] [--cache DIR] [--quiet]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <random>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "command_line.hpp"
+#include "poseservo/dataset/bop.hpp"
+#include "poseservo/eval/bop_evaluation.hpp"
+#include "poseservo/eval/pose_error.hpp"
+#include "poseservo/perception/tracker.hpp"
+
+namespace fs = std::filesystem;
+using namespace poseservo;
+using namespace poseservo::eval;
+
+namespace {
+
+void usage() {
+  std::cout
+      << "usage: poseservo-track --dataset DIR [--split test] [--scenes 1,2] [--mode rgbd|rgb|depth]\n"
+         "                       [--results est.csv] [--json summary.json] [--frames-csv frames.csv]\n"
+         "                       [--reset-lost] [--basin] [--cache DIR] [--quiet]\n"
+         "Tracks every annotated object of every scene from the ground truth of its first frame.\n"
+         "  --reset-lost  re-initialise a track at the ground truth after a frame it lost (an oracle\n"
+         "                re-detection: losses then measure single-frame failures)\n"
+         "  --frames-csv  one line per object-frame: quality, supports, visible fraction, ADD-S / diameter\n"
+         "  --basin       also measure the convergence basin (offsets from the ground truth)\n";
+}
+
+struct Model {
+  std::shared_ptr<const ViewModel> view_model;
+  Eigen::Matrix3Xd points;                                  // m, at most 2,000 vertices
+  double diameter = 0;                                      // m
+  std::shared_ptr<const eval::NearestNeighbors> neighbors;  // ADD-S queries on `points`
+};
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, std::size_t(q * double(v.size() - 1) + 0.5))];
+}
+
+// Probability that a correct frame scores above a lost one (ties count half): the ROC AUC.
+double rocAuc(const std::vector<double>& positive, const std::vector<double>& negative) {
+  if (positive.empty() || negative.empty()) return std::nan("");
+  std::vector<std::pair<double, int>> all;
+  for (double s : positive) all.push_back({s, 1});
+  for (double s : negative) all.push_back({s, 0});
+  std::sort(all.begin(), all.end());
+  double rank_sum = 0;
+  for (std::size_t i = 0; i < all.size();) {
+    std::size_t j = i;
+    while (j < all.size() && all[j].first == all[i].first) ++j;
+    const double rank = 0.5 * double(i + j + 1);  // mean 1-based rank of the tie group
+    for (std::size_t k = i; k < j; ++k)
+      if (all[k].second) rank_sum += rank;
+    i = j;
+  }
+  const double np = double(positive.size()), nn = double(negative.size());
+  return (rank_sum - np * (np + 1) / 2) / (np * nn);
+}
+
+std::string cacheDir(const std::string& option) {
+  if (!option.empty()) return option;
+  if (const char* xdg = std::getenv("XDG_CACHE_HOME")) return std::string(xdg) + "/poseservo/view_models";
+  if (const char* home = std::getenv("HOME")) return std::string(home) + "/.cache/poseservo/view_models";
+  return (fs::temp_directory_path() / "poseservo_view_models").string();
+}
+
+struct Frame {
+  RgbdFrame rgbd;
+  std::vector<bop::GtEntry> gt;
+};
+
+Frame loadFrame(const bop::ScenePaths& paths, const bop::SceneGt& gt, const bop::SceneCamera& cameras,
+                int im_id) {
+  Frame f;
+  f.rgbd.color = cv::imread(paths.rgb(im_id), cv::IMREAD_COLOR);
+  if (f.rgbd.color.empty()) throw InputError({paths.rgb(im_id), -1, {}}, "cannot read the colour image");
+  f.rgbd.depth = bop::readDepthPng(paths.depth(im_id), cameras.at(im_id).depth_scale);
+  f.gt = gt.at(im_id);
+  return f;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) try {
+  std::string dataset, split = "test", mode = "rgbd", results_path, json_path, cache_option;
+  std::vector<int> scene_filter;
+  std::string frames_path;
+  bool basin = false, quiet = false, reset_lost = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw InvalidArgument("option " + a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "--dataset")
+      dataset = value();
+    else if (a == "--split")
+      split = value();
+    else if (a == "--scenes") {
+      for (const auto& s : apps::splitList(value()))
+        scene_filter.push_back(apps::parseNumber<int>("--scenes", s));
+    } else if (a == "--mode")
+      mode = value();
+    else if (a == "--results")
+      results_path = value();
+    else if (a == "--json")
+      json_path = value();
+    else if (a == "--cache")
+      cache_option = value();
+    else if (a == "--frames-csv")
+      frames_path = value();
+    else if (a == "--reset-lost")
+      reset_lost = true;
+    else if (a == "--basin")
+      basin = true;
+    else if (a == "--quiet")
+      quiet = true;
+    else if (a == "--help" || a == "-h")
+      return usage(), 0;
+    else
+      throw InvalidArgument("unknown option " + a + " (see --help)");
+  }
+  if (dataset.empty()) return usage(), 2;
+  TrackerConfig config;
+  if (mode == "rgb")
+    config.depth.enabled = false;
+  else if (mode == "depth")
+    config.region.enabled = false;
+  else if (mode != "rgbd")
+    throw InvalidArgument("--mode must be rgbd, rgb or depth, got '" + mode + "'");
+
+  const bop::CameraInfo camera_info = bop::readCameraInfo((fs::path(dataset) / "camera.json").string());
+  const PinholeCamerad camera(camera_info.intrinsics);
+  const bop::ModelsInfo models_info =
+      bop::readModelsInfo((fs::path(dataset) / "models" / "models_info.json").string());
+  const std::string cache = cacheDir(cache_option);
+  fs::create_directories(cache);
+  std::map<int, Model> models;
+  MeshLoadOptions mm;
+  mm.unit = LengthUnit::millimeter;
+  auto model = [&](int obj_id) -> const Model& {
+    auto it = models.find(obj_id);
+    if (it != models.end()) return it->second;
+    char name[32];
+    std::snprintf(name, sizeof name, "obj_%06d.ply", obj_id);
+    const TriangleMesh mesh = loadMesh((fs::path(dataset) / "models" / name).string(), mm);
+    Model m;
+    std::string why;
+    const auto start = std::chrono::steady_clock::now();
+    m.view_model = std::make_shared<const ViewModel>(ViewModel::loadOrBuild(
+        mesh, {}, (fs::path(cache) / (std::to_string(ViewModel::cacheKey(mesh, {})) + ".psvm")).string(),
+        &why));
+    if (!quiet && !why.empty())
+      std::cout << "built the view model of object " << obj_id << " in "
+                << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << " s\n";
+    const Eigen::Index n = mesh.vertices.cols(), stride = std::max<Eigen::Index>(1, n / 2000);
+    m.points.resize(3, (n + stride - 1) / stride);
+    for (Eigen::Index i = 0, k = 0; i < n; i += stride, ++k)
+      m.points.col(k) = mesh.vertices.col(i).cast<double>();
+    m.diameter = models_info.at(obj_id).diameter / 1000.0;
+    m.neighbors = std::make_shared<const eval::NearestNeighbors>(m.points);
+    return models.emplace(obj_id, std::move(m)).first->second;
+  };
+
+  std::vector<int> scenes = scene_filter;
+  if (scenes.empty())
+    for (const auto& entry : fs::directory_iterator(fs::path(dataset) / split))
+      if (entry.is_directory()) scenes.push_back(std::stoi(entry.path().filename().string()));
+  std::sort(scenes.begin(), scenes.end());
+  if (scenes.empty()) throw InputError({(fs::path(dataset) / split).string(), -1, {}}, "no scenes");
+
+  std::vector<bop::Result> results;
+  std::vector<double> times, add_errors, adds_errors, score_good, score_lost;
+  double region_ms = 0, depth_ms = 0, other_ms = 0;
+  long unjudged = 0, object_frames = 0, flagged_lost = 0, truly_lost = 0, flag_agrees = 0;
+  // Track losses versus ground-truth inter-frame motion (mm of the object's centre per frame): of
+  // the object-frames whose previous frame was tracked correctly, the fraction lost now.
+  const std::vector<double> motion_edges{0, 5, 10, 20, 40, 1e9};
+  std::vector<long> motion_count(motion_edges.size() - 1, 0), motion_lost(motion_edges.size() - 1, 0);
+  nlohmann::json per_scene = nlohmann::json::array();
+  std::ofstream frames_csv;
+  if (!frames_path.empty()) {
+    frames_csv.open(frames_path);
+    if (!frames_csv) throw InputError({frames_path, -1, {}}, "cannot write");
+    frames_csv << "scene_id,im_id,obj_id,quality,lost,region_support,depth_support,visible_fraction,adds_"
+                  "over_diameter,"
+                  "motion_mm,time_ms\n";
+  }
+
+  for (int scene_id : scenes) {
+    const bop::ScenePaths paths = bop::scenePaths(dataset, split, scene_id);
+    const bop::SceneGt gt = bop::readSceneGt(paths.sceneGt());
+    const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
+    const bop::SceneGtInfo gt_info = bop::readSceneGtInfo(paths.sceneGtInfo());
+    if (gt.empty()) continue;
+    Tracker tracker(camera, config);
+    const Frame first = loadFrame(paths, gt, cameras, gt.begin()->first);
+    for (std::size_t k = 0; k < first.gt.size(); ++k) {
+      const int id = tracker.addObject("obj_" + std::to_string(first.gt[k].obj_id),
+                                       model(first.gt[k].obj_id).view_model);
+      tracker.initialize(id, first.gt[k].X_CO(), first.rgbd);
+    }
+    std::vector<SE3d> previous_gt;
+    for (const auto& g : first.gt) previous_gt.push_back(g.X_CO());
+    std::vector<bool> previous_correct(first.gt.size(), true);
+    std::vector<double> scene_adds;
+    int frame_count = 0;
+    for (auto it = std::next(gt.begin()); it != gt.end(); ++it) {
+      const Frame f = loadFrame(paths, gt, cameras, it->first);
+      const auto& poses = tracker.track(f.rgbd);
+      const TrackerTiming& t = tracker.timing();
+      const double n_objects = double(poses.size());
+      region_ms += t.region_ms, depth_ms += t.depth_ms;
+      other_ms += t.total_ms - t.region_ms - t.depth_ms;
+      for (std::size_t k = 0; k < poses.size() && k < f.gt.size(); ++k) {
+        times.push_back(t.total_ms / n_objects);
+        const Model& m = model(f.gt[k].obj_id);
+        const SE3d X_CO_gt = f.gt[k].X_CO();
+        const double e_add = eval::add(poses[k].X_CO, X_CO_gt, m.points);
+        const double e_adds = eval::adds(poses[k].X_CO, X_CO_gt, m.points, *m.neighbors);
+        add_errors.push_back(e_add), adds_errors.push_back(e_adds), scene_adds.push_back(e_adds);
+        const bool correct = e_adds < 0.1 * m.diameter;
+        // The score is judged where the object can be seen at all (BOP's 10 % visibility rule).
+        const auto info = gt_info.find(it->first);
+        const bool judged =
+            info != gt_info.end() && k < info->second.size() && info->second[k].visib_fract >= 0.1;
+        if (judged)
+          (correct ? score_good : score_lost).push_back(poses[k].quality);
+        else
+          ++unjudged;
+        ++object_frames;
+        flagged_lost += poses[k].lost, truly_lost += !correct, flag_agrees += poses[k].lost == !correct;
+        const double motion = 1000.0 * (X_CO_gt.translation() - previous_gt[k].translation()).norm();
+        for (std::size_t b = 0; b + 1 < motion_edges.size(); ++b)
+          if (previous_correct[k] && motion >= motion_edges[b] && motion < motion_edges[b + 1])
+            ++motion_count[b], motion_lost[b] += !correct;
+        if (frames_csv.is_open())
+          frames_csv << scene_id << ',' << it->first << ',' << f.gt[k].obj_id << ',' << poses[k].quality
+                     << ',' << poses[k].lost << ',' << poses[k].region_support << ','
+                     << poses[k].depth_support << ',' << poses[k].visible_fraction << ','
+                     << e_adds / m.diameter << ',' << motion << ',' << t.total_ms / n_objects << '\n';
+        previous_gt[k] = X_CO_gt;
+        previous_correct[k] = correct;
+        if (reset_lost && !correct) tracker.initialize(int(k), X_CO_gt, f.rgbd), previous_correct[k] = true;
+        bop::Result r;
+        r.scene_id = scene_id, r.im_id = it->first, r.obj_id = f.gt[k].obj_id, r.score = poses[k].quality;
+        r.R = poses[k].X_CO.rotationMatrix(), r.t = 1000.0 * poses[k].X_CO.translation(),
+        r.time = t.total_ms / 1000.0;
+        results.push_back(r);
+      }
+      ++frame_count;
+      if (!quiet && frame_count % 25 == 0)
+        std::cout << "\rscene " << scene_id << ": frame " << frame_count << "/" << gt.size() - 1
+                  << std::flush;
+    }
+    if (!quiet) std::cout << "\r" << std::string(40, ' ') << "\r";
+    per_scene.push_back(
+        {{"scene_id", scene_id}, {"frames", frame_count}, {"auc_adds", areaUnderCurve(scene_adds, 0.1)}});
+    if (!quiet)
+      std::printf("scene %d: %d frames, ADD-S AUC %.3f\n", scene_id, frame_count,
+                  areaUnderCurve(scene_adds, 0.1));
+  }
+
+  nlohmann::json summary;
+  summary["mode"] = mode;
+  summary["object_frames"] = object_frames;
+  summary["time_ms"] = {{"median", percentile(times, 0.5)},
+                        {"p90", percentile(times, 0.9)},
+                        {"p99", percentile(times, 0.99)},
+                        {"max", percentile(times, 1.0)},
+                        {"region_mean", region_ms / double(std::max(1L, object_frames))},
+                        {"depth_mean", depth_ms / double(std::max(1L, object_frames))},
+                        {"other_mean", other_ms / double(std::max(1L, object_frames))}};
+  summary["auc_add"] = areaUnderCurve(add_errors, 0.1);
+  summary["auc_adds"] = areaUnderCurve(adds_errors, 0.1);
+  summary["lost_fraction"] = double(truly_lost) / double(std::max(1L, object_frames));
+  summary["lost_flag_fraction"] = double(flagged_lost) / double(std::max(1L, object_frames));
+  summary["lost_flag_accuracy"] = double(flag_agrees) / double(std::max(1L, object_frames));
+  summary["quality_roc_auc"] = rocAuc(score_good, score_lost);
+  summary["reset_lost"] = reset_lost;
+  summary["quality_unjudged_frames"] = unjudged;
+  summary["scenes"] = per_scene;
+  nlohmann::json by_motion = nlohmann::json::array();
+  for (std::size_t b = 0; b < motion_count.size(); ++b)
+    if (motion_count[b] > 0)
+      by_motion.push_back({{"motion_mm_from", motion_edges[b]},
+                           {"motion_mm_to", motion_edges[b + 1]},
+                           {"object_frames", motion_count[b]},
+                           {"lost_fraction", double(motion_lost[b]) / double(motion_count[b])}});
+  summary["lost_by_motion"] = by_motion;
+
+  if (basin) {
+    // Convergence basin: from the ground truth of every 10th frame of every scene (histograms
+    // learnt there), offset the pose by a rotation about the object centre or a translation in
+    // a random direction, track that one frame, and count it converged when the rotation error is
+    // below 5 degrees and the translation error below 1 cm.
+    std::mt19937 rng(1);
+    std::normal_distribution<double> normal(0.0, 1.0);
+    auto direction = [&] { return Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized(); };
+    nlohmann::json table = nlohmann::json::array();
+    const std::vector<std::pair<double, double>> offsets{{5, 0},  {10, 0}, {20, 0}, {30, 0},
+                                                         {40, 0}, {50, 0}, {0, 10}, {0, 20},
+                                                         {0, 30}, {0, 50}, {0, 75}, {0, 100}};
+    for (const auto& [deg, mm_offset] : offsets) {
+      long trials = 0, converged = 0;
+      for (int scene_id : scenes) {
+        const bop::ScenePaths paths = bop::scenePaths(dataset, split, scene_id);
+        const bop::SceneGt gt = bop::readSceneGt(paths.sceneGt());
+        const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
+        int index = 0;
+        for (const auto& [im_id, entries] : gt) {
+          if (index++ % 10 != 0) continue;
+          const Frame f = loadFrame(paths, gt, cameras, im_id);
+          for (const auto& g : f.gt) {
+            Tracker tracker(camera, config);
+            tracker.addObject("o", model(g.obj_id).view_model);
+            const SE3d X_CO_gt = g.X_CO();
+            tracker.initialize(0, X_CO_gt, f.rgbd);
+            for (int trial = 0; trial < 3; ++trial) {
+              const SE3d offset(SO3d::exp(direction() * deg * M_PI / 180.0), Eigen::Vector3d::Zero());
+              const SE3d start = SE3d::fromTranslation(direction() * mm_offset / 1000.0) * X_CO_gt * offset;
+              tracker.setPose(0, start);
+              const TrackedPose& out = tracker.track(f.rgbd)[0];
+              const double r_err = rotationError(out.X_CO, X_CO_gt) * 180.0 / M_PI;
+              const double t_err = translationError(out.X_CO, X_CO_gt);
+              ++trials, converged += r_err < 5.0 && t_err < 0.01;
+            }
+          }
+        }
+      }
+      const double rate = double(converged) / double(std::max(1L, trials));
+      table.push_back(
+          {{"rotation_deg", deg}, {"translation_mm", mm_offset}, {"trials", trials}, {"converged", rate}});
+      if (!quiet)
+        std::printf("basin: offset %4.0f deg %4.0f mm: %5.1f %% of %ld converged\n", deg, mm_offset,
+                    100 * rate, trials);
+    }
+    summary["basin"] = table;
+  }
+
+  if (!results_path.empty()) bop::writeResults(results_path, results);
+  if (!json_path.empty()) std::ofstream(json_path) << summary.dump(2) << "\n";
+  std::printf("poseservo-track (%s): %ld object-frames\n", mode.c_str(), object_frames);
+  std::printf(
+      "  time per object-frame: median %.3f ms, p90 %.3f, p99 %.3f, max %.3f (region %.3f, depth %.3f, rest "
+      "%.3f mean)\n",
+      percentile(times, 0.5), percentile(times, 0.9), percentile(times, 0.99), percentile(times, 1.0),
+      region_ms / double(std::max(1L, object_frames)), depth_ms / double(std::max(1L, object_frames)),
+      other_ms / double(std::max(1L, object_frames)));
+  std::printf("  ADD AUC %.3f, ADD-S AUC %.3f (to 10 cm)\n", double(summary["auc_add"]),
+              double(summary["auc_adds"]));
+  std::printf("  lost (ADD-S > 0.1 d): %.1f %% of frames; lost flag raised on %.1f %%, agreeing on %.1f %%\n",
+              100.0 * double(summary["lost_fraction"]), 100.0 * double(summary["lost_flag_fraction"]),
+              100.0 * double(summary["lost_flag_accuracy"]));
+  std::printf(
+      "  quality score ROC AUC (correct vs lost frames): %.3f (%zu correct, %zu lost; %ld frames under 10 %% "
+      "visible not judged)\n",
+      double(summary["quality_roc_auc"]), score_good.size(), score_lost.size(), unjudged);
+  if (!by_motion.empty())
+    std::printf("  track losses by inter-frame motion (object-frames that follow a correct one):\n");
+  for (const auto& b : by_motion)
+    std::printf("  inter-frame motion %3.0f-%-4.0f mm: %6ld object-frames, %5.1f %% lost\n",
+                double(b["motion_mm_from"]), std::min(999.0, double(b["motion_mm_to"])),
+                long(b["object_frames"]), 100.0 * double(b["lost_fraction"]));
+  if (!results_path.empty())
+    std::printf("  results: %s (score = quality; evaluate with poseservo-eval)\n", results_path.c_str());
+  return 0;
+} catch (const std::exception& e) {
+  std::cerr << "poseservo-track: " << e.what() << "\n";
+  return 1;
+}

@@ -1,0 +1,138 @@
+#pragma once
+/// Region + depth 6D object tracking (the ICG family): sparse view models, colour-histogram
+/// correspondence lines along the projected contour (region modality), point-to-plane
+/// correspondences against the measured depth (depth modality), and regularised Newton steps in
+/// the object's body frame, X_CO <- X_CO exp(theta). Adds what the reference tracker lacks: a
+/// tracking quality score in [0, 1] and a lost flag per object and frame.
+///
+/// One Tracker instance is one thread's tracker: it owns all of its mutable state (poses,
+/// histograms, workspaces). View models are immutable and shared between instances, so a main
+/// tracker and a time-delay corrector can run at once on two threads.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "poseservo/core/camera.hpp"
+#include "poseservo/core/se3.hpp"
+#include "poseservo/perception/rgbd_frame.hpp"
+#include "poseservo/perception/view_model.hpp"
+
+namespace poseservo {
+
+class ConfigMap;
+
+/// Colour-histogram correspondence lines. Defaults: the reference tracker's (algorithms.md, sec. 1).
+struct RegionModalityConfig {
+  bool enabled = true;
+  int histogram_bins = 16;                                   ///< per RGB channel (a power of two <= 64)
+  double histogram_learning_rate = 0.2;                      ///< blend of the new frame's histograms
+  double function_amplitude = 0.43;                          ///< smoothed step 0.5 -/+ a tanh(x / 2s)
+  double function_slope = 0.5;                               ///< segments
+  int function_length = 8;                                   ///< segments the step is evaluated on
+  int distribution_length = 12;                              ///< candidate contour locations per line
+  std::vector<int> scales{6, 4, 2, 1};                       ///< px per segment, coarse to fine
+  std::vector<double> standard_deviations{15, 5, 3.5, 1.5};  ///< px, per scale
+  double min_continuous_distance = 3.0;  ///< segments of object / background a line needs on each side
+  int max_pixels_per_segment = 3;        ///< pixels read per segment (evenly spread); >= the scale = all
+  double histogram_line_length = 20.0;   ///< px sampled on each side of the contour for histograms
+  double occlusion_offset = 0.03;        ///< m, measured depth this far in front of the model = occluded
+};
+void readConfig(ConfigMap& map, RegionModalityConfig& config);
+
+/// Point-to-plane correspondences with the measured depth.
+struct DepthModalityConfig {
+  bool enabled = true;
+  std::vector<double> considered_distances{0.05, 0.02, 0.01};  ///< m, per correspondence iteration
+  std::vector<double> standard_deviations{0.05, 0.03, 0.02};   ///< m, residual weight 1 / (sigma z)^2
+  double stride = 0.005;                                       ///< m between searched pixels
+  int max_search_samples = 11;  ///< per window axis: coarser strides for far-reaching windows
+  double occlusion_offset = 0.03;
+};
+void readConfig(ConfigMap& map, DepthModalityConfig& config);
+
+/// When a track counts as lost, and how the quality score is made.
+struct TrackQualityConfig {
+  double depth_inlier_distance = 0.01;   ///< m, |measured - model depth| of a supporting point
+  double contour_inlier_distance = 3.0;  ///< px, final-scale contour location error of a supporting line
+  double lost_threshold = 0.35;          ///< quality below this = lost
+  double min_visible_fraction = 0.1;     ///< of model points / lines inside the image and unoccluded
+};
+void readConfig(ConfigMap& map, TrackQualityConfig& config);
+
+struct TrackerConfig {
+  int correspondence_iterations = 4;
+  int update_iterations = 2;              ///< Newton steps per correspondence iteration
+  double tikhonov_rotation = 1000.0;      ///< lr
+  double tikhonov_translation = 30000.0;  ///< lt
+  RegionModalityConfig region{};
+  DepthModalityConfig depth{};
+  TrackQualityConfig quality{};
+};
+void readConfig(ConfigMap& map, TrackerConfig& config);
+
+/// What the tracker says about one object after a frame.
+struct TrackedPose {
+  SE3d X_CO;                    ///< pose of the object O in the camera C
+  double quality = 0.0;         ///< [0, 1]: agreement of the frame with the model at X_CO
+  bool lost = true;             ///< quality below threshold, out of view or nothing usable measured
+  double region_support = 0;    ///< [0, 1] fraction of contour lines that agree (0 when not used)
+  double depth_support = 0;     ///< [0, 1] fraction of surface points that agree (0 when not used)
+  double visible_fraction = 0;  ///< of the view's points: inside the image and not occluded
+};
+
+/// Wall time of the last track() call per part, in ms (all objects together).
+struct TrackerTiming {
+  double region_ms = 0, depth_ms = 0, solve_ms = 0, histogram_ms = 0, quality_ms = 0, total_ms = 0;
+};
+
+class Tracker {
+ public:
+  explicit Tracker(const PinholeCamerad& camera, const TrackerConfig& config = {});
+  ~Tracker();
+  Tracker(Tracker&&) noexcept;
+  Tracker& operator=(Tracker&&) noexcept;
+
+  /// Adds an object (one instance; add the same model again for another instance). Returns its index.
+  int addObject(const std::string& name, std::shared_ptr<const ViewModel> model);
+  int objectCount() const;
+  const std::string& name(int object) const;
+
+  /// Sets the pose and learns the colour histograms afresh from `frame` at that pose (if it has colour).
+  void initialize(int object, const SE3d& X_CO, const RgbdFrame& frame);
+  /// Sets the pose and keeps the histograms (a corrector's result handed to the main tracker).
+  void setPose(int object, const SE3d& X_CO);
+  /// Copies another tracker's colour histograms of `object` (the same object index there).
+  void copyHistograms(int object, const Tracker& from, int from_object);
+  /// Disables / enables tracking of one object (a disabled one keeps its pose and is skipped).
+  void setActive(int object, bool active);
+
+  /// Tracks every active object in the frame. Throws InvalidArgument on images that do not match
+  /// the camera or a mode (RGB-only, depth-only) whose image is missing; never returns a NaN pose.
+  const std::vector<TrackedPose>& track(const RgbdFrame& frame);
+  /// The latest result per object.
+  const std::vector<TrackedPose>& poses() const;
+  const TrackerTiming& timing() const;
+  const TrackerConfig& config() const;
+  const PinholeCamerad& camera() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The residuals the modalities linearise, exposed for tests. Derivatives are with respect to the
+/// body twist theta = [v; w] of X_CO <- X_CO exp(theta), at theta = 0.
+namespace tracker_detail {
+/// Displacement (px) along the unit image direction `normal` of the projected point p_O from `center`.
+double contourDisplacement(const PinholeCamerad& camera, const SE3d& X_CO, const Eigen::Vector3d& p_O,
+                           const Eigen::Vector2d& center, const Eigen::Vector2d& normal,
+                           Eigen::Matrix<double, 6, 1>* jacobian);
+/// Signed distance (m) of the measured point q_C from the model plane through p_O with normal n_O.
+double pointToPlaneResidual(const SE3d& X_CO, const Eigen::Vector3d& p_O, const Eigen::Vector3d& n_O,
+                            const Eigen::Vector3d& q_C, Eigen::Matrix<double, 6, 1>* jacobian);
+}  // namespace tracker_detail
+
+}  // namespace poseservo

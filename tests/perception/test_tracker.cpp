@@ -1,0 +1,254 @@
+// Region + depth tracker: the linearised residuals against finite differences on SE(3),
+// convergence from offsets on rendered frames (RGB-D, RGB-only, depth-only), a tracked rendered
+// sequence, the quality score on right and wrong poses, two trackers on two threads, bad input.
+#include <cmath>
+#include <limits>
+#include <random>
+#include <thread>
+
+#include "poseservo/core/error.hpp"
+#include "poseservo/geometry/primitives.hpp"
+#include "poseservo/perception/tracker.hpp"
+#include "poseservo/render/renderer.hpp"
+
+namespace poseservo {
+namespace {
+
+using Vector6 = Eigen::Matrix<double, 6, 1>;
+
+SE3d randomPose(std::mt19937& rng, double angle, double distance) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  const Eigen::Vector3d w = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized() * angle;
+  const Eigen::Vector3d v = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized() * distance;
+  return SE3d(SO3d::exp(w), v);
+}
+
+TEST(TrackerResiduals, ContourDisplacementMatchesFiniteDifferences) {
+  const PinholeCamerad camera(CameraIntrinsics{});
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 20; ++trial) {
+    const SE3d X_CO = SE3d::fromTranslation({0.02, -0.03, 0.6}) * randomPose(rng, 1.0, 0.0);
+    const Eigen::Vector3d p_O = randomPose(rng, 0.0, 0.08).translation();
+    const Eigen::Vector2d center(300, 250), normal = Eigen::Vector2d(0.6, -0.8);
+    Vector6 J;
+    tracker_detail::contourDisplacement(camera, X_CO, p_O, center, normal, &J);
+    for (int i = 0; i < 6; ++i) {
+      Vector6 h = Vector6::Zero();
+      h[i] = 1e-6;
+      const double plus =
+          tracker_detail::contourDisplacement(camera, X_CO * SE3d::exp(h), p_O, center, normal, nullptr);
+      const double minus =
+          tracker_detail::contourDisplacement(camera, X_CO * SE3d::exp(-h), p_O, center, normal, nullptr);
+      EXPECT_NEAR(J[i], (plus - minus) / 2e-6, 1e-4 * (1.0 + std::abs(J[i]))) << "component " << i;
+    }
+  }
+}
+
+TEST(TrackerResiduals, PointToPlaneMatchesFiniteDifferences) {
+  std::mt19937 rng(4);
+  for (int trial = 0; trial < 20; ++trial) {
+    const SE3d X_CO = SE3d::fromTranslation({0.1, 0.0, 0.7}) * randomPose(rng, 2.0, 0.0);
+    const Eigen::Vector3d p_O = randomPose(rng, 0.0, 0.05).translation();
+    const Eigen::Vector3d n_O = randomPose(rng, 0.0, 1.0).translation();
+    const Eigen::Vector3d q_C = X_CO * p_O + randomPose(rng, 0.0, 0.01).translation();
+    Vector6 J;
+    tracker_detail::pointToPlaneResidual(X_CO, p_O, n_O, q_C, &J);
+    for (int i = 0; i < 6; ++i) {
+      Vector6 h = Vector6::Zero();
+      h[i] = 1e-6;
+      const double plus = tracker_detail::pointToPlaneResidual(X_CO * SE3d::exp(h), p_O, n_O, q_C, nullptr);
+      const double minus = tracker_detail::pointToPlaneResidual(X_CO * SE3d::exp(-h), p_O, n_O, q_C, nullptr);
+      EXPECT_NEAR(J[i], (plus - minus) / 2e-6, 1e-7) << "component " << i;
+    }
+  }
+}
+
+// A textured box standing on a textured table, seen from 0.6 m; frames rendered on demand.
+struct BoxScene {
+  PinholeCamerad camera{CameraIntrinsics{}};
+  std::shared_ptr<const TriangleMesh> mesh = std::make_shared<const TriangleMesh>(loadObject("textured_box"));
+  RenderScene scene;
+  int box = -1;
+  Renderer renderer;
+
+  BoxScene() {
+    box = scene.addInstance(scene.addMesh(mesh), SE3d::fromTranslation({0, 0, 0.11}));
+    BackgroundPlane table;
+    table.tile_size = 0.3;
+    TextureConfig wood;
+    wood.pattern = "wood", wood.size = 256, wood.seed = 5;
+    table.material.texture = makeTexture(wood);
+    scene.setBackgroundPlane(table);
+    scene.commit();
+  }
+  // Camera 0.6 m from the box centre, looking at it from azimuth / elevation (radians).
+  static SE3d cameraPose(double azimuth, double elevation) {
+    const Eigen::Vector3d target(0, 0, 0.11);
+    const Eigen::Vector3d eye =
+        target + 0.6 * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                                       std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+    const Eigen::Vector3d z = (target - eye).normalized();
+    const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
+    Eigen::Matrix3d R;
+    R << x, z.cross(x), z;
+    return SE3d(SO3d::fromMatrix(R, 1e-9), eye);
+  }
+  RgbdFrame render(const SE3d& X_WC, SE3d* X_CO) {
+    RenderImages images;
+    renderer.render(scene, camera, X_WC, {true, false, false, true}, images);
+    if (X_CO) *X_CO = X_WC.inverse() * scene.pose(box);
+    return {0.0, images.color, images.depth};
+  }
+};
+
+std::shared_ptr<const ViewModel> boxModel(const TriangleMesh& mesh) {
+  ViewModelConfig c;
+  c.sphere_subdivisions = 2;  // 162 views: fine for tests, quick to build
+  c.image_size = 240;
+  return std::make_shared<const ViewModel>(ViewModel::build(mesh, c));
+}
+
+double rotationErrorDeg(const SE3d& a, const SE3d& b) {
+  return (a.rotation().inverse() * b.rotation()).log().norm() * 180.0 / M_PI;
+}
+double translationError(const SE3d& a, const SE3d& b) { return (a.translation() - b.translation()).norm(); }
+
+struct ConvergenceCase {
+  const char* mode;
+  bool region, depth;
+};
+
+class TrackerConvergence : public ::testing::TestWithParam<ConvergenceCase> {};
+
+TEST_P(TrackerConvergence, FromTenDegreesAndTwoCentimetres) {
+  BoxScene s;
+  const auto model = boxModel(*s.mesh);
+  TrackerConfig config;
+  config.region.enabled = GetParam().region;
+  config.depth.enabled = GetParam().depth;
+  SE3d X_CO_gt;
+  const RgbdFrame frame = s.render(BoxScene::cameraPose(0.4, 0.5), &X_CO_gt);
+  std::mt19937 rng(7);
+  int converged = 0;
+  const int trials = 6;
+  for (int trial = 0; trial < trials; ++trial) {
+    Tracker tracker(s.camera, config);
+    const int id = tracker.addObject("box", model);
+    tracker.initialize(id, X_CO_gt, frame);  // histograms from the true pose
+    tracker.setPose(id, X_CO_gt * randomPose(rng, 10.0 * M_PI / 180.0, 0.02));
+    TrackedPose result;
+    for (int k = 0; k < 4; ++k) result = tracker.track(frame)[std::size_t(id)];
+    ASSERT_TRUE(result.X_CO.allFinite());
+    const bool ok =
+        rotationErrorDeg(result.X_CO, X_CO_gt) < 2.0 && translationError(result.X_CO, X_CO_gt) < 0.005;
+    converged += ok;
+    if (ok) {
+      EXPECT_FALSE(result.lost) << GetParam().mode;
+      EXPECT_GT(result.quality, 0.6) << GetParam().mode;
+    }
+  }
+  EXPECT_GE(converged, trials - 1) << GetParam().mode;
+}
+
+INSTANTIATE_TEST_SUITE_P(Modes, TrackerConvergence,
+                         ::testing::Values(ConvergenceCase{"rgbd", true, true},
+                                           ConvergenceCase{"rgb", true, false},
+                                           ConvergenceCase{"depth", false, true}),
+                         [](const auto& test) { return std::string(test.param.mode); });
+
+TEST(Tracker, FollowsARenderedOrbitAndScoresWrongPosesLow) {
+  BoxScene s;
+  const auto model = boxModel(*s.mesh);
+  Tracker tracker(s.camera);
+  const int id = tracker.addObject("box", model);
+  SE3d X_CO_gt;
+  RgbdFrame frame = s.render(BoxScene::cameraPose(0.0, 0.5), &X_CO_gt);
+  tracker.initialize(id, X_CO_gt, frame);
+  double worst_t = 0, worst_r = 0, min_quality = 1;
+  for (int k = 1; k <= 30; ++k) {  // 1 degree and ~2 mm of camera motion per frame
+    frame = s.render(BoxScene::cameraPose(k * M_PI / 180.0, 0.5 + 0.003 * k), &X_CO_gt);
+    const TrackedPose& result = tracker.track(frame)[std::size_t(id)];
+    worst_t = std::max(worst_t, translationError(result.X_CO, X_CO_gt));
+    worst_r = std::max(worst_r, rotationErrorDeg(result.X_CO, X_CO_gt));
+    min_quality = std::min(min_quality, result.quality);
+    EXPECT_FALSE(result.lost) << "frame " << k;
+  }
+  EXPECT_LT(worst_t, 0.004);
+  EXPECT_LT(worst_r, 1.5);
+  EXPECT_GT(min_quality, 0.7);
+  // A pose 12 cm beside the object: the tracker cannot reach it and must say so.
+  tracker.setPose(id, SE3d::fromTranslation({0.12, 0.0, 0.0}) * X_CO_gt);
+  const TrackedPose& wrong = tracker.track(frame)[std::size_t(id)];
+  EXPECT_TRUE(wrong.lost);
+  EXPECT_LT(wrong.quality, 0.35);
+  EXPECT_TRUE(wrong.X_CO.allFinite());
+}
+
+TEST(Tracker, TwoInstancesOnTwoThreadsMatchOneThread) {
+  BoxScene s;
+  const auto model = boxModel(*s.mesh);
+  SE3d X_CO_gt;
+  const RgbdFrame frame = s.render(BoxScene::cameraPose(1.0, 0.6), &X_CO_gt);
+  const SE3d start = X_CO_gt * SE3d::exp((Vector6() << 0.01, -0.01, 0.005, 0.05, 0.02, -0.03).finished());
+  auto run = [&](SE3d& out) {
+    Tracker tracker(s.camera);
+    const int id = tracker.addObject("box", model);
+    tracker.initialize(id, X_CO_gt, frame);
+    tracker.setPose(id, start);
+    for (int k = 0; k < 20; ++k) out = tracker.track(frame)[0].X_CO;
+  };
+  SE3d sequential, a, b;
+  run(sequential);
+  std::thread ta([&] { run(a); }), tb([&] { run(b); });
+  ta.join(), tb.join();
+  EXPECT_EQ(a.matrix(), sequential.matrix());
+  EXPECT_EQ(b.matrix(), sequential.matrix());
+}
+
+TEST(Tracker, BadInputIsAnErrorOrLostNeverANan) {
+  BoxScene s;
+  const auto model = boxModel(*s.mesh);
+  Tracker tracker(s.camera);
+  const int id = tracker.addObject("box", model);
+  SE3d X_CO_gt;
+  const RgbdFrame frame = s.render(BoxScene::cameraPose(0.3, 0.5), &X_CO_gt);
+  tracker.initialize(id, X_CO_gt, frame);
+
+  RgbdFrame small{0.0, cv::Mat(240, 320, CV_8UC3, cv::Scalar::all(0)), cv::Mat()};
+  EXPECT_THROW(tracker.track(small), InvalidArgument);
+  RgbdFrame wrong_type{0.0, frame.color, cv::Mat(480, 640, CV_16UC1, cv::Scalar(0))};
+  EXPECT_THROW(tracker.track(wrong_type), InvalidArgument);
+  EXPECT_THROW(tracker.setPose(id, SE3d::fromTranslation({std::nan(""), 0, 0})), InvalidArgument);
+
+  // NaN and zero depth: no depth correspondences, the colour still tracks.
+  RgbdFrame nan_depth{0.0, frame.color, cv::Mat(480, 640, CV_32FC1, cv::Scalar(std::nan("")))};
+  const TrackedPose a = tracker.track(nan_depth)[0];
+  EXPECT_TRUE(a.X_CO.allFinite());
+  EXPECT_LT(translationError(a.X_CO, X_CO_gt), 0.01);
+  RgbdFrame zero_depth{0.0, frame.color, cv::Mat::zeros(480, 640, CV_32FC1)};
+  EXPECT_TRUE(tracker.track(zero_depth)[0].X_CO.allFinite());
+  // Depth-only tracking without a depth image is a usage error.
+  TrackerConfig depth_only;
+  depth_only.region.enabled = false;
+  Tracker depth_tracker(s.camera, depth_only);
+  depth_tracker.addObject("box", model);
+  EXPECT_THROW(depth_tracker.track({0.0, frame.color, cv::Mat()}), InvalidArgument);
+
+  // Out of view (behind the camera, and far to the side): lost, the pose stays finite.
+  for (const SE3d& away : {SE3d::fromTranslation({0, 0, -1.0}), SE3d::fromTranslation({2.0, 0, 0.6})}) {
+    tracker.setPose(id, away);
+    const TrackedPose out = tracker.track(frame)[0];
+    EXPECT_TRUE(out.lost);
+    EXPECT_EQ(out.quality, 0.0);
+    EXPECT_TRUE(out.X_CO.allFinite());
+  }
+  // A degenerate mesh never becomes a model.
+  TriangleMesh flat;
+  flat.vertices = Eigen::Matrix3Xf::Zero(3, 3);
+  flat.faces = TriangleMesh::Faces::Zero(3, 1);
+  EXPECT_THROW(ViewModel::build(flat), std::exception);
+  EXPECT_THROW(tracker.addObject("none", nullptr), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace poseservo
