@@ -205,6 +205,30 @@ TEST(Tracker, TwoInstancesOnTwoThreadsMatchOneThread) {
   EXPECT_EQ(b.matrix(), sequential.matrix());
 }
 
+TEST(Tracker, TwoInstancesOfOneModelConvergeEachToItsOwn) {
+  BoxScene s;
+  const int second = s.scene.addInstance(0, SE3d(SO3d::exp(Eigen::Vector3d(0, 0, 0.6)), {0.0, 0.25, 0.11}));
+  s.scene.commit();
+  const auto model = boxModel(*s.mesh);
+  const SE3d X_WC = BoxScene::cameraPose(0.2, 0.6) * SE3d::fromTranslation({0.12, 0.0, -0.1});
+  const RgbdFrame frame = s.render(X_WC, nullptr);
+  const SE3d truth[2] = {X_WC.inverse() * s.scene.pose(s.box), X_WC.inverse() * s.scene.pose(second)};
+  Tracker tracker(s.camera);
+  for (int k = 0; k < 2; ++k) {
+    const int id = tracker.addObject("box", model);  // the same shared model twice
+    tracker.initialize(id, truth[k], frame);
+    tracker.setPose(id,
+                    truth[k] * SE3d::exp((Vector6() << 0.015, -0.01, 0.01, 0.06, -0.04, 0.05).finished()));
+  }
+  for (int k = 0; k < 4; ++k) tracker.track(frame);
+  for (int k = 0; k < 2; ++k) {
+    const TrackedPose& result = tracker.poses()[std::size_t(k)];
+    EXPECT_LT(translationError(result.X_CO, truth[k]), 0.003) << "instance " << k;
+    EXPECT_LT(rotationErrorDeg(result.X_CO, truth[k]), 1.5) << "instance " << k;
+    EXPECT_FALSE(result.lost) << "instance " << k;
+  }
+}
+
 TEST(Tracker, BadInputIsAnErrorOrLostNeverANan) {
   BoxScene s;
   const auto model = boxModel(*s.mesh);
