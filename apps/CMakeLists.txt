@@ -14,3 +14,7 @@ install(TARGETS poseservo-eval RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 add_executable(poseservo-track track.cpp)
 target_link_libraries(poseservo-track PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
 install(TARGETS poseservo-track RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+add_executable(poseservo-olt olt_experiment.cpp)
+target_link_libraries(poseservo-olt PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
+install(TARGETS poseservo-olt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -21,6 +21,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "command_line.hpp"
+#include "dataset_models.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
 #include "poseservo/eval/pose_error.hpp"
@@ -43,13 +44,6 @@ void usage() {
          "  --frames-csv  one line per object-frame: quality, supports, visible fraction, ADD-S / diameter\n"
          "  --basin       also measure the convergence basin (offsets from the ground truth)\n";
 }
-
-struct Model {
-  std::shared_ptr<const ViewModel> view_model;
-  Eigen::Matrix3Xd points;                                  // m, at most 2,000 vertices
-  double diameter = 0;                                      // m
-  std::shared_ptr<const eval::NearestNeighbors> neighbors;  // ADD-S queries on `points`
-};
 
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return std::nan("");
@@ -75,13 +69,6 @@ double rocAuc(const std::vector<double>& positive, const std::vector<double>& ne
   }
   const double np = double(positive.size()), nn = double(negative.size());
   return (rank_sum - np * (np + 1) / 2) / (np * nn);
-}
-
-std::string cacheDir(const std::string& option) {
-  if (!option.empty()) return option;
-  if (const char* xdg = std::getenv("XDG_CACHE_HOME")) return std::string(xdg) + "/poseservo/view_models";
-  if (const char* home = std::getenv("HOME")) return std::string(home) + "/.cache/poseservo/view_models";
-  return (fs::temp_directory_path() / "poseservo_view_models").string();
 }
 
 struct Frame {
@@ -151,36 +138,8 @@ int main(int argc, char** argv) try {
 
   const bop::CameraInfo camera_info = bop::readCameraInfo((fs::path(dataset) / "camera.json").string());
   const PinholeCamerad camera(camera_info.intrinsics);
-  const bop::ModelsInfo models_info =
-      bop::readModelsInfo((fs::path(dataset) / "models" / "models_info.json").string());
-  const std::string cache = cacheDir(cache_option);
-  fs::create_directories(cache);
-  std::map<int, Model> models;
-  MeshLoadOptions mm;
-  mm.unit = LengthUnit::millimeter;
-  auto model = [&](int obj_id) -> const Model& {
-    auto it = models.find(obj_id);
-    if (it != models.end()) return it->second;
-    char name[32];
-    std::snprintf(name, sizeof name, "obj_%06d.ply", obj_id);
-    const TriangleMesh mesh = loadMesh((fs::path(dataset) / "models" / name).string(), mm);
-    Model m;
-    std::string why;
-    const auto start = std::chrono::steady_clock::now();
-    m.view_model = std::make_shared<const ViewModel>(ViewModel::loadOrBuild(
-        mesh, {}, (fs::path(cache) / (std::to_string(ViewModel::cacheKey(mesh, {})) + ".psvm")).string(),
-        &why));
-    if (!quiet && !why.empty())
-      std::cout << "built the view model of object " << obj_id << " in "
-                << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << " s\n";
-    const Eigen::Index n = mesh.vertices.cols(), stride = std::max<Eigen::Index>(1, n / 2000);
-    m.points.resize(3, (n + stride - 1) / stride);
-    for (Eigen::Index i = 0, k = 0; i < n; i += stride, ++k)
-      m.points.col(k) = mesh.vertices.col(i).cast<double>();
-    m.diameter = models_info.at(obj_id).diameter / 1000.0;
-    m.neighbors = std::make_shared<const eval::NearestNeighbors>(m.points);
-    return models.emplace(obj_id, std::move(m)).first->second;
-  };
+  apps::DatasetModels dataset_models(dataset, apps::viewModelCacheDir(cache_option), quiet);
+  auto model = [&](int obj_id) -> const apps::DatasetModel& { return dataset_models.get(obj_id); };
 
   std::vector<int> scenes = scene_filter;
   if (scenes.empty())
@@ -234,7 +193,7 @@ int main(int argc, char** argv) try {
       other_ms += t.total_ms - t.region_ms - t.depth_ms;
       for (std::size_t k = 0; k < poses.size() && k < f.gt.size(); ++k) {
         times.push_back(t.total_ms / n_objects);
-        const Model& m = model(f.gt[k].obj_id);
+        const apps::DatasetModel& m = model(f.gt[k].obj_id);
         const SE3d X_CO_gt = f.gt[k].X_CO();
         const double e_add = eval::add(poses[k].X_CO, X_CO_gt, m.points);
         const double e_adds = eval::adds(poses[k].X_CO, X_CO_gt, m.points, *m.neighbors);

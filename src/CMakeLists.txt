@@ -12,6 +12,8 @@ add_library(poseservo
   control/kkt.cpp
   control/servo.cpp
   geometry/mesh.cpp
+  perception/localizer.cpp
+  perception/olt.cpp
   perception/tracker.cpp
   perception/view_model.cpp
   geometry/primitives.cpp

@@ -47,6 +47,9 @@ poseservo_add_test(test_pose_error SOURCES eval/test_pose_error.cpp LABELS eval)
 poseservo_add_test(test_bop_evaluation SOURCES eval/test_bop_evaluation.cpp LABELS eval)
 poseservo_add_test(test_view_model SOURCES perception/test_view_model.cpp LABELS perception)
 poseservo_add_test(test_tracker SOURCES perception/test_tracker.cpp LABELS perception)
+poseservo_add_test(test_olt_threads SOURCES perception/test_olt_threads.cpp LABELS concurrency)
+poseservo_add_test(test_olt SOURCES perception/test_olt.cpp LABELS perception)
+poseservo_add_test(test_localizer SOURCES perception/test_localizer.cpp LABELS perception)
 
 # The camera test checks projection against OpenCV's cv::projectPoints when OpenCV is there.
 poseservo_find_opencv(OPTIONAL calib3d)

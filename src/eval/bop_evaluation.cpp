@@ -152,7 +152,9 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
   const std::size_t n_tau = taus.size(), n_vsd_th = config.vsd_thresholds.size();
 
   // Targets, grouped by image.
-  const std::string targets_path = (fs::path(root) / "test_targets_bop19.json").string();
+  const std::string targets_path = config.targets_path.empty()
+                                       ? (fs::path(root) / "test_targets_bop19.json").string()
+                                       : config.targets_path;
   const std::vector<bop::Target> targets = bop::readTargets(targets_path);
   std::map<std::pair<int, int>, std::map<int, int>> target_images;  // (scene, im) -> obj -> inst_count
   for (const auto& t : targets) target_images[{t.scene_id, t.im_id}][t.obj_id] += t.inst_count;

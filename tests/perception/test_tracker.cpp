@@ -10,9 +10,15 @@
 #include "poseservo/geometry/primitives.hpp"
 #include "poseservo/perception/tracker.hpp"
 #include "poseservo/render/renderer.hpp"
+#include "support/box_scene.hpp"
 
 namespace poseservo {
 namespace {
+
+using test::boxModel;
+using test::BoxScene;
+using test::rotationErrorDeg;
+using test::translationError;
 
 using Vector6 = Eigen::Matrix<double, 6, 1>;
 
@@ -62,56 +68,6 @@ TEST(TrackerResiduals, PointToPlaneMatchesFiniteDifferences) {
     }
   }
 }
-
-// A textured box standing on a textured table, seen from 0.6 m; frames rendered on demand.
-struct BoxScene {
-  PinholeCamerad camera{CameraIntrinsics{}};
-  std::shared_ptr<const TriangleMesh> mesh = std::make_shared<const TriangleMesh>(loadObject("textured_box"));
-  RenderScene scene;
-  int box = -1;
-  Renderer renderer;
-
-  BoxScene() {
-    box = scene.addInstance(scene.addMesh(mesh), SE3d::fromTranslation({0, 0, 0.11}));
-    BackgroundPlane table;
-    table.tile_size = 0.3;
-    TextureConfig wood;
-    wood.pattern = "wood", wood.size = 256, wood.seed = 5;
-    table.material.texture = makeTexture(wood);
-    scene.setBackgroundPlane(table);
-    scene.commit();
-  }
-  // Camera 0.6 m from the box centre, looking at it from azimuth / elevation (radians).
-  static SE3d cameraPose(double azimuth, double elevation) {
-    const Eigen::Vector3d target(0, 0, 0.11);
-    const Eigen::Vector3d eye =
-        target + 0.6 * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
-                                       std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
-    const Eigen::Vector3d z = (target - eye).normalized();
-    const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
-    Eigen::Matrix3d R;
-    R << x, z.cross(x), z;
-    return SE3d(SO3d::fromMatrix(R, 1e-9), eye);
-  }
-  RgbdFrame render(const SE3d& X_WC, SE3d* X_CO) {
-    RenderImages images;
-    renderer.render(scene, camera, X_WC, {true, false, false, true}, images);
-    if (X_CO) *X_CO = X_WC.inverse() * scene.pose(box);
-    return {0.0, images.color, images.depth};
-  }
-};
-
-std::shared_ptr<const ViewModel> boxModel(const TriangleMesh& mesh) {
-  ViewModelConfig c;
-  c.sphere_subdivisions = 2;  // 162 views: fine for tests, quick to build
-  c.image_size = 240;
-  return std::make_shared<const ViewModel>(ViewModel::build(mesh, c));
-}
-
-double rotationErrorDeg(const SE3d& a, const SE3d& b) {
-  return (a.rotation().inverse() * b.rotation()).log().norm() * 180.0 / M_PI;
-}
-double translationError(const SE3d& a, const SE3d& b) { return (a.translation() - b.translation()).norm(); }
 
 struct ConvergenceCase {
   const char* mode;

@@ -15,6 +15,7 @@ namespace poseservo::eval {
 /// Protocol parameters; the defaults are BOP-19's. Lengths in metres.
 struct Bop19Config {
   std::string split = "test";
+  std::string targets_path{};                 ///< empty: <root>/test_targets_bop19.json
   double vsd_delta = 0.015;                   ///< m (YCB-V, T-LESS... use 15 mm)
   std::vector<double> vsd_taus{};             ///< fractions of the diameter; empty: 0.05, 0.10, ..., 0.50
   std::vector<double> vsd_thresholds{};       ///< VSD error thresholds; empty: 0.05, ..., 0.50

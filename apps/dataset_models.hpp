@@ -1,0 +1,83 @@
+#pragma once
+// The objects of a BOP dataset as the tracking apps need them: view models (built once per mesh
+// and cached on disk), model points for ADD / ADD-S, and diameters.
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <string>
+
+#include "poseservo/dataset/bop.hpp"
+#include "poseservo/eval/pose_error.hpp"
+#include "poseservo/geometry/mesh.hpp"
+#include "poseservo/perception/view_model.hpp"
+
+namespace poseservo::apps {
+
+/// The view-model cache folder: `option` if given, else $XDG_CACHE_HOME/poseservo/view_models,
+/// ~/.cache/poseservo/view_models, or the temp folder.
+inline std::string viewModelCacheDir(const std::string& option) {
+  if (!option.empty()) return option;
+  if (const char* xdg = std::getenv("XDG_CACHE_HOME")) return std::string(xdg) + "/poseservo/view_models";
+  if (const char* home = std::getenv("HOME")) return std::string(home) + "/.cache/poseservo/view_models";
+  return (std::filesystem::temp_directory_path() / "poseservo_view_models").string();
+}
+
+struct DatasetModel {
+  std::shared_ptr<const ViewModel> view_model;
+  Eigen::Matrix3Xd points;                                  ///< m, at most ~2,000 mesh vertices
+  double diameter = 0;                                      ///< m
+  std::shared_ptr<const eval::NearestNeighbors> neighbors;  ///< ADD-S queries on `points`
+};
+
+class DatasetModels {
+ public:
+  DatasetModels(const std::string& root, const std::string& cache_dir, bool quiet)
+      : root_(root),
+        cache_(cache_dir),
+        quiet_(quiet),
+        info_(bop::readModelsInfo((std::filesystem::path(root) / "models" / "models_info.json").string())) {
+    std::filesystem::create_directories(cache_);
+  }
+
+  /// Loads obj_XXXXXX.ply (mm) and its view model on first use. Throws InputError for unknown ids.
+  const DatasetModel& get(int obj_id) {
+    const auto it = models_.find(obj_id);
+    if (it != models_.end()) return it->second;
+    const auto info = info_.find(obj_id);
+    if (info == info_.end())
+      throw InputError({root_ + "/models/models_info.json", -1, std::to_string(obj_id)}, "unknown object id");
+    char name[32];
+    std::snprintf(name, sizeof name, "obj_%06d.ply", obj_id);
+    MeshLoadOptions mm;
+    mm.unit = LengthUnit::millimeter;
+    const TriangleMesh mesh = loadMesh((std::filesystem::path(root_) / "models" / name).string(), mm);
+    DatasetModel m;
+    std::string why;
+    const auto start = std::chrono::steady_clock::now();
+    const std::string cache_file =
+        (std::filesystem::path(cache_) / (std::to_string(ViewModel::cacheKey(mesh, {})) + ".psvm")).string();
+    m.view_model = std::make_shared<const ViewModel>(ViewModel::loadOrBuild(mesh, {}, cache_file, &why));
+    if (!quiet_ && !why.empty())
+      std::cout << "built the view model of object " << obj_id << " in "
+                << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << " s\n";
+    const Eigen::Index n = mesh.vertices.cols(), stride = std::max<Eigen::Index>(1, n / 2000);
+    m.points.resize(3, (n + stride - 1) / stride);
+    for (Eigen::Index i = 0, k = 0; i < n; i += stride, ++k)
+      m.points.col(k) = mesh.vertices.col(i).cast<double>();
+    m.diameter = info->second.diameter / 1000.0;
+    m.neighbors = std::make_shared<const eval::NearestNeighbors>(m.points);
+    return models_.emplace(obj_id, std::move(m)).first->second;
+  }
+
+ private:
+  std::string root_, cache_;
+  bool quiet_;
+  bop::ModelsInfo info_;
+  std::map<int, DatasetModel> models_;
+};
+
+}  // namespace poseservo::apps

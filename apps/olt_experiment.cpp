@@ -1,0 +1,410 @@
+// poseservo-olt: the paper's accuracy-versus-frame-rate experiment. A BOP-format sequence
+// recorded at a high frame rate (poseservo-synth --fps 120) is streamed at f Hz (every
+// (fps / f)-th frame, nearest frame when it does not divide) to four pose estimators:
+//   localizer      the localizer on every frame, offline (no latency)
+//   tracker-init   localized once on the first frame, then tracked
+//   olt            the OLT scheduler: localizer with latency, time-delay corrector, main tracker;
+//                  a correction replaces a track only if it is lost or of lower quality
+//   olt-always     the paper's OLT: every correction re-initialises the track
+//   olt-notracker  OLT with an identity tracker: the last localization, held
+// in deterministic virtual time (the localizer's latency and the corrector's cost are modelled),
+// and each is scored with BOP-19 AR on the frames every --target-period seconds, common to all f.
+// The localizer replays the errors CosyPose made on YCB-Video (../shared/data/ycbv_keyframe_poses)
+// on this sequence's ground truth, or Gaussian errors of the same median size.
+// --real-time F streams at F Hz on the wall clock through the threaded scheduler instead and
+// reports dropped frames and latency percentiles.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "command_line.hpp"
+#include "dataset_models.hpp"
+#include "poseservo/dataset/bop.hpp"
+#include "poseservo/eval/bop_evaluation.hpp"
+#include "poseservo/perception/olt.hpp"
+
+namespace fs = std::filesystem;
+using namespace poseservo;
+
+namespace {
+
+void usage() {
+  std::cout
+      << "usage: poseservo-olt --dataset DIR [--scene 1] [--fps 120] [--rates 5,10,15,20,30,60,90,120]\n"
+         "                     [--methods localizer,tracker-init,olt,olt-always,olt-notracker] [--errors DIR "
+         "| "
+         "--gaussian]\n"
+         "                     [--latency 0.25] [--corrector-cost 0.003] [--target-period 0.2] [--warmup "
+         "0.4]\n"
+         "                     [--out DIR] [--real-time HZ [--seconds S]] [--cache DIR] [--quiet]\n"
+         "  --errors DIR      ycbv_keyframe_poses folder (default ../shared/data/ycbv_keyframe_poses if "
+         "there)\n"
+         "  --gaussian        Gaussian localizer errors (2.9 deg, 7.1 mm medians, 1.5 % misses) instead\n"
+         "  --corrector-cost  s the corrector spends per re-tracked frame (virtual time)\n"
+         "  --warmup S        score only frames from S seconds on (every method has localized by then)\n"
+         "  --real-time HZ    stream at HZ on the wall clock through the threaded OLT and report latency\n";
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, std::size_t(q * double(v.size() - 1) + 0.5))];
+}
+
+// Per stream frame: the estimates (obj_id, pose, score).
+using Estimates = std::vector<std::vector<Detection>>;
+
+// AR vs f as a PNG: one polyline per method, f on a log axis.
+void plot(const std::string& path, const std::vector<double>& rates,
+          const std::vector<std::pair<std::string, std::vector<double>>>& series, const std::string& title) {
+  const int w = 640, h = 420, left = 60, right = 160, top = 40, bottom = 50;
+  cv::Mat image(h, w, CV_8UC3, cv::Scalar::all(255));
+  const int pw = w - left - right, ph = h - top - bottom;
+  cv::rectangle(image, cv::Rect(left, top, pw, ph), cv::Scalar::all(0));
+  const double lo = std::log(rates.front()), hi = std::log(std::max(rates.back(), rates.front() * 1.01));
+  auto x = [&](double f) { return left + int(pw * (std::log(f) - lo) / (hi - lo)); };
+  auto y = [&](double ar) { return top + ph - int(ph * std::clamp(ar, 0.0, 1.0)); };
+  for (double f : rates) {
+    cv::line(image, {x(f), top + ph}, {x(f), top + ph + 4}, cv::Scalar::all(0));
+    cv::putText(image, std::to_string(int(f)), {x(f) - 8, top + ph + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                cv::Scalar::all(0));
+  }
+  for (int k = 0; k <= 10; k += 2) {
+    char label[8];
+    std::snprintf(label, sizeof label, "%.1f", k / 10.0);
+    cv::putText(image, label, {left - 30, y(k / 10.0) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                cv::Scalar::all(0));
+    cv::line(image, {left, y(k / 10.0)}, {left + pw, y(k / 10.0)}, cv::Scalar::all(225));
+  }
+  cv::putText(image, "frame rate f (Hz)", {left + pw / 2 - 60, h - 12}, cv::FONT_HERSHEY_SIMPLEX, 0.5,
+              cv::Scalar::all(0));
+  cv::putText(image, "BOP AR", {5, top - 10}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar::all(0));
+  cv::putText(image, title, {left, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar::all(0));
+  const cv::Scalar colors[] = {{200, 80, 30}, {30, 150, 30}, {30, 30, 200}, {150, 30, 150}, {0, 0, 0}};
+  for (std::size_t s = 0; s < series.size(); ++s) {
+    std::vector<cv::Point> line;
+    for (std::size_t i = 0; i < rates.size(); ++i) line.emplace_back(x(rates[i]), y(series[s].second[i]));
+    const cv::Scalar color = colors[s % 5];
+    cv::polylines(image, line, false, color, 2, cv::LINE_AA);
+    for (const auto& p : line) cv::circle(image, p, 3, color, cv::FILLED, cv::LINE_AA);
+    cv::putText(image, series[s].first, {left + pw + 10, top + 20 + 20 * int(s)}, cv::FONT_HERSHEY_SIMPLEX,
+                0.45, color);
+  }
+  if (!cv::imwrite(path, image)) throw InputError({path, -1, {}}, "cannot write the plot");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) try {
+  std::string dataset, errors_dir, out_dir = "olt_results", cache_option;
+  std::vector<double> rates{5, 10, 15, 20, 30, 60, 90, 120};
+  std::vector<std::string> methods{"localizer", "tracker-init", "olt", "olt-always", "olt-notracker"};
+  int scene_id = 1;
+  double fps = 120, latency = 0.25, corrector_cost = 0.003, target_period = 0.2, warmup = 0.4, real_time = 0,
+         seconds = 0;
+  bool gaussian = false, quiet = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw InvalidArgument("option " + a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "--dataset")
+      dataset = value();
+    else if (a == "--scene")
+      scene_id = apps::parseNumber<int>(a, value());
+    else if (a == "--fps")
+      fps = apps::parseNumber<double>(a, value());
+    else if (a == "--rates") {
+      rates.clear();
+      for (const auto& r : apps::splitList(value())) rates.push_back(apps::parseNumber<double>(a, r));
+    } else if (a == "--methods")
+      methods = apps::splitList(value());
+    else if (a == "--errors")
+      errors_dir = value();
+    else if (a == "--gaussian")
+      gaussian = true;
+    else if (a == "--latency")
+      latency = apps::parseNumber<double>(a, value());
+    else if (a == "--corrector-cost")
+      corrector_cost = apps::parseNumber<double>(a, value());
+    else if (a == "--target-period")
+      target_period = apps::parseNumber<double>(a, value());
+    else if (a == "--warmup")
+      warmup = apps::parseNumber<double>(a, value());
+    else if (a == "--out")
+      out_dir = value();
+    else if (a == "--real-time")
+      real_time = apps::parseNumber<double>(a, value());
+    else if (a == "--seconds")
+      seconds = apps::parseNumber<double>(a, value());
+    else if (a == "--cache")
+      cache_option = value();
+    else if (a == "--quiet")
+      quiet = true;
+    else if (a == "--help" || a == "-h")
+      return usage(), 0;
+    else
+      throw InvalidArgument("unknown option " + a + " (see --help)");
+  }
+  if (dataset.empty()) return usage(), 2;
+  require(fps > 0 && latency >= 0 && corrector_cost > 0 && target_period > 0,
+          "--fps, --corrector-cost and --target-period must be > 0 and --latency >= 0");
+  std::sort(rates.begin(), rates.end());
+  for (double f : rates) require(f > 0 && f <= fps, "--rates: each rate must be in (0, --fps], got ", f);
+  for (const auto& m : methods)
+    require(
+        m == "localizer" || m == "tracker-init" || m == "olt" || m == "olt-always" || m == "olt-notracker",
+        "--methods: unknown '", m, "'");
+
+  // The localizer's errors.
+  PoseErrorSamples samples;
+  if (!gaussian) {
+    if (errors_dir.empty() && fs::is_directory("../shared/data/ycbv_keyframe_poses"))
+      errors_dir = "../shared/data/ycbv_keyframe_poses";
+    if (errors_dir.empty()) {
+      std::cout << "no --errors folder (../shared/data/ycbv_keyframe_poses is not there): Gaussian errors\n";
+      gaussian = true;
+    } else {
+      samples = readKeyframeErrors(errors_dir);
+    }
+  }
+  if (gaussian) samples = gaussianErrors(2.9 * M_PI / 180.0 / 1.54, 0.0071 / 1.54, 0.015, 20000, 1);
+  ReplayLocalizerConfig replay_config;
+  replay_config.latency = latency;
+  ReplayLocalizer replay(samples, replay_config);
+
+  // The sequence: all frames in memory, frame i at i / fps.
+  const bop::ScenePaths paths = bop::scenePaths(dataset, "test", scene_id);
+  const bop::SceneGt gt = bop::readSceneGt(paths.sceneGt());
+  const bop::SceneGtInfo gt_info = bop::readSceneGtInfo(paths.sceneGtInfo());
+  const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
+  const bop::CameraInfo camera_info = bop::readCameraInfo((fs::path(dataset) / "camera.json").string());
+  const PinholeCamerad camera(camera_info.intrinsics);
+  std::vector<int> im_ids;
+  for (const auto& [im_id, entries] : gt) im_ids.push_back(im_id);
+  if (seconds > 0) im_ids.resize(std::min(im_ids.size(), std::size_t(seconds * fps)));
+  std::vector<std::shared_ptr<const RgbdFrame>> frames;
+  for (std::size_t i = 0; i < im_ids.size(); ++i) {
+    auto f = std::make_shared<RgbdFrame>();
+    f->time = double(i) / fps;
+    f->color = cv::imread(paths.rgb(im_ids[i]), cv::IMREAD_COLOR);
+    if (f->color.empty()) throw InputError({paths.rgb(im_ids[i]), -1, {}}, "cannot read the colour image");
+    f->depth = bop::readDepthPng(paths.depth(im_ids[i]), cameras.at(im_ids[i]).depth_scale);
+    frames.push_back(std::move(f));
+    std::vector<Detection> truth;
+    for (const auto& g : gt.at(im_ids[i])) truth.push_back({g.obj_id, g.X_CO(), 1.0});
+    replay.setGroundTruth(i, truth);
+    if (!quiet && i % 60 == 0) std::cout << "\rloading frame " << i << "/" << im_ids.size() << std::flush;
+  }
+  if (!quiet) std::cout << "\r" << std::string(40, ' ') << "\r";
+  apps::DatasetModels models(dataset, apps::viewModelCacheDir(cache_option), quiet);
+  for (const auto& g : gt.begin()->second) models.get(g.obj_id);
+  const ViewModelLookup lookup = [&](int obj_id) { return models.get(obj_id).view_model; };
+  auto tracker_factory = [&] { return Tracker(camera); };
+  fs::create_directories(out_dir);
+
+  if (real_time > 0) {
+    // Wall clock: frame k is "captured" at start + k / f; when the pipeline is busy, the frames
+    // that came meanwhile are dropped and the newest is taken, as from a camera.
+    OltScheduler<ReplayLocalizer, Tracker> olt(replay, tracker_factory, lookup);
+    olt.start();
+    const std::size_t step = std::size_t(std::lround(fps / real_time));
+    const std::size_t count = im_ids.size() / std::max<std::size_t>(1, step);
+    const auto start = std::chrono::steady_clock::now();
+    auto now = [&] {
+      return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    };
+    std::vector<double> process_ms, overhead_ms, overhead_corrected_ms, sources(3, 0);
+    long dropped = 0, processed = 0;
+    std::size_t last = 0;
+    bool first = true;
+    while (true) {
+      const std::size_t newest = std::size_t(now() * real_time);
+      if (newest >= count) break;
+      if (!first && newest <= last) {
+        std::this_thread::sleep_for(std::chrono::duration<double>((double(last + 1) / real_time) - now()));
+        continue;
+      }
+      if (!first) dropped += long(newest - last - 1);
+      first = false, last = newest;
+      auto frame = std::make_shared<RgbdFrame>(*frames[newest * step]);
+      frame->time = double(newest) / real_time;
+      const double before = now();
+      const OltOutput& out = olt.processFrame(frame);
+      process_ms.push_back(1000.0 * (now() - before));
+      (out.corrected ? overhead_corrected_ms : overhead_ms)
+          .push_back(1000.0 * (out.total_seconds - out.tracker_seconds));
+      for (const auto& p : out.poses) sources[std::size_t(p.source)] += 1;
+      ++processed;
+    }
+    olt.stop();
+    const OltStats s = olt.stats();
+    std::printf("real time at %.0f Hz for %.1f s (%zu frames): processed %ld, dropped %ld (%.2f %%)\n",
+                real_time, double(count) / real_time, count, processed, dropped,
+                100.0 * double(dropped) / double(count));
+    std::printf("  processFrame (main tracker + handover): median %.3f ms, p90 %.3f, p99 %.3f, max %.3f\n",
+                percentile(process_ms, 0.5), percentile(process_ms, 0.9), percentile(process_ms, 0.99),
+                percentile(process_ms, 1.0));
+    std::printf(
+        "  beyond the tracker: median %.4f ms, p99 %.4f, max %.4f; on the %zu frames with a handover "
+        "(re-initialising tracks): median %.3f ms, max %.3f\n",
+        percentile(overhead_ms, 0.5), percentile(overhead_ms, 0.99), percentile(overhead_ms, 1.0),
+        overhead_corrected_ms.size(), percentile(overhead_corrected_ms, 0.5),
+        percentile(overhead_corrected_ms, 1.0));
+    std::printf(
+        "  localizer calls %ld, corrections applied %ld, stale %ld, corrector gave up %ld, frames the worker "
+        "lost %ld\n",
+        s.localizer_calls, s.corrections_applied, s.corrections_stale, s.corrector_gave_up, s.frames_dropped);
+    std::printf("  poses: %.0f tracked, %.0f corrected, %.0f localized\n", sources[0], sources[1],
+                sources[2]);
+    nlohmann::json j = {{"rate_hz", real_time},
+                        {"frames", count},
+                        {"processed", processed},
+                        {"dropped", dropped},
+                        {"process_ms_median", percentile(process_ms, 0.5)},
+                        {"process_ms_p99", percentile(process_ms, 0.99)},
+                        {"process_ms_max", percentile(process_ms, 1.0)},
+                        {"overhead_ms_median", percentile(overhead_ms, 0.5)},
+                        {"overhead_ms_p99", percentile(overhead_ms, 0.99)},
+                        {"handover_ms_max", percentile(overhead_corrected_ms, 1.0)},
+                        {"corrections_applied", s.corrections_applied},
+                        {"corrector_gave_up", s.corrector_gave_up}};
+    std::ofstream(fs::path(out_dir) / "real_time.json") << j.dump(2) << "\n";
+    return 0;
+  }
+
+  // Target frames: every target_period seconds (present in every stream).
+  const std::size_t target_step = std::size_t(std::lround(target_period * fps));
+  bop::SceneGt target_gt;
+  // After the warm-up, so that every method has had its first localization.
+  for (std::size_t i = 0; i < im_ids.size(); i += target_step)
+    if (double(i) / fps >= warmup - 1e-9) target_gt[im_ids[i]] = gt.at(im_ids[i]);
+  const std::string targets_path = (fs::path(out_dir) / "targets.json").string();
+  bop::writeTargets(targets_path, bop::targetsFromGt(scene_id, target_gt, gt_info));
+  eval::Bop19Config eval_config;
+  eval_config.targets_path = targets_path;
+
+  nlohmann::json summary;
+  summary["dataset"] = dataset;
+  summary["errors"] = samples.source;
+  summary["latency_s"] = latency;
+  summary["corrector_cost_s"] = corrector_cost;
+  summary["warmup_s"] = warmup;
+  summary["target_period_s"] = target_period;
+  summary["target_frames"] = target_gt.size();
+  std::map<std::string, std::vector<double>> ar;
+  for (double f : rates) {
+    // Stream: dataset frames nearest to k / f.
+    std::vector<std::size_t> index;
+    for (std::size_t k = 0;; ++k) {
+      const std::size_t i = std::size_t(std::llround(double(k) * fps / f));
+      if (i >= frames.size()) break;
+      index.push_back(i);
+    }
+    std::vector<std::shared_ptr<const RgbdFrame>> stream;
+    for (std::size_t i : index) stream.push_back(frames[i]);
+    auto localize = [&](std::uint64_t k) { return replay.answer(index[std::size_t(k)]); };
+    const VirtualTimeCosts costs{latency, corrector_cost, 0.001};
+    OltConfig gated, always;
+    always.always_reinitialize = true;
+    for (const std::string& method : methods) {
+      Estimates est(stream.size());
+      OltStats stats;
+      if (method == "localizer") {
+        for (std::size_t k = 0; k < stream.size(); ++k) est[k] = localize(k);
+      } else if (method == "tracker-init") {
+        Tracker tracker(camera);
+        for (const Detection& d : localize(0)) {
+          if (!lookup(d.obj_id)) continue;
+          tracker.initialize(tracker.addObject("obj", lookup(d.obj_id)), d.X_CO, *stream[0]);
+          est[0].push_back(d);
+        }
+        for (std::size_t k = 1; k < stream.size(); ++k) {
+          const auto& poses = tracker.track(*stream[k]);
+          for (std::size_t o = 0; o < poses.size(); ++o)
+            est[k].push_back({est[0][o].obj_id, poses[o].X_CO, std::max(1e-3, poses[o].quality)});
+        }
+      } else {
+        const auto outputs =
+            method != "olt-notracker"
+                ? runOltVirtual<Tracker>(stream, localize, tracker_factory, lookup,
+                                         method == "olt" ? gated : always, costs, &stats)
+                : runOltVirtual<IdentityTracker>(
+                      stream, localize, [] { return IdentityTracker(); }, lookup, always, costs, &stats);
+        for (std::size_t k = 0; k < outputs.size(); ++k)
+          for (const auto& p : outputs[k].poses)
+            est[k].push_back({p.obj_id, p.X_CO, std::max(1e-3, p.quality)});
+      }
+      std::vector<bop::Result> results;
+      for (std::size_t k = 0; k < stream.size(); ++k) {
+        if (index[k] % target_step != 0 || double(index[k]) / fps < warmup - 1e-9) continue;
+        for (const Detection& d : est[k]) {
+          bop::Result r;
+          r.scene_id = scene_id, r.im_id = im_ids[index[k]], r.obj_id = d.obj_id, r.score = d.score;
+          r.R = d.X_CO.rotationMatrix(), r.t = 1000.0 * d.X_CO.translation();
+          results.push_back(r);
+        }
+      }
+      char name[64];
+      std::snprintf(name, sizeof name, "%s_%03dhz.csv", method.c_str(), int(f));
+      bop::writeResults((fs::path(out_dir) / name).string(), results);
+      const eval::Bop19Scores scores = eval::evaluateBop19(dataset, results, eval_config);
+      ar[method].push_back(scores.overall.ar);
+      summary["runs"].push_back({{"method", method},
+                                 {"rate_hz", f},
+                                 {"ar", scores.overall.ar},
+                                 {"ar_vsd", scores.overall.ar_vsd},
+                                 {"ar_mssd", scores.overall.ar_mssd},
+                                 {"ar_mspd", scores.overall.ar_mspd},
+                                 {"auc_adds", scores.overall.auc_adds},
+                                 {"targets", scores.overall.targets},
+                                 {"corrections_applied", stats.corrections_applied},
+                                 {"corrector_gave_up", stats.corrector_gave_up},
+                                 {"tracks_replaced", stats.tracks_replaced},
+                                 {"tracks_kept", stats.tracks_kept}});
+      if (!quiet)
+        std::printf("%5.0f Hz  %-14s AR %.3f (ADD-S AUC %.3f)\n", f, method.c_str(), scores.overall.ar,
+                    scores.overall.auc_adds);
+    }
+  }
+  std::ofstream(fs::path(out_dir) / "summary.json") << summary.dump(2) << "\n";
+  // The table.
+  std::string table = "| method |";
+  for (double f : rates) table += " " + std::to_string(int(f)) + " Hz |";
+  table += "\n|---|";
+  for (std::size_t i = 0; i < rates.size(); ++i) table += "---|";
+  table += "\n";
+  std::vector<std::pair<std::string, std::vector<double>>> series;
+  for (const std::string& method : methods) {
+    table += "| " + method + " |";
+    for (double v : ar[method]) {
+      char cell[16];
+      std::snprintf(cell, sizeof cell, " %.3f |", v);
+      table += cell;
+    }
+    table += "\n";
+    series.push_back({method, ar[method]});
+  }
+  std::ofstream(fs::path(out_dir) / "table.md") << table;
+  plot((fs::path(out_dir) / "ar_vs_rate.png").string(), rates, series,
+       "BOP AR vs frame rate (" + fs::path(dataset).filename().string() + ")");
+  std::cout << "BOP AR on " << target_gt.size() << " target frames (every " << target_period << " s from "
+            << warmup << " s):\n"
+            << table;
+  std::cout << "results, table.md, summary.json and ar_vs_rate.png in " << out_dir << "\n";
+  return 0;
+} catch (const std::exception& e) {
+  std::cerr << "poseservo-olt: " << e.what() << "\n";
+  return 1;
+}

@@ -1,0 +1,393 @@
+#pragma once
+// Template bodies of olt.hpp.
+#include <algorithm>
+#include <chrono>
+#include <optional>
+
+#include "poseservo/core/error.hpp"
+#include "poseservo/core/log.hpp"
+
+namespace poseservo {
+
+namespace olt_detail {
+inline bool usable(const Detection& d, double min_score) {
+  return d.X_CO.allFinite() && std::isfinite(d.score) && d.score >= min_score;
+}
+inline double seconds(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+}  // namespace olt_detail
+
+// ---- OltMain -------------------------------------------------------------------------------
+
+template <class TrackerT>
+OltMain<TrackerT>::OltMain(TrackerT tracker, ViewModelLookup models, OltConfig config)
+    : tracker_(std::move(tracker)), models_(std::move(models)), config_(config) {}
+
+template <class TrackerT>
+void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& corrected_frame) {
+  std::vector<bool> matched(tracks_.size(), false);
+  std::vector<Detection> detections = c.detections;
+  std::stable_sort(detections.begin(), detections.end(),
+                   [](const Detection& a, const Detection& b) { return a.score > b.score; });
+  const PoseSource source = c.frame_index > c.localized_index ? PoseSource::corrected : PoseSource::localized;
+  for (const Detection& d : detections) {
+    // The nearest unmatched active track of the same object within the association distance;
+    // else a dropped track of that object (re-acquisition); else a new track.
+    int best = -1, dropped = -1;
+    double best_distance = config_.association_distance;
+    for (std::size_t i = 0; i < tracks_.size(); ++i) {
+      if (matched[i] || tracks_[i].obj_id != d.obj_id) continue;
+      if (!tracks_[i].active) {
+        if (dropped < 0) dropped = int(i);
+        continue;
+      }
+      const double distance = (tracker_.poses()[i].X_CO.translation() - d.X_CO.translation()).norm();
+      if (distance < best_distance) best_distance = distance, best = int(i);
+    }
+    if (best < 0) best = dropped;
+    if (best < 0) {
+      const auto model = models_(d.obj_id);
+      if (!model) continue;  // an object this process cannot track
+      best = tracker_.addObject("obj_" + std::to_string(d.obj_id), model);
+      tracks_.push_back({d.obj_id, 0, true, source});
+      matched.push_back(false);
+    }
+    Track& track = tracks_[std::size_t(best)];
+    matched[std::size_t(best)] = true;
+    track.misses = 0;
+    // A good track is not traded for a worse localization (the quality says which is better).
+    const TrackedPose& current = tracker_.poses()[std::size_t(best)];
+    if (track.active && !config_.always_reinitialize && !current.lost &&
+        d.score <= current.quality + config_.replace_margin) {
+      ++kept_;
+      continue;
+    }
+    ++replaced_;
+    if (config_.reset_histograms || !track.active)
+      tracker_.initialize(best, d.X_CO, corrected_frame);
+    else
+      tracker_.setPose(best, d.X_CO);
+    tracker_.setActive(best, true);
+    track.active = true, track.misses = 0, track.next_source = source;
+  }
+  // Tracks the localizer did not see: dropped once they are lost and missed repeatedly.
+  for (std::size_t i = 0; i < tracks_.size(); ++i) {
+    if (matched[i] || !tracks_[i].active) continue;
+    ++tracks_[i].misses;
+    if (tracks_[i].misses >= config_.max_misses && tracker_.poses()[i].lost) {
+      tracks_[i].active = false;
+      tracker_.setActive(int(i), false);
+    }
+  }
+}
+
+template <class TrackerT>
+void OltMain<TrackerT>::track(const IndexedFrame& frame, double latency_offset, OltOutput& out) {
+  const auto start = std::chrono::steady_clock::now();
+  out.frame_index = frame.index;
+  out.time = frame.frame->time;
+  out.poses.clear();
+  out.tracker_seconds = 0;
+  if (tracks_.empty()) return;
+  const auto& poses = tracker_.track(*frame.frame);
+  out.tracker_seconds = olt_detail::seconds(start);
+  const double latency = latency_offset + out.tracker_seconds;
+  for (std::size_t i = 0; i < tracks_.size(); ++i) {
+    if (!tracks_[i].active) continue;
+    const TrackedPose& p = poses[i];
+    out.poses.push_back(
+        {int(i), tracks_[i].obj_id, p.X_CO, p.quality, p.lost, tracks_[i].next_source, latency});
+    tracks_[i].next_source = PoseSource::tracked;
+  }
+}
+
+// ---- OltCorrector --------------------------------------------------------------------------
+
+template <class TrackerT>
+OltCorrector<TrackerT>::OltCorrector(std::function<TrackerT()> factory, ViewModelLookup models, bool refine)
+    : factory_(std::move(factory)), models_(std::move(models)), refine_(refine) {}
+
+template <class TrackerT>
+void OltCorrector<TrackerT>::start(const std::vector<Detection>& detections, const IndexedFrame& localized) {
+  tracker_.emplace(factory_());
+  detections_.clear();
+  for (const Detection& d : detections) {
+    const auto model = models_(d.obj_id);
+    if (!model) continue;
+    const int id = tracker_->addObject("obj_" + std::to_string(d.obj_id), model);
+    tracker_->initialize(id, d.X_CO, *localized.frame);
+    detections_.push_back(d);
+  }
+  localized_index_ = frame_index_ = localized.index;
+  // Refine the localizations on their own frame; this also measures their quality.
+  if (refine_ && !detections_.empty()) {
+    const auto& poses = tracker_->track(*localized.frame);
+    for (std::size_t i = 0; i < detections_.size(); ++i)
+      detections_[i].X_CO = poses[i].X_CO, detections_[i].score = poses[i].quality;
+  }
+}
+
+template <class TrackerT>
+void OltCorrector<TrackerT>::track(const IndexedFrame& frame) {
+  require(tracker_.has_value(), "OltCorrector::track before start");
+  if (!detections_.empty()) {
+    const auto& poses = tracker_->track(*frame.frame);
+    for (std::size_t i = 0; i < detections_.size(); ++i)
+      detections_[i].X_CO = poses[i].X_CO, detections_[i].score = poses[i].quality;
+  }
+  frame_index_ = frame.index;
+}
+
+template <class TrackerT>
+Correction OltCorrector<TrackerT>::result() const {
+  Correction c;
+  c.localized_index = localized_index_;
+  c.frame_index = frame_index_;
+  c.detections = detections_;
+  return c;
+}
+
+// ---- OltScheduler (real time) --------------------------------------------------------------
+
+template <class LocalizerT, class TrackerT>
+OltScheduler<LocalizerT, TrackerT>::OltScheduler(LocalizerT& localizer, std::function<TrackerT()> factory,
+                                                 ViewModelLookup models, OltConfig config)
+    : localizer_(localizer),
+      config_(config),
+      main_(factory(), models, config),
+      corrector_(factory, models, config.refine_localization),
+      history_(std::size_t(std::max(4, config.frame_history)), OverflowPolicy::overwrite_oldest) {
+  require(
+      config.frame_history >= 2 && config.max_catch_up_frames >= 1 && config.max_catch_up_seconds > 0,
+      "OltConfig: frame_history >= 2, max_catch_up_frames >= 1 and max_catch_up_seconds > 0 are required");
+}
+
+template <class LocalizerT, class TrackerT>
+OltScheduler<LocalizerT, TrackerT>::~OltScheduler() {
+  stop();
+}
+
+template <class LocalizerT, class TrackerT>
+void OltScheduler<LocalizerT, TrackerT>::start() {
+  if (running_.exchange(true)) return;
+  worker_ = std::thread([this] { workerLoop(); });
+}
+
+template <class LocalizerT, class TrackerT>
+void OltScheduler<LocalizerT, TrackerT>::stop() {
+  running_.store(false);
+  if (worker_.joinable()) worker_.join();
+}
+
+template <class LocalizerT, class TrackerT>
+const OltOutput& OltScheduler<LocalizerT, TrackerT>::processFrame(std::shared_ptr<const RgbdFrame> frame) {
+  require(frame != nullptr, "OltScheduler::processFrame: null frame");
+  const auto start = std::chrono::steady_clock::now();
+  const IndexedFrame indexed{next_index_++, frame};
+  if (history_.push(indexed) == PushResult::dropped_oldest) dropped_.fetch_add(1, std::memory_order_relaxed);
+  // A correction counts only for the frame just before this one: poses are matched by index.
+  bool corrected = false;
+  if (corrections_.refresh()) {
+    const Correction& c = corrections_.current();
+    if (c.serial != last_serial_) {
+      last_serial_ = c.serial;
+      if (indexed.index > 0 && c.frame_index == indexed.index - 1 && previous_frame_) {
+        main_.applyCorrection(c, *previous_frame_);
+        corrected = true;
+        acknowledged_.store(c.serial, std::memory_order_release);
+        applied_.fetch_add(1, std::memory_order_relaxed);
+      } else {
+        stale_.fetch_add(1, std::memory_order_relaxed);
+      }
+    }
+  }
+  main_.track(indexed, olt_detail::seconds(start), output_);
+  output_.corrected = corrected;
+  previous_frame_ = std::move(frame);
+  output_.total_seconds = olt_detail::seconds(start);
+  frames_.fetch_add(1, std::memory_order_relaxed);
+  latest_.write(output_);
+  return output_;
+}
+
+template <class LocalizerT, class TrackerT>
+bool OltScheduler<LocalizerT, TrackerT>::drain(std::deque<IndexedFrame>& frames) {
+  bool any = false;
+  IndexedFrame f;
+  while (history_.pop(f)) {
+    frames.push_back(std::move(f)), any = true;
+    while (int(frames.size()) > config_.frame_history) frames.pop_front();
+  }
+  return any;
+}
+
+template <class LocalizerT, class TrackerT>
+void OltScheduler<LocalizerT, TrackerT>::workerLoop() {
+  using namespace std::chrono_literals;
+  std::deque<IndexedFrame> frames;
+  std::uint64_t serial = 0;
+  auto next_after = [&](std::uint64_t index) -> const IndexedFrame* {
+    for (const auto& f : frames)
+      if (f.index == index + 1) return &f;
+    return nullptr;
+  };
+  while (running_.load()) {
+    drain(frames);
+    if (frames.empty()) {
+      std::this_thread::sleep_for(200us);
+      continue;
+    }
+    const IndexedFrame localized = frames.back();
+    std::vector<Detection> detections;
+    const auto start = std::chrono::steady_clock::now();
+    calls_.fetch_add(1, std::memory_order_relaxed);
+    try {
+      detections = localizer_.localize({localized.index, localized.frame});
+    } catch (const std::exception& e) {
+      failures_.fetch_add(1, std::memory_order_relaxed);
+      log::warn("OLT: the localizer failed on frame ", localized.index, ": ", e.what());
+      std::this_thread::sleep_for(1ms);  // a localizer that fails at once must not spin
+      continue;
+    }
+    if (olt_detail::seconds(start) > config_.localizer_timeout) {
+      timeouts_.fetch_add(1, std::memory_order_relaxed);
+      continue;
+    }
+    std::erase_if(detections,
+                  [&](const Detection& d) { return !olt_detail::usable(d, config_.min_detection_score); });
+    if (detections.empty()) empty_.fetch_add(1, std::memory_order_relaxed);
+    // Catch up through the buffered frames, then hand over; keep up until the main thread takes it.
+    corrector_.start(detections, localized);
+    const auto catch_up_start = std::chrono::steady_clock::now();
+    bool gave_up = false;
+    for (;;) {
+      if (!running_.load()) return;
+      drain(frames);
+      if (const IndexedFrame* next = next_after(corrector_.frameIndex())) {
+        corrector_.track(*next);
+        if (int(corrector_.frameIndex() - corrector_.localizedIndex()) > config_.max_catch_up_frames ||
+            olt_detail::seconds(catch_up_start) > config_.max_catch_up_seconds) {
+          gave_up = true;
+          break;
+        }
+        continue;
+      }
+      if (frames.empty() || frames.back().index < corrector_.frameIndex()) {  // history overran us
+        gave_up = true;
+        break;
+      }
+      Correction c = corrector_.result();
+      c.serial = ++serial;
+      corrections_.write(std::move(c));
+      // Wait for the main thread; if a newer frame arrives first, track it and publish again.
+      while (running_.load() && acknowledged_.load(std::memory_order_acquire) != serial) {
+        drain(frames);
+        if (next_after(corrector_.frameIndex())) break;
+        if (olt_detail::seconds(catch_up_start) > config_.max_catch_up_seconds) {
+          gave_up = true;
+          break;
+        }
+        std::this_thread::sleep_for(100us);
+      }
+      if (gave_up || acknowledged_.load(std::memory_order_acquire) == serial || !running_.load()) break;
+    }
+    if (gave_up) gave_up_.fetch_add(1, std::memory_order_relaxed);
+  }
+}
+
+template <class LocalizerT, class TrackerT>
+OltStats OltScheduler<LocalizerT, TrackerT>::stats() const {
+  OltStats s;
+  s.frames = frames_.load(), s.corrections_applied = applied_.load(), s.corrections_stale = stale_.load();
+  s.frames_dropped = dropped_.load(), s.localizer_calls = calls_.load(),
+  s.localizer_failures = failures_.load();
+  s.tracks_replaced = main_.replaced(), s.tracks_kept = main_.kept();  // main-thread counters
+  s.localizer_timeouts = timeouts_.load(), s.localizer_empty = empty_.load(),
+  s.corrector_gave_up = gave_up_.load();
+  return s;
+}
+
+// ---- Virtual time ---------------------------------------------------------------------------
+
+template <class TrackerT>
+std::vector<OltOutput> runOltVirtual(const std::vector<std::shared_ptr<const RgbdFrame>>& frames,
+                                     const std::function<std::vector<Detection>(std::uint64_t)>& localize,
+                                     const std::function<TrackerT()>& factory, const ViewModelLookup& models,
+                                     const OltConfig& config, const VirtualTimeCosts& costs,
+                                     OltStats* stats) {
+  require(costs.localizer >= 0 && costs.corrector_frame > 0 && costs.tracker_frame >= 0,
+          "VirtualTimeCosts: localizer >= 0, corrector_frame > 0 and tracker_frame >= 0 are required");
+  OltStats s;
+  std::vector<OltOutput> outputs;
+  if (frames.empty()) return outputs;
+  OltMain<TrackerT> main(factory(), models, config);
+  OltCorrector<TrackerT> corrector(factory, models, config.refine_localization);
+  auto arrived = [&](std::size_t k, double t) { return k < frames.size() && frames[k]->time <= t; };
+  // The worker's schedule: localize frame `job` from `job_start`; its correction lands at `ready`.
+  std::size_t job = 0;
+  double job_start = frames[0]->time;
+  std::optional<Correction> pending;
+  double pending_ready = 0.0;
+  auto runWorker = [&](double until) {
+    while (!pending && job_start + costs.localizer <= until) {
+      ++s.localizer_calls;
+      std::vector<Detection> detections = localize(std::uint64_t(job));
+      std::erase_if(detections,
+                    [&](const Detection& d) { return !olt_detail::usable(d, config.min_detection_score); });
+      if (detections.empty()) ++s.localizer_empty;
+      double clock = job_start + costs.localizer;
+      corrector.start(detections, {std::uint64_t(job), frames[job]});
+      if (config.refine_localization) clock += costs.corrector_frame;
+      std::size_t j = job;
+      bool gave_up = false;
+      while (arrived(j + 1, clock)) {
+        corrector.track({std::uint64_t(j + 1), frames[j + 1]});
+        ++j, clock += costs.corrector_frame;
+        if (int(j - job) > config.max_catch_up_frames ||
+            clock - (job_start + costs.localizer) > config.max_catch_up_seconds) {
+          gave_up = true;
+          break;
+        }
+      }
+      if (gave_up) {
+        ++s.corrector_gave_up;
+      } else if (j + 1 < frames.size()) {
+        pending = corrector.result();
+        pending_ready = clock;
+      }
+      // The next localization starts on the newest frame that has arrived.
+      std::size_t newest = j;
+      while (arrived(newest + 1, clock)) ++newest;
+      job = newest, job_start = clock;
+      if (job + 1 >= frames.size() && !pending) break;
+    }
+  };
+  for (std::size_t m = 0; m < frames.size(); ++m) {
+    runWorker(frames[m]->time);
+    bool corrected = false;
+    if (pending && pending_ready <= frames[m]->time) {
+      if (m > 0 && pending->frame_index == m - 1) {
+        main.applyCorrection(*pending, *frames[m - 1]);
+        corrected = true;
+        ++s.corrections_applied;
+      } else {
+        ++s.corrections_stale;
+      }
+      pending.reset();
+      runWorker(frames[m]->time);  // the worker may start its next job in the same interval
+    }
+    OltOutput out;
+    main.track({std::uint64_t(m), frames[m]}, 0.0, out);
+    out.corrected = corrected;
+    out.total_seconds = costs.tracker_frame;
+    for (auto& p : out.poses) p.latency = costs.tracker_frame;
+    outputs.push_back(std::move(out));
+    ++s.frames;
+  }
+  s.tracks_replaced = main.replaced(), s.tracks_kept = main.kept();
+  if (stats) *stats = s;
+  return outputs;
+}
+
+}  // namespace poseservo

@@ -1,0 +1,61 @@
+#include "poseservo/perception/olt.hpp"
+
+#include "poseservo/core/config.hpp"
+
+namespace poseservo {
+
+void readConfig(ConfigMap& map, OltConfig& c) {
+  map.field("frame_history", c.frame_history)
+      .field("max_catch_up_frames", c.max_catch_up_frames)
+      .field("max_catch_up_seconds", c.max_catch_up_seconds)
+      .field("association_distance", c.association_distance)
+      .field("max_misses", c.max_misses)
+      .field("min_detection_score", c.min_detection_score)
+      .field("reset_histograms", c.reset_histograms)
+      .field("always_reinitialize", c.always_reinitialize)
+      .field("replace_margin", c.replace_margin)
+      .field("refine_localization", c.refine_localization)
+      .field("localizer_timeout", c.localizer_timeout);
+}
+
+const char* poseSourceName(PoseSource source) {
+  switch (source) {
+    case PoseSource::tracked:
+      return "tracked";
+    case PoseSource::corrected:
+      return "corrected";
+    case PoseSource::localized:
+      return "localized";
+  }
+  return "?";
+}
+
+int IdentityTracker::addObject(const std::string& name, std::shared_ptr<const ViewModel> model) {
+  require(model != nullptr, "IdentityTracker::addObject(", name, "): no model");
+  poses_.emplace_back();
+  return int(poses_.size() - 1);
+}
+
+void IdentityTracker::setPose(int object, const SE3d& X_CO) {
+  require(object >= 0 && object < objectCount(), "IdentityTracker: no object ", object);
+  X_CO.requireFinite("IdentityTracker::setPose: X_CO");
+  poses_[std::size_t(object)] = {X_CO, 1.0, false, 0.0, 0.0, 1.0};
+}
+
+// The two trackers every user has; other tracker types instantiate the templates themselves.
+template class OltMain<Tracker>;
+template class OltMain<IdentityTracker>;
+template class OltCorrector<Tracker>;
+template class OltCorrector<IdentityTracker>;
+template class OltScheduler<Localizer, Tracker>;
+template class OltScheduler<ReplayLocalizer, Tracker>;
+template std::vector<OltOutput> runOltVirtual<Tracker>(
+    const std::vector<std::shared_ptr<const RgbdFrame>>&,
+    const std::function<std::vector<Detection>(std::uint64_t)>&, const std::function<Tracker()>&,
+    const ViewModelLookup&, const OltConfig&, const VirtualTimeCosts&, OltStats*);
+template std::vector<OltOutput> runOltVirtual<IdentityTracker>(
+    const std::vector<std::shared_ptr<const RgbdFrame>>&,
+    const std::function<std::vector<Detection>(std::uint64_t)>&, const std::function<IdentityTracker()>&,
+    const ViewModelLookup&, const OltConfig&, const VirtualTimeCosts&, OltStats*);
+
+}  // namespace poseservo
