@@ -89,7 +89,7 @@ void plot(const std::string& path, const std::vector<double>& rates,
   cv::putText(image, "frame rate f (Hz)", {left + pw / 2 - 60, h - 12}, cv::FONT_HERSHEY_SIMPLEX, 0.5,
               cv::Scalar::all(0));
   cv::putText(image, "BOP AR", {5, top - 10}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar::all(0));
-  cv::putText(image, title, {left, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar::all(0));
+  cv::putText(image, title, {left + 90, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar::all(0));
   const cv::Scalar colors[] = {{200, 80, 30}, {30, 150, 30}, {30, 30, 200}, {150, 30, 150}, {0, 0, 0}};
   for (std::size_t s = 0; s < series.size(); ++s) {
     std::vector<cv::Point> line;

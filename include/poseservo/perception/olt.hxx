@@ -261,8 +261,11 @@ void OltScheduler<LocalizerT, TrackerT>::workerLoop() {
     corrector_.start(detections, localized);
     const auto catch_up_start = std::chrono::steady_clock::now();
     bool gave_up = false;
+    const std::uint64_t first_serial = serial + 1;
     for (;;) {
       if (!running_.load()) return;
+      // Taken by the main thread (perhaps while we looked at a newer frame): done.
+      if (serial >= first_serial && acknowledged_.load(std::memory_order_acquire) == serial) break;
       drain(frames);
       if (const IndexedFrame* next = next_after(corrector_.frameIndex())) {
         corrector_.track(*next);
