@@ -18,3 +18,8 @@ install(TARGETS poseservo-track RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 add_executable(poseservo-olt olt_experiment.cpp)
 target_link_libraries(poseservo-olt PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
 install(TARGETS poseservo-olt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# The main job: closed-loop visual servoing of a simulated Panda.
+add_executable(panda_servo panda_servo.cpp)
+target_link_libraries(panda_servo PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
+install(TARGETS panda_servo RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -23,6 +23,7 @@ add_library(poseservo
   eval/bop_evaluation.cpp
   eval/pose_error.cpp
   robot/algorithms.cpp
+  sim/panda_servo.cpp
   sim/synthetic_sequence.cpp
   robot/model.cpp
   robot/urdf.cpp

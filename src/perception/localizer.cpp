@@ -110,11 +110,13 @@ ReplayLocalizer::ReplayLocalizer(PoseErrorSamples samples, ReplayLocalizerConfig
 }
 
 void ReplayLocalizer::setGroundTruth(std::uint64_t frame_index, std::vector<Detection> truth) {
+  const std::lock_guard<std::mutex> lock(mutex_);
   truth_[frame_index] = std::move(truth);
 }
 
 std::vector<Detection> ReplayLocalizer::answer(std::uint64_t frame_index) {
   std::vector<Detection> out;
+  const std::lock_guard<std::mutex> lock(mutex_);
   const auto it = truth_.find(frame_index);
   if (it == truth_.end()) return out;
   for (std::size_t k = 0; k < it->second.size(); ++k) {

@@ -14,6 +14,7 @@ void readConfig(ConfigMap& map, OltConfig& c) {
       .field("reset_histograms", c.reset_histograms)
       .field("always_reinitialize", c.always_reinitialize)
       .field("replace_margin", c.replace_margin)
+      .field("max_replace_rotation", c.max_replace_rotation)
       .field("refine_localization", c.refine_localization)
       .field("localizer_timeout", c.localizer_timeout);
 }

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <random>
 #include <string>
 #include <vector>
@@ -69,6 +70,7 @@ struct ReplayLocalizerConfig {
 void readConfig(ConfigMap& map, ReplayLocalizerConfig& config);
 
 /// Ground truth per frame index, corrupted by errors drawn from `samples` (deterministic for a seed).
+/// Thread-safe: one thread may add ground truth while the localizer thread answers.
 class ReplayLocalizer {
  public:
   ReplayLocalizer(PoseErrorSamples samples, ReplayLocalizerConfig config = {});
@@ -82,6 +84,7 @@ class ReplayLocalizer {
  private:
   PoseErrorSamples samples_;
   ReplayLocalizerConfig config_;
+  std::mutex mutex_;  // guards truth_
   std::map<std::uint64_t, std::vector<Detection>> truth_;
 };
 

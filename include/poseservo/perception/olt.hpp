@@ -38,12 +38,14 @@ struct OltConfig {
   int max_misses = 3;                 ///< localizer answers without a lost track before it is dropped
   double min_detection_score = 0.0;
   bool reset_histograms = true;  ///< re-learn colour histograms at the corrected pose (else keep them)
-  /// false: a correction replaces a track only when the track is lost or the corrected pose's
-  /// quality beats the track's by `replace_margin`; true: always (the paper's OLT).
+  /// false: a correction replaces a track only when the track is lost, or when the corrected
+  /// pose's quality beats the track's by `replace_margin` and it is turned less than
+  /// `max_replace_rotation` from it; true: always (the paper's OLT).
   bool always_reinitialize = false;
   double replace_margin = 0.1;
-  bool refine_localization = true;  ///< the corrector first tracks the localized frame itself
-  double localizer_timeout = 5.0;   ///< s: a slower answer is discarded as stale
+  double max_replace_rotation = 0.35;  ///< rad: a good track is never replaced by a pose turned further
+  bool refine_localization = true;     ///< the corrector first tracks the localized frame itself
+  double localizer_timeout = 5.0;      ///< s: a slower answer is discarded as stale
 };
 void readConfig(ConfigMap& map, OltConfig& config);
 

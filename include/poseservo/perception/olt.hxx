@@ -57,9 +57,12 @@ void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& co
     matched[std::size_t(best)] = true;
     track.misses = 0;
     // A good track is not traded for a worse localization (the quality says which is better).
+    // Nor for one turned far away from it: a good track against a localization that disagrees by
+    // more than max_replace_rotation is most likely a near-symmetric flip of the localizer.
     const TrackedPose& current = tracker_.poses()[std::size_t(best)];
+    const double turn = (current.X_CO.rotation().inverse() * d.X_CO.rotation()).log().norm();
     if (track.active && !config_.always_reinitialize && !current.lost &&
-        d.score <= current.quality + config_.replace_margin) {
+        (d.score <= current.quality + config_.replace_margin || turn > config_.max_replace_rotation)) {
       ++kept_;
       continue;
     }

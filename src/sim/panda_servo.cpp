@@ -1,0 +1,238 @@
+#include "poseservo/sim/panda_servo.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "poseservo/core/config.hpp"
+#include "poseservo/core/error.hpp"
+#include "poseservo/robot/dynamics.hpp"
+#include "poseservo/robot/kinematics.hpp"
+
+namespace poseservo {
+
+void readConfig(ConfigMap& map, PlantConfig& c) {
+  map.field("mass_scale", c.mass_scale)
+      .field("damping", c.damping)
+      .field("coulomb_friction", c.coulomb_friction)
+      .field("dt", c.dt);
+}
+
+void readConfig(ConfigMap& map, ObjectMotionConfig& c) {
+  map.field("motion", c.motion).field("amplitude", c.amplitude).field("period", c.period);
+}
+
+void readConfig(ConfigMap& map, ServoControllerConfig& c) {
+  map.field("ocp", c.ocp)
+      .field("mpc_iterations", c.mpc_iterations)
+      .field("mpc_rate", c.mpc_rate)
+      .field("watchdog_timeout", c.watchdog_timeout)
+      .field("hold_damping", c.hold_damping)
+      .field("hold_stiffness", c.hold_stiffness)
+      .field("startup_blend", c.startup_blend);
+}
+
+// ---- SimulatedPanda ----------------------------------------------------------------------------
+
+namespace {
+robot::Modeld scaledPlant(robot::Modeld model, double mass_scale) {
+  for (auto& inertia : model.inertias) {
+    inertia.mass *= mass_scale;
+    inertia.first_moment *= mass_scale;
+    inertia.rotational *= mass_scale;
+  }
+  return model;
+}
+}  // namespace
+
+SimulatedPanda::SimulatedPanda(const robot::Modeld& nominal, const PlantConfig& config,
+                               const Eigen::VectorXd& q0)
+    : plant_(scaledPlant(nominal, config.mass_scale)), data_(plant_), config_(config) {
+  require(config.mass_scale > 0 && config.damping >= 0 && config.coulomb_friction >= 0 && config.dt > 0,
+          "PlantConfig: mass_scale > 0, damping >= 0, coulomb_friction >= 0 and dt > 0 are required");
+  require(q0.size() == plant_.nq && q0.allFinite(), "SimulatedPanda: q0 must have ", plant_.nq,
+          " finite entries");
+  q_ = q0, v_ = Eigen::VectorXd::Zero(plant_.nv), applied_ = Eigen::VectorXd::Zero(plant_.nv);
+}
+
+Eigen::VectorXd SimulatedPanda::acceleration(const Eigen::VectorXd& q, const Eigen::VectorXd& v,
+                                             const Eigen::VectorXd& tau) {
+  // Joint torque minus viscous damping and a smoothed Coulomb friction.
+  const Eigen::VectorXd net =
+      tau - config_.damping * v - config_.coulomb_friction * (v.array() / 0.01).tanh().matrix();
+  return robot::aba(plant_, data_, q, v, net);
+}
+
+void SimulatedPanda::step(const Eigen::VectorXd& tau) {
+  require(tau.size() == plant_.nv && tau.allFinite(), "SimulatedPanda::step: tau must have ", plant_.nv,
+          " finite entries");
+  applied_ = tau.cwiseMax(-plant_.effort_limit).cwiseMin(plant_.effort_limit);
+  const double h = config_.dt;
+  const Eigen::VectorXd a1 = acceleration(q_, v_, applied_);
+  const Eigen::VectorXd v1 = v_ + 0.5 * h * a1;
+  const Eigen::VectorXd a2 = acceleration(q_ + 0.5 * h * v_, v1, applied_);
+  const Eigen::VectorXd v2 = v_ + 0.5 * h * a2;
+  const Eigen::VectorXd a3 = acceleration(q_ + 0.5 * h * v1, v2, applied_);
+  const Eigen::VectorXd v3 = v_ + h * a3;
+  const Eigen::VectorXd a4 = acceleration(q_ + h * v2, v3, applied_);
+  q_ += h / 6.0 * (v_ + 2.0 * v1 + 2.0 * v2 + v3);
+  v_ += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+  // Joint limits: an inelastic stop.
+  for (int i = 0; i < plant_.nq; ++i) {
+    if (q_[i] < plant_.lower_position_limit[i])
+      q_[i] = plant_.lower_position_limit[i], v_[i] = std::max(0.0, v_[i]);
+    if (q_[i] > plant_.upper_position_limit[i])
+      q_[i] = plant_.upper_position_limit[i], v_[i] = std::min(0.0, v_[i]);
+  }
+  time_ += h;
+}
+
+Eigen::VectorXd SimulatedPanda::state() const {
+  Eigen::VectorXd x(q_.size() + v_.size());
+  x << q_, v_;
+  return x;
+}
+
+// ---- Object motion -----------------------------------------------------------------------------
+
+SE3d objectPose(const ObjectMotionConfig& c, const SE3d& X_BO_start, double t) {
+  const double w = 2.0 * M_PI / std::max(1e-6, c.period);
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+  double yaw = 0.0;
+  if (c.motion == "still") {
+  } else if (c.motion == "drift" || c.motion == "handheld") {
+    offset = c.amplitude * Eigen::Vector3d(std::sin(w * t), 1.0 - std::cos(w * t), 0.0);
+    yaw = 0.2 * std::sin(w * t);
+    if (c.motion == "handheld")  // tremor: a few millimetres at 2-5 Hz
+      offset += 0.003 * Eigen::Vector3d(std::sin(2 * M_PI * 2.3 * t), std::sin(2 * M_PI * 3.1 * t + 1.0),
+                                        std::sin(2 * M_PI * 4.7 * t + 2.0));
+  } else if (c.motion == "steps") {
+    const int k = int(std::floor(t / c.period));
+    offset = c.amplitude * Eigen::Vector3d(k % 2, (k / 2) % 2, 0.0);
+  } else {
+    throw InvalidArgument("ObjectMotionConfig.motion must be still, drift, handheld or steps, got '" +
+                          c.motion + "'");
+  }
+  return SE3d::fromTranslation(offset) * X_BO_start * SE3d(SO3d::rotZ(yaw), Eigen::Vector3d::Zero());
+}
+
+// ---- TorqueLaw ---------------------------------------------------------------------------------
+
+TorqueLaw::TorqueLaw(const robot::Modeld& model, const ServoControllerConfig& config,
+                     const Eigen::VectorXd& q_hold)
+    : model_(model),
+      data_(model),
+      config_(config),
+      feedback_(model.effort_limit, fromSeconds(config.watchdog_timeout)),
+      q_hold_(q_hold),
+      hold_(model.nv),
+      mpc_tau_(model.nv) {}
+
+TorqueLaw::Mode TorqueLaw::evaluate(double t, const Eigen::VectorXd& x,
+                                    const control::RiccatiCommand<double>* command, bool track_lost,
+                                    Eigen::VectorXd& tau) {
+  const int n = model_.nv;
+  if (!x.allFinite()) {  // nothing sensible to do but hold the last torque
+    tau = feedback_.lastGood();
+    if (tau.size() != n) tau = Eigen::VectorXd::Zero(n);
+    return last_ = Mode::safe_hold;
+  }
+  const auto q = x.head(n), v = x.tail(n);
+  const Eigen::VectorXd& g = robot::computeGeneralizedGravity(model_, data_, q);
+  Mode mode = Mode::safe_hold;
+  bool have_command = false;
+  if (command && command->valid() && !track_lost) {
+    feedback_.setHoldTorque(g);
+    const control::FeedbackStatus status =
+        feedback_.evaluate(*command, x, Timestamp::fromSeconds(t), mpc_tau_);
+    have_command = status == control::FeedbackStatus::ok || status == control::FeedbackStatus::saturated;
+  }
+  if (have_command) {
+    if (first_command_ < 0) first_command_ = t;
+    const double alpha =
+        config_.startup_blend > 0 ? std::clamp((t - first_command_) / config_.startup_blend, 0.0, 1.0) : 1.0;
+    hold_ = g + config_.hold_stiffness * (q_hold_ - q) - 2.0 * std::sqrt(config_.hold_stiffness) * v;
+    tau = (1.0 - alpha) * hold_ + alpha * mpc_tau_;
+    mode = alpha < 1.0 ? Mode::startup : Mode::mpc;
+  } else if (first_command_ < 0) {
+    tau = g + config_.hold_stiffness * (q_hold_ - q) - 2.0 * std::sqrt(config_.hold_stiffness) * v;
+    mode = Mode::startup;  // waiting for the first solution: hold the joints
+  } else {
+    tau = g - config_.hold_damping * v;  // the watchdog's safe hold
+    mode = Mode::safe_hold;
+  }
+  if (mode == Mode::safe_hold && last_ != Mode::safe_hold) ++trips_;
+  tau = tau.cwiseMax(-model_.effort_limit).cwiseMin(model_.effort_limit);
+  return last_ = mode;
+}
+
+// ---- Virtual-time loop -------------------------------------------------------------------------
+
+Eigen::VectorXd pandaReadyPose() {
+  Eigen::VectorXd q(7);
+  q << 0, -0.785, 0, -2.356, 0, 1.571, 0.785;
+  return q;
+}
+
+ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig& config) {
+  const Eigen::VectorXd q0 = config.q0.size() ? config.q0 : pandaReadyPose();
+  Eigen::VectorXd x_rest = Eigen::VectorXd::Zero(2 * model.nv);
+  x_rest.head(model.nq) = q0;
+  control::ServoProblem servo(model, config.controller.ocp, x_rest);
+  control::MpcController mpc(servo, {}, config.controller.mpc_iterations);
+  SimulatedPanda plant(model, config.plant, q0);
+  TorqueLaw law(servo.model(), config.controller, q0);
+  robot::Datad data(servo.model());
+  auto cameraPose = [&](const Eigen::VectorXd& q) {
+    robot::forwardKinematics(servo.model(), data, q);
+    return robot::updateFramePlacement(servo.model(), data, servo.cameraFrame());
+  };
+  // The object straight ahead of the camera at start; the desired view is the starting one, or
+  // after the step that view orbited about the object's vertical (camera y) axis.
+  const SE3d X_BC0 = cameraPose(q0);
+  const SE3d X_CO0 = SE3d::fromTranslation({0, 0, config.object_distance});
+  const SE3d X_BO0 = X_BC0 * X_CO0;
+  const SE3d X_OC_start = X_CO0.inverse();
+  const SE3d X_OC_step =
+      SE3d(SO3d::rotY(config.target_step_deg * M_PI / 180.0), Eigen::Vector3d::Zero()) * X_OC_start;
+  ServoRunResult result;
+  const int steps = int(std::lround(config.duration / config.plant.dt));
+  const int mpc_every = std::max(1, int(std::lround(1.0 / (config.controller.mpc_rate * config.plant.dt))));
+  const int sample_every = std::max(1, int(std::lround(0.01 / config.plant.dt)));
+  control::RiccatiCommand<double> command;
+  bool have_command = false;
+  Eigen::VectorXd tau(model.nv);
+  double last_above = -1.0;
+  const double step_angle = std::abs(config.target_step_deg) * M_PI / 180.0;
+  for (int k = 0; k <= steps; ++k) {
+    const double t = k * config.plant.dt;
+    const Eigen::VectorXd x = plant.state();
+    const SE3d X_BO = objectPose(config.object, X_BO0, t);
+    const SE3d X_BC_ref = X_BO * (t >= config.target_step_time ? X_OC_step : X_OC_start);
+    const bool stalled = t >= config.mpc_stall_from && t < config.mpc_stall_to;
+    const bool lost = t >= config.track_lost_from && t < config.track_lost_to;
+    if (k % mpc_every == 0 && !stalled && !lost) {
+      const control::MpcStatus status = mpc.step(Timestamp::fromSeconds(t), x, X_BC_ref);
+      ++result.mpc_steps;
+      if (status == control::MpcStatus::ok)
+        command = mpc.command(), have_command = true;
+      else
+        ++result.mpc_failures;
+    }
+    const TorqueLaw::Mode mode = law.evaluate(t, x, have_command ? &command : nullptr, lost, tau);
+    const double ratio = (tau.cwiseAbs().array() / servo.model().effort_limit.array()).maxCoeff();
+    result.max_torque_ratio = std::max(result.max_torque_ratio, ratio);
+    const SE3d error = X_BC_ref.inverse() * cameraPose(x.head(model.nq));
+    const double rotation_error = error.rotation().log().norm(), position_error = error.translation().norm();
+    if (t >= config.target_step_time && step_angle > 0 && rotation_error > 0.05 * step_angle) last_above = t;
+    if (k % sample_every == 0)
+      result.samples.push_back({t, position_error, rotation_error, ratio, mode, x.head(model.nq), tau});
+    result.final_position_error = position_error, result.final_rotation_error = rotation_error;
+    if (k < steps) plant.step(tau);
+  }
+  result.watchdog_trips = law.watchdogTrips();
+  if (step_angle > 0 && last_above < config.duration - 0.2)
+    result.settling_time = std::max(0.0, last_above - config.target_step_time);
+  return result;
+}
+
+}  // namespace poseservo
