@@ -2,6 +2,7 @@
 // Small command-line helpers shared by the apps.
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "poseservo/core/error.hpp"
@@ -25,6 +26,13 @@ T parseNumber(const std::string& option, const std::string& text) {
   if (!(in >> value) || !in.eof())
     throw InvalidArgument("option " + option + ": expected a number, got '" + text + "'");
   return value;
+}
+
+/// "FROM,TO" as two numbers, or InvalidArgument naming the option.
+inline std::pair<double, double> parseRange(const std::string& option, const std::string& text) {
+  const auto parts = splitList(text);
+  if (parts.size() != 2) throw InvalidArgument("option " + option + ": expected FROM,TO, got '" + text + "'");
+  return {parseNumber<double>(option, parts[0]), parseNumber<double>(option, parts[1])};
 }
 
 }  // namespace poseservo::apps

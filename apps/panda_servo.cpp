@@ -19,6 +19,7 @@
 #include <fstream>
 #include <iostream>
 #include <thread>
+#include <tuple>
 
 #include <pthread.h>
 #include <sched.h>
@@ -29,6 +30,7 @@
 
 #include "command_line.hpp"
 #include "dataset_models.hpp"
+#include "mjpeg_avi.hpp"
 #include "poseservo/core/data_path.hpp"
 #include "poseservo/core/latest_value.hpp"
 #include "poseservo/core/ring_buffer.hpp"
@@ -51,10 +53,12 @@ void usage() {
          "                   [--out panda_servo_results] [--camera-rate 30] [--mpc-rate 100] [--wv 100]\n"
          "                   [--latency 0.25] [--mass-scale 1.02] [--camera-latency 0] [--localizer-outage "
          "FROM,TO]\n"
-         "                   [--no-perception] [--no-frames] [--quiet]\n"
-         "       panda_servo --virtual [--step 30] [--seconds 3] [--wv 100] [--out DIR]\n"
+         "                   [--occlusion FROM,TO] [--no-perception] [--no-frames] [--quiet]\n"
+         "       panda_servo --virtual [--no-perception] [--step 30] [--seconds 3] [--wv 100] [--motion M] "
+         "[--out DIR]\n"
          "Real time (default): camera -> OLT (tracker + replayed CosyPose-like localizer) -> MPC -> 1 kHz\n"
-         "Riccati feedback -> simulated Panda. --virtual: deterministic, object pose known.\n";
+         "Riccati feedback -> simulated Panda. --virtual: deterministic virtual time (same output every "
+         "run).\n";
 }
 
 double percentile(std::vector<double> v, double q) {
@@ -129,20 +133,16 @@ struct PerceptionSample {
   bool lost = true;
 };
 
-int runVirtual(const robot::Modeld& model, double seconds, double step_deg, double wv,
-               const std::string& out_dir) {
-  ServoRunConfig config;
-  config.duration = seconds;
-  config.target_step_deg = step_deg;
-  config.controller.ocp.placement_weight = wv;
+int runVirtual(const robot::Modeld& model, const ServoRunConfig& config, const std::string& out_dir) {
+  const double step_deg = config.target_step_deg, wv = config.controller.ocp.placement_weight;
   const ServoRunResult r = runServoVirtual(model, config);
   fs::create_directories(out_dir);
   std::ofstream csv(fs::path(out_dir) / "virtual_log.csv");
-  csv << "t,position_error_m,rotation_error_rad,max_torque_ratio,mode\n";
+  csv << "t,position_error_m,rotation_error_rad,estimate_error_m,max_torque_ratio,mode\n";
   std::vector<double> t, pos, rot;
   for (const auto& s : r.samples) {
-    csv << s.t << ',' << s.position_error << ',' << s.rotation_error << ',' << s.max_torque_ratio << ','
-        << int(s.mode) << '\n';
+    csv << s.t << ',' << s.position_error << ',' << s.rotation_error << ',' << s.estimate_error << ','
+        << s.max_torque_ratio << ',' << int(s.mode) << '\n';
     t.push_back(s.t), pos.push_back(1000 * s.position_error), rot.push_back(s.rotation_error * 180 / M_PI);
   }
   plotSeries((fs::path(out_dir) / "virtual_error.png").string(), "camera pose error after a step", "mm / deg",
@@ -153,13 +153,26 @@ int runVirtual(const robot::Modeld& model, double seconds, double step_deg, doub
                       {"final_position_error_m", r.final_position_error},
                       {"final_rotation_error_deg", r.final_rotation_error * 180 / M_PI},
                       {"max_torque_ratio", r.max_torque_ratio},
-                      {"watchdog_trips", r.watchdog_trips}};
+                      {"watchdog_trips", r.watchdog_trips},
+                      {"perception", config.perception},
+                      {"motion", config.object.motion},
+                      {"frames", r.frames},
+                      {"lost_frames", r.lost_frames}};
   std::ofstream(fs::path(out_dir) / "virtual_summary.json") << j.dump(2) << "\n";
   std::printf(
       "virtual step of %.0f deg, w_v %.0f: settling time %.2f s (rotation error within 5 %% of the step), "
       "final error %.1f mm / %.2f deg, max |tau|/limit %.2f, watchdog trips %ld\n",
       step_deg, wv, r.settling_time, 1000 * r.final_position_error, r.final_rotation_error * 180 / M_PI,
       r.max_torque_ratio, r.watchdog_trips);
+  if (config.perception) {
+    std::vector<double> est;
+    for (const auto& s : r.samples)
+      if (std::isfinite(s.estimate_error)) est.push_back(1000 * s.estimate_error);
+    std::printf(
+        "  seen through OLT (virtual time): %ld frames, %ld without a usable pose; object estimate error "
+        "median %.1f mm, p90 %.1f mm\n",
+        r.frames, r.lost_frames, percentile(est, 0.5), percentile(est, 0.9));
+  }
   std::printf("results: %s (virtual_log.csv, virtual_error.png, virtual_summary.json)\n", out_dir.c_str());
   return 0;
 }
@@ -168,7 +181,8 @@ int runVirtual(const robot::Modeld& model, double seconds, double step_deg, doub
 
 int main(int argc, char** argv) try {
   double seconds = 10, camera_rate = 30, mpc_rate = 100, wv = 100, latency = 0.25, step_deg = 30,
-         mass_scale = 1.02, camera_latency = 0, outage_from = -1, outage_to = -1;
+         mass_scale = 1.02, camera_latency = 0, outage_from = -1, outage_to = -1, occlusion_from = -1,
+         occlusion_to = -1;
   std::string object_name = "textured_box", motion = "drift", out_dir = "panda_servo_results", cache_option;
   bool virtual_time = false, perception = true, save_frames = true, quiet = false, seconds_given = false;
   for (int i = 1; i < argc; ++i) {
@@ -197,14 +211,13 @@ int main(int argc, char** argv) try {
       step_deg = apps::parseNumber<double>(a, value());
     else if (a == "--mass-scale")
       mass_scale = apps::parseNumber<double>(a, value());
+    else if (a == "--occlusion")
+      std::tie(occlusion_from, occlusion_to) = apps::parseRange(a, value());
     else if (a == "--camera-latency")
       camera_latency = apps::parseNumber<double>(a, value());
-    else if (a == "--localizer-outage") {
-      const auto range = apps::splitList(value());
-      require(range.size() == 2, "--localizer-outage takes FROM,TO (seconds)");
-      outage_from = apps::parseNumber<double>(a, range[0]),
-      outage_to = apps::parseNumber<double>(a, range[1]);
-    } else if (a == "--cache")
+    else if (a == "--localizer-outage")
+      std::tie(outage_from, outage_to) = apps::parseRange(a, value());
+    else if (a == "--cache")
       cache_option = value();
     else if (a == "--virtual")
       virtual_time = true;
@@ -224,7 +237,31 @@ int main(int argc, char** argv) try {
   robot::BuildOptions options;
   options.locked_joints = {{"panda_finger_joint1", 0.02}, {"panda_finger_joint2", 0.02}};
   const robot::Modeld model = robot::buildModelFromUrdf(dataPath("panda.urdf"), options);
-  if (virtual_time) return runVirtual(model, seconds_given ? seconds : 3.0, step_deg, wv, out_dir);
+  if (virtual_time) {
+    ServoRunConfig vc;
+    vc.duration = seconds_given ? seconds : 3.0;
+    vc.target_step_deg = step_deg;
+    if (perception) vc.target_step_time = 0.5;  // after the first localization has landed
+    vc.controller.ocp.placement_weight = wv;
+    vc.controller.mpc_rate = mpc_rate;
+    vc.plant.mass_scale = mass_scale;
+    vc.object.motion =
+        motion == "drift" && !perception ? "still" : motion;  // the step response: object still
+    vc.perception = perception;
+    vc.object_name = object_name;
+    vc.camera_rate = camera_rate;
+    vc.localizer_latency = latency;
+    if (fs::is_directory("../shared/data/ycbv_keyframe_poses"))
+      vc.localizer_errors = "../shared/data/ycbv_keyframe_poses";
+    if (perception) {
+      const std::string cache = apps::viewModelCacheDir(cache_option);
+      fs::create_directories(cache);
+      const TriangleMesh mesh = loadObject(object_name);
+      vc.view_model_cache =
+          (fs::path(cache) / (std::to_string(ViewModel::cacheKey(mesh, {})) + ".psvm")).string();
+    }
+    return runVirtual(model, vc, out_dir);
+  }
 
   // ---- The scene: the object upright on a table, 0.5 m below the camera at the ready pose.
   const Eigen::VectorXd q0 = pandaReadyPose();
@@ -250,6 +287,11 @@ int main(int argc, char** argv) try {
   objectPose(object_motion, X_BO0, 0.0);  // validates the motion name
   RenderScene scene;
   const int object_instance = scene.addInstance(scene.addMesh(mesh), X_BO0);
+  // A grey bar that can pass between the camera and the object (--occlusion).
+  const int occluder = scene.addInstance(
+      scene.addMesh(std::make_shared<const TriangleMesh>(makeBox(Eigen::Vector3f(0.05f, 0.4f, 0.05f)))),
+      SE3d());
+  scene.setVisible(occluder, false);
   BackgroundPlane table;
   table.offset = p_object.z() + double(lo.z());
   TextureConfig wood;
@@ -398,10 +440,18 @@ int main(int argc, char** argv) try {
       const SE3d X_BC = cameraPose(data, s.x.head(7));
       const SE3d X_BO = objectPose(object_motion, X_BO0, s.t);
       scene.setPose(object_instance, X_BO);
+      // The bar sweeps across the view at 0.25 m from the camera during the occlusion window.
+      const bool occluding = s.t >= occlusion_from && s.t < occlusion_to;
+      scene.setVisible(occluder, occluding);
+      if (occluding) {
+        const double phase = (s.t - occlusion_from) / (occlusion_to - occlusion_from);
+        scene.setPose(occluder, X_BC * SE3d::fromTranslation({0.15 * (2.0 * phase - 1.0), 0.0, 0.25}));
+      }
       scene.commit();
       const auto t0 = WallClock::now();
       renderer.render(scene, camera, X_BC, {true, false, false, true}, images);
       applyColorSensor(images.color, ColorSensorConfig{}, std::uint64_t(k) + 1);
+      applyDepthSensor(images.depth, cv::Mat(), camera, DepthSensorConfig{}, std::uint64_t(k) + 1);
       render_ms.push_back(std::chrono::duration<double, std::milli>(WallClock::now() - t0).count());
       auto frame = std::make_shared<CameraFrame>();
       frame->rgbd =
@@ -422,7 +472,8 @@ int main(int argc, char** argv) try {
     } else if (perception) {
       // Camera latency: the frame reaches perception `camera_latency` after its capture.
       if (camera_latency > 0)
-        std::this_thread::sleep_until(start + std::chrono::duration<double>(frame->rgbd->time + camera_latency));
+        std::this_thread::sleep_until(start +
+                                      std::chrono::duration<double>(frame->rgbd->time + camera_latency));
       // A localizer outage: it finds nothing on the frames captured then.
       const double tc = frame->rgbd->time;
       if (tc < outage_from || tc >= outage_to)
@@ -513,13 +564,11 @@ int main(int argc, char** argv) try {
   if (perception)
     plotSeries((fs::path(out_dir) / "perception_error.png").string(), "estimated object position error", "mm",
                pt, {{"OLT", pe}});
-  if (save_frames) {
-    fs::create_directories(fs::path(out_dir) / "frames");
-    for (std::size_t i = 0; i < overlays.size(); ++i) {
-      char name[32];
-      std::snprintf(name, sizeof name, "frame_%05zu.png", i);
-      cv::imwrite((fs::path(out_dir) / "frames" / name).string(), overlays[i]);
-    }
+  if (save_frames && !overlays.empty()) {
+    apps::MjpegAviWriter video((fs::path(out_dir) / "camera.avi").string(), overlays.front().cols,
+                               overlays.front().rows, camera_rate);
+    for (const cv::Mat& frame : overlays) video.add(frame);
+    video.close();
   }
   // Feedback-loop period jitter: lateness of each 1 ms wake-up.
   std::vector<double> late(
@@ -550,6 +599,7 @@ int main(int argc, char** argv) try {
       {"mass_scale", mass_scale},
       {"camera_latency_s", camera_latency},
       {"localizer_outage_s", {outage_from, outage_to}},
+      {"occlusion_s", {occlusion_from, occlusion_to}},
       {"camera_error_mm_second_half",
        {{"median", percentile(settled_pos, 0.5)}, {"p90", percentile(settled_pos, 0.9)}}},
       {"estimate_error_mm", {{"median", percentile(pe, 0.5)}, {"p90", percentile(pe, 0.9)}}},
@@ -583,7 +633,7 @@ int main(int argc, char** argv) try {
               percentile(render_ms, 0.5));
   std::printf("results in %s: log.csv, perception.csv, error.png, torques.png%s, summary.json%s\n",
               out_dir.c_str(), perception ? ", perception_error.png" : "",
-              save_frames ? ", frames/ (camera view: estimate green, target blue)" : "");
+              save_frames ? ", camera.avi (camera view: estimate green, target blue)" : "");
   return 0;
 } catch (const std::exception& e) {
   std::cerr << "panda_servo: " << e.what() << "\n";

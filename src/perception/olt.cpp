@@ -50,6 +50,8 @@ template class OltCorrector<Tracker>;
 template class OltCorrector<IdentityTracker>;
 template class OltScheduler<Localizer, Tracker>;
 template class OltScheduler<ReplayLocalizer, Tracker>;
+template class OltVirtual<Tracker>;
+template class OltVirtual<IdentityTracker>;
 template std::vector<OltOutput> runOltVirtual<Tracker>(
     const std::vector<std::shared_ptr<const RgbdFrame>>&,
     const std::function<std::vector<Detection>(std::uint64_t)>&, const std::function<Tracker()>&,

@@ -5,6 +5,10 @@
 
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
+#include "poseservo/geometry/primitives.hpp"
+#include "poseservo/perception/olt.hpp"
+#include "poseservo/render/renderer.hpp"
+#include "poseservo/render/sensor.hpp"
 #include "poseservo/robot/dynamics.hpp"
 #include "poseservo/robot/kinematics.hpp"
 
@@ -186,14 +190,53 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     robot::forwardKinematics(servo.model(), data, q);
     return robot::updateFramePlacement(servo.model(), data, servo.cameraFrame());
   };
-  // The object straight ahead of the camera at start; the desired view is the starting one, or
-  // after the step that view orbited about the object's vertical (camera y) axis.
+  // The object upright, straight ahead of the camera at start; the desired view is the starting
+  // one, or after the step that view orbited about the object around the camera's vertical axis.
   const SE3d X_BC0 = cameraPose(q0);
-  const SE3d X_CO0 = SE3d::fromTranslation({0, 0, config.object_distance});
-  const SE3d X_BO0 = X_BC0 * X_CO0;
-  const SE3d X_OC_start = X_CO0.inverse();
+  const SE3d X_BO0 = SE3d::fromTranslation(X_BC0 * Eigen::Vector3d(0, 0, config.object_distance));
+  const SE3d X_OC_start = X_BO0.inverse() * X_BC0;
+  const Eigen::Vector3d axis_O = X_OC_start.rotationMatrix() * Eigen::Vector3d::UnitY();
   const SE3d X_OC_step =
-      SE3d(SO3d::rotY(config.target_step_deg * M_PI / 180.0), Eigen::Vector3d::Zero()) * X_OC_start;
+      SE3d(SO3d::exp(axis_O * (config.target_step_deg * M_PI / 180.0)), Eigen::Vector3d::Zero()) * X_OC_start;
+
+  // Perception: the hand camera's frames, tracked by OLT with a replay localizer.
+  std::shared_ptr<const TriangleMesh> mesh;
+  std::shared_ptr<const ViewModel> view_model;
+  std::unique_ptr<RenderScene> scene;
+  std::unique_ptr<ReplayLocalizer> localizer;
+  std::unique_ptr<OltVirtual<Tracker>> olt;
+  const PinholeCamerad camera(config.camera);
+  const Renderer renderer;  // no shadows: the loop renders 30 frames a second
+  int object_instance = -1;
+  if (config.perception) {
+    mesh = std::make_shared<const TriangleMesh>(loadObject(config.object_name));
+    view_model = std::make_shared<const ViewModel>(
+        config.view_model_cache.empty()
+            ? ViewModel::build(*mesh, config.view_model)
+            : ViewModel::loadOrBuild(*mesh, config.view_model, config.view_model_cache));
+    scene = std::make_unique<RenderScene>();
+    object_instance = scene->addInstance(scene->addMesh(mesh), X_BO0);
+    BackgroundPlane table;
+    table.offset = X_BO0.translation().z() + double(mesh->vertices.row(2).minCoeff());
+    TextureConfig wood;
+    wood.pattern = "wood", wood.seed = 3;
+    table.material.texture = makeTexture(wood);
+    scene->setBackgroundPlane(table);
+    scene->commit();
+    localizer = std::make_unique<ReplayLocalizer>(
+        config.localizer_errors.empty()
+            ? gaussianErrors(2.9 * M_PI / 180.0 / 1.54, 0.0071 / 1.54, 0.015, 20000, 1)
+            : readKeyframeErrors(config.localizer_errors));
+    olt = std::make_unique<OltVirtual<Tracker>>([&](std::uint64_t k) { return localizer->answer(k); },
+                                                [&] { return Tracker(camera); },
+                                                [&](int) { return view_model; }, OltConfig{},
+                                                VirtualTimeCosts{config.localizer_latency, 0.003, 0.001});
+  }
+  SE3d X_BO_estimate;
+  bool have_estimate = false, estimate_lost = true;
+  double next_frame = 0.0, estimate_error = std::nan("");
+  std::uint64_t frame_index = 0;
+  RenderImages images;
   ServoRunResult result;
   const int steps = int(std::lround(config.duration / config.plant.dt));
   const int mpc_every = std::max(1, int(std::lround(1.0 / (config.controller.mpc_rate * config.plant.dt))));
@@ -207,11 +250,34 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     const double t = k * config.plant.dt;
     const Eigen::VectorXd x = plant.state();
     const SE3d X_BO = objectPose(config.object, X_BO0, t);
-    const SE3d X_BC_ref = X_BO * (t >= config.target_step_time ? X_OC_step : X_OC_start);
+    const SE3d& X_OC_desired = t >= config.target_step_time ? X_OC_step : X_OC_start;
+    const SE3d X_BC_ref = X_BO * X_OC_desired;
+    if (config.perception && t >= next_frame - 1e-9) {
+      next_frame += 1.0 / config.camera_rate;
+      const SE3d X_BC = cameraPose(x.head(model.nq));
+      scene->setPose(object_instance, X_BO);
+      scene->commit();
+      renderer.render(*scene, camera, X_BC, {true, false, false, true}, images);
+      applyColorSensor(images.color, ColorSensorConfig{}, frame_index + 1);
+      applyDepthSensor(images.depth, cv::Mat(), camera, DepthSensorConfig{}, frame_index + 1);
+      localizer->setGroundTruth(frame_index++, {{1, X_BC.inverse() * X_BO, 1.0}});
+      const OltOutput& out =
+          olt->processFrame(std::make_shared<const RgbdFrame>(RgbdFrame{t, images.color, images.depth}));
+      ++result.frames;
+      estimate_lost = out.poses.empty() || out.poses.front().lost;
+      result.lost_frames += estimate_lost;
+      if (!out.poses.empty()) {
+        X_BO_estimate = X_BC * out.poses.front().X_CO, have_estimate = true;
+        estimate_error = (X_BO_estimate.translation() - X_BO.translation()).norm();
+      }
+    }
     const bool stalled = t >= config.mpc_stall_from && t < config.mpc_stall_to;
-    const bool lost = t >= config.track_lost_from && t < config.track_lost_to;
-    if (k % mpc_every == 0 && !stalled && !lost) {
-      const control::MpcStatus status = mpc.step(Timestamp::fromSeconds(t), x, X_BC_ref);
+    const bool lost =
+        (t >= config.track_lost_from && t < config.track_lost_to) || (config.perception && estimate_lost);
+    const bool can_servo = !config.perception || have_estimate;
+    if (k % mpc_every == 0 && !stalled && !lost && can_servo) {
+      const SE3d target = config.perception ? X_BO_estimate * X_OC_desired : X_BC_ref;
+      const control::MpcStatus status = mpc.step(Timestamp::fromSeconds(t), x, target);
       ++result.mpc_steps;
       if (status == control::MpcStatus::ok)
         command = mpc.command(), have_command = true;
@@ -225,7 +291,8 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     const double rotation_error = error.rotation().log().norm(), position_error = error.translation().norm();
     if (t >= config.target_step_time && step_angle > 0 && rotation_error > 0.05 * step_angle) last_above = t;
     if (k % sample_every == 0)
-      result.samples.push_back({t, position_error, rotation_error, ratio, mode, x.head(model.nq), tau});
+      result.samples.push_back(
+          {t, position_error, rotation_error, estimate_error, ratio, mode, x.head(model.nq), tau});
     result.final_position_error = position_error, result.final_rotation_error = rotation_error;
     if (k < steps) plant.step(tau);
   }

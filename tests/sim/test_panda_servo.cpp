@@ -93,5 +93,30 @@ TEST(ServoVirtual, WatchdogHoldsTheArmWhenTheMpcStallsOrTheTrackIsLost) {
   }
 }
 
+TEST(ServoVirtual, ClosesTheLoopThroughTheCameraAndOltDeterministically) {
+  const robot::Modeld model = test::pandaModel();
+  ServoRunConfig config;
+  config.perception = true;
+  config.view_model.sphere_subdivisions = 2;  // 162 views: quick to build
+  config.view_model.image_size = 240;
+  config.duration = 2.5;
+  config.target_step_deg = 10.0;
+  config.target_step_time = 0.5;  // after the first localization (0.25 s) has landed
+  const ServoRunResult r = runServoVirtual(model, config);
+  EXPECT_EQ(r.frames, 76);      // 30 Hz over 2.5 s, both ends
+  EXPECT_LE(r.lost_frames, 9);  // before the first localization lands
+  EXPECT_LT(r.samples.back().estimate_error, 0.005);
+  EXPECT_LT(r.final_rotation_error, 1.5 * M_PI / 180.0);
+  EXPECT_LT(r.final_position_error, 0.025);
+  EXPECT_LE(r.max_torque_ratio, 1.0 + 1e-12);
+  EXPECT_EQ(r.watchdog_trips, 0);
+  // The same run gives the same arm motion (rendering, tracking and OLT included).
+  config.duration = 0.8;
+  const ServoRunResult a = runServoVirtual(model, config), b = runServoVirtual(model, config);
+  ASSERT_EQ(a.samples.size(), b.samples.size());
+  EXPECT_EQ(a.samples.back().q, b.samples.back().q);
+  EXPECT_EQ(a.samples.back().estimate_error, b.samples.back().estimate_error);
+}
+
 }  // namespace
 }  // namespace poseservo

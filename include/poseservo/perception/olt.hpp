@@ -205,6 +205,37 @@ struct VirtualTimeCosts {
   double tracker_frame = 0.001;    ///< main tracker, per frame (output latency)
 };
 
+/// Deterministic OLT in virtual time, frame by frame (for closed loops that make their frames as
+/// they go): frames arrive at their `time`; the localizer starts on the first frame and again as
+/// soon as the corrector is done, each answer taking costs.localizer; the corrector re-tracks the
+/// frames that have arrived at costs.corrector_frame each. One thread; no wall clock.
+template <class TrackerT>
+class OltVirtual {
+ public:
+  OltVirtual(std::function<std::vector<Detection>(std::uint64_t)> localize, std::function<TrackerT()> factory,
+             ViewModelLookup models, OltConfig config, VirtualTimeCosts costs);
+  /// Frames in time order; the frame's index in the stream is the number of frames before it.
+  const OltOutput& processFrame(std::shared_ptr<const RgbdFrame> frame);
+  const OltStats& stats() const;
+
+ private:
+  enum class Worker { waiting, localizing, catching_up, published };
+  void advance(double until);
+  const std::shared_ptr<const RgbdFrame>& frame(std::uint64_t index) const;
+  std::function<std::vector<Detection>(std::uint64_t)> localize_;
+  OltConfig config_;
+  VirtualTimeCosts costs_;
+  OltMain<TrackerT> main_;
+  OltCorrector<TrackerT> corrector_;
+  std::deque<std::shared_ptr<const RgbdFrame>> frames_;  // the last frame_history frames
+  std::uint64_t first_index_ = 0, job_ = 0;
+  Worker worker_ = Worker::waiting;
+  double job_start_ = 0, answer_at_ = 0, clock_ = 0;
+  Correction pending_;
+  OltStats stats_;
+  OltOutput output_;
+};
+
 /// Deterministic OLT over a recorded stream: frames arrive at their `time`; the localizer starts
 /// on frame 0 and again as soon as the corrector is done, each answer taking costs.localizer; the
 /// corrector re-tracks the frames that have arrived at costs.corrector_frame each.
@@ -226,4 +257,6 @@ extern template class OltCorrector<Tracker>;
 extern template class OltCorrector<IdentityTracker>;
 extern template class OltScheduler<Localizer, Tracker>;
 extern template class OltScheduler<ReplayLocalizer, Tracker>;
+extern template class OltVirtual<Tracker>;
+extern template class OltVirtual<IdentityTracker>;
 }  // namespace poseservo

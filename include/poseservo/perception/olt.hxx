@@ -317,82 +317,124 @@ OltStats OltScheduler<LocalizerT, TrackerT>::stats() const {
 // ---- Virtual time ---------------------------------------------------------------------------
 
 template <class TrackerT>
+OltVirtual<TrackerT>::OltVirtual(std::function<std::vector<Detection>(std::uint64_t)> localize,
+                                 std::function<TrackerT()> factory, ViewModelLookup models, OltConfig config,
+                                 VirtualTimeCosts costs)
+    : localize_(std::move(localize)),
+      config_(config),
+      costs_(costs),
+      main_(factory(), models, config),
+      corrector_(factory, models, config.refine_localization) {
+  require(costs.localizer >= 0 && costs.corrector_frame > 0 && costs.tracker_frame >= 0,
+          "VirtualTimeCosts: localizer >= 0, corrector_frame > 0 and tracker_frame >= 0 are required");
+}
+
+template <class TrackerT>
+const std::shared_ptr<const RgbdFrame>& OltVirtual<TrackerT>::frame(std::uint64_t index) const {
+  return frames_[std::size_t(index - first_index_)];
+}
+
+template <class TrackerT>
+void OltVirtual<TrackerT>::advance(double until) {
+  const std::uint64_t last = first_index_ + frames_.size() - 1;
+  for (;;) {
+    switch (worker_) {
+      case Worker::waiting: {  // the localizer takes the newest frame when it starts
+        if (job_start_ > until) return;
+        std::uint64_t newest = std::max(first_index_, job_);
+        while (newest < last && frame(newest + 1)->time <= job_start_) ++newest;
+        job_ = newest, answer_at_ = job_start_ + costs_.localizer, worker_ = Worker::localizing;
+        break;
+      }
+      case Worker::localizing: {
+        if (answer_at_ > until) return;
+        ++stats_.localizer_calls;
+        std::vector<Detection> detections = localize_(job_);
+        std::erase_if(detections, [&](const Detection& d) {
+          return !olt_detail::usable(d, config_.min_detection_score);
+        });
+        if (detections.empty()) ++stats_.localizer_empty;
+        corrector_.start(detections, {job_, frame(job_)});
+        clock_ = answer_at_ + (config_.refine_localization ? costs_.corrector_frame : 0.0);
+        worker_ = Worker::catching_up;
+        break;
+      }
+      case Worker::catching_up: {
+        const std::uint64_t j = corrector_.frameIndex();
+        if (j < first_index_) {  // the history overran the corrector
+          ++stats_.corrector_gave_up, job_start_ = clock_, worker_ = Worker::waiting;
+          break;
+        }
+        if (j < last && frame(j + 1)->time <= clock_) {
+          corrector_.track({j + 1, frame(j + 1)});
+          clock_ += costs_.corrector_frame;
+          if (int(j + 1 - corrector_.localizedIndex()) > config_.max_catch_up_frames ||
+              clock_ - answer_at_ > config_.max_catch_up_seconds) {
+            ++stats_.corrector_gave_up, job_start_ = clock_, worker_ = Worker::waiting;
+          }
+          break;
+        }
+        // Caught up if the next frame comes after the clock; undecided until that frame exists.
+        if (j == last && clock_ > frame(last)->time) return;
+        pending_ = corrector_.result();
+        worker_ = Worker::published;
+        break;
+      }
+      case Worker::published:
+        return;
+    }
+  }
+}
+
+template <class TrackerT>
+const OltOutput& OltVirtual<TrackerT>::processFrame(std::shared_ptr<const RgbdFrame> frame_in) {
+  require(frame_in != nullptr, "OltVirtual::processFrame: null frame");
+  require(frames_.empty() || frame_in->time >= frames_.back()->time,
+          "OltVirtual::processFrame: frames must come in time order");
+  if (frames_.empty()) job_start_ = frame_in->time;
+  frames_.push_back(std::move(frame_in));
+  while (int(frames_.size()) > std::max(2, config_.frame_history)) frames_.pop_front(), ++first_index_;
+  const std::uint64_t m = first_index_ + frames_.size() - 1;
+  const double t = frames_.back()->time;
+  advance(t);
+  bool corrected = false;
+  if (worker_ == Worker::published && clock_ <= t) {
+    if (m > 0 && pending_.frame_index == m - 1) {
+      main_.applyCorrection(pending_, *frame(m - 1));
+      corrected = true;
+      ++stats_.corrections_applied;
+    } else {
+      ++stats_.corrections_stale;
+    }
+    job_start_ = clock_, worker_ = Worker::waiting;
+    advance(t);  // the next localization may start within this interval
+  }
+  main_.track({m, frames_.back()}, 0.0, output_);
+  output_.corrected = corrected;
+  output_.total_seconds = costs_.tracker_frame;
+  for (auto& p : output_.poses) p.latency = costs_.tracker_frame;
+  ++stats_.frames;
+  stats_.tracks_replaced = main_.replaced(), stats_.tracks_kept = main_.kept();
+  return output_;
+}
+
+template <class TrackerT>
+const OltStats& OltVirtual<TrackerT>::stats() const {
+  return stats_;
+}
+
+template <class TrackerT>
 std::vector<OltOutput> runOltVirtual(const std::vector<std::shared_ptr<const RgbdFrame>>& frames,
                                      const std::function<std::vector<Detection>(std::uint64_t)>& localize,
                                      const std::function<TrackerT()>& factory, const ViewModelLookup& models,
                                      const OltConfig& config, const VirtualTimeCosts& costs,
                                      OltStats* stats) {
-  require(costs.localizer >= 0 && costs.corrector_frame > 0 && costs.tracker_frame >= 0,
-          "VirtualTimeCosts: localizer >= 0, corrector_frame > 0 and tracker_frame >= 0 are required");
-  OltStats s;
+  OltConfig whole = config;
+  whole.frame_history = std::max<int>(config.frame_history, int(frames.size()) + 1);
+  OltVirtual<TrackerT> olt(localize, factory, models, whole, costs);
   std::vector<OltOutput> outputs;
-  if (frames.empty()) return outputs;
-  OltMain<TrackerT> main(factory(), models, config);
-  OltCorrector<TrackerT> corrector(factory, models, config.refine_localization);
-  auto arrived = [&](std::size_t k, double t) { return k < frames.size() && frames[k]->time <= t; };
-  // The worker's schedule: localize frame `job` from `job_start`; its correction lands at `ready`.
-  std::size_t job = 0;
-  double job_start = frames[0]->time;
-  std::optional<Correction> pending;
-  double pending_ready = 0.0;
-  auto runWorker = [&](double until) {
-    while (!pending && job_start + costs.localizer <= until) {
-      ++s.localizer_calls;
-      std::vector<Detection> detections = localize(std::uint64_t(job));
-      std::erase_if(detections,
-                    [&](const Detection& d) { return !olt_detail::usable(d, config.min_detection_score); });
-      if (detections.empty()) ++s.localizer_empty;
-      double clock = job_start + costs.localizer;
-      corrector.start(detections, {std::uint64_t(job), frames[job]});
-      if (config.refine_localization) clock += costs.corrector_frame;
-      std::size_t j = job;
-      bool gave_up = false;
-      while (arrived(j + 1, clock)) {
-        corrector.track({std::uint64_t(j + 1), frames[j + 1]});
-        ++j, clock += costs.corrector_frame;
-        if (int(j - job) > config.max_catch_up_frames ||
-            clock - (job_start + costs.localizer) > config.max_catch_up_seconds) {
-          gave_up = true;
-          break;
-        }
-      }
-      if (gave_up) {
-        ++s.corrector_gave_up;
-      } else if (j + 1 < frames.size()) {
-        pending = corrector.result();
-        pending_ready = clock;
-      }
-      // The next localization starts on the newest frame that has arrived.
-      std::size_t newest = j;
-      while (arrived(newest + 1, clock)) ++newest;
-      job = newest, job_start = clock;
-      if (job + 1 >= frames.size() && !pending) break;
-    }
-  };
-  for (std::size_t m = 0; m < frames.size(); ++m) {
-    runWorker(frames[m]->time);
-    bool corrected = false;
-    if (pending && pending_ready <= frames[m]->time) {
-      if (m > 0 && pending->frame_index == m - 1) {
-        main.applyCorrection(*pending, *frames[m - 1]);
-        corrected = true;
-        ++s.corrections_applied;
-      } else {
-        ++s.corrections_stale;
-      }
-      pending.reset();
-      runWorker(frames[m]->time);  // the worker may start its next job in the same interval
-    }
-    OltOutput out;
-    main.track({std::uint64_t(m), frames[m]}, 0.0, out);
-    out.corrected = corrected;
-    out.total_seconds = costs.tracker_frame;
-    for (auto& p : out.poses) p.latency = costs.tracker_frame;
-    outputs.push_back(std::move(out));
-    ++s.frames;
-  }
-  s.tracks_replaced = main.replaced(), s.tracks_kept = main.kept();
-  if (stats) *stats = s;
+  for (const auto& f : frames) outputs.push_back(olt.processFrame(f));
+  if (stats) *stats = olt.stats();
   return outputs;
 }
 

@@ -4,13 +4,16 @@
 /// that wraps the Riccati feedback with a start-up blend and a watchdog. `runServoVirtual` closes
 /// the loop in deterministic virtual time with the object pose known (no perception); the
 /// `panda_servo` app adds the camera and OLT on threads.
+#include <cmath>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include "poseservo/control/servo.hpp"
+#include "poseservo/core/camera.hpp"
 #include "poseservo/core/se3.hpp"
+#include "poseservo/perception/view_model.hpp"
 #include "poseservo/robot/model.hpp"
 
 namespace poseservo {
@@ -98,7 +101,7 @@ class TorqueLaw {
   long trips_ = 0;
 };
 
-/// A virtual-time closed loop with the object pose known.
+/// A virtual-time closed loop: the object pose known, or seen by the camera through OLT.
 struct ServoRunConfig {
   double duration = 3.0;
   ServoControllerConfig controller{};
@@ -110,11 +113,26 @@ struct ServoRunConfig {
   double target_step_time = 0.2;                    ///< ... at this time (the paper's step response)
   double mpc_stall_from = -1, mpc_stall_to = -1;    ///< fault injection: no MPC solution in [from, to)
   double track_lost_from = -1, track_lost_to = -1;  ///< fault injection: perception says lost
+  // Perception in the loop (virtual time: rendering and tracking are real, their durations modelled).
+  bool perception = false;                   ///< render the hand camera and track the object with OLT
+  std::string object_name = "textured_box";  ///< built-in object or mesh path (metres)
+  CameraIntrinsics camera = smallCamera();
+  double camera_rate = 30.0;        ///< Hz
+  double localizer_latency = 0.25;  ///< s (the replay localizer: ground truth + errors)
+  std::string localizer_errors{};   ///< ycbv_keyframe_poses folder; empty: Gaussian, CosyPose-sized
+  ViewModelConfig view_model{};
+  std::string view_model_cache{};  ///< file; empty: build every run
+  static CameraIntrinsics smallCamera() {
+    CameraIntrinsics c;
+    c.width = 320, c.height = 240, c.fx = c.fy = 300, c.cx = 159.5, c.cy = 119.5;
+    return c;
+  }
 };
 
 struct ServoSample {
   double t = 0;
   double position_error = 0, rotation_error = 0;  ///< camera vs its reference: m, rad
+  double estimate_error = std::nan("");           ///< m, object position estimate vs truth (perception)
   double max_torque_ratio = 0;                    ///< max |tau_i| / limit_i
   TorqueLaw::Mode mode = TorqueLaw::Mode::startup;
   Eigen::VectorXd q, tau;
@@ -127,6 +145,7 @@ struct ServoRunResult {
   double settling_time =
       -1;  ///< s after the step until the rotation error stays below 5 % of the step (-1: never)
   double final_position_error = 0, final_rotation_error = 0;
+  long frames = 0, lost_frames = 0;  ///< perception
 };
 
 /// The Panda ready pose (q) and the camera frame's pose X_BC there.
