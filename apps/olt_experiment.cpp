@@ -55,12 +55,6 @@ void usage() {
          "  --real-time HZ    stream at HZ on the wall clock through the threaded OLT and report latency\n";
 }
 
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, std::size_t(q * double(v.size() - 1) + 0.5))];
-}
-
 // Per stream frame: the estimates (obj_id, pose, score).
 using Estimates = std::vector<std::vector<Detection>>;
 
@@ -254,14 +248,14 @@ int main(int argc, char** argv) try {
                 real_time, double(count) / real_time, count, processed, dropped,
                 100.0 * double(dropped) / double(count));
     std::printf("  processFrame (main tracker + handover): median %.3f ms, p90 %.3f, p99 %.3f, max %.3f\n",
-                percentile(process_ms, 0.5), percentile(process_ms, 0.9), percentile(process_ms, 0.99),
-                percentile(process_ms, 1.0));
+                apps::percentile(process_ms, 0.5), apps::percentile(process_ms, 0.9),
+                apps::percentile(process_ms, 0.99), apps::percentile(process_ms, 1.0));
     std::printf(
         "  beyond the tracker: median %.4f ms, p99 %.4f, max %.4f; on the %zu frames with a handover "
         "(re-initialising tracks): median %.3f ms, max %.3f\n",
-        percentile(overhead_ms, 0.5), percentile(overhead_ms, 0.99), percentile(overhead_ms, 1.0),
-        overhead_corrected_ms.size(), percentile(overhead_corrected_ms, 0.5),
-        percentile(overhead_corrected_ms, 1.0));
+        apps::percentile(overhead_ms, 0.5), apps::percentile(overhead_ms, 0.99),
+        apps::percentile(overhead_ms, 1.0), overhead_corrected_ms.size(),
+        apps::percentile(overhead_corrected_ms, 0.5), apps::percentile(overhead_corrected_ms, 1.0));
     std::printf(
         "  localizer calls %ld, corrections applied %ld, stale %ld, corrector gave up %ld, frames the worker "
         "lost %ld\n",
@@ -272,12 +266,12 @@ int main(int argc, char** argv) try {
                         {"frames", count},
                         {"processed", processed},
                         {"dropped", dropped},
-                        {"process_ms_median", percentile(process_ms, 0.5)},
-                        {"process_ms_p99", percentile(process_ms, 0.99)},
-                        {"process_ms_max", percentile(process_ms, 1.0)},
-                        {"overhead_ms_median", percentile(overhead_ms, 0.5)},
-                        {"overhead_ms_p99", percentile(overhead_ms, 0.99)},
-                        {"handover_ms_max", percentile(overhead_corrected_ms, 1.0)},
+                        {"process_ms_median", apps::percentile(process_ms, 0.5)},
+                        {"process_ms_p99", apps::percentile(process_ms, 0.99)},
+                        {"process_ms_max", apps::percentile(process_ms, 1.0)},
+                        {"overhead_ms_median", apps::percentile(overhead_ms, 0.5)},
+                        {"overhead_ms_p99", apps::percentile(overhead_ms, 0.99)},
+                        {"handover_ms_max", apps::percentile(overhead_corrected_ms, 1.0)},
                         {"corrections_applied", s.corrections_applied},
                         {"corrector_gave_up", s.corrector_gave_up}};
     std::ofstream(fs::path(out_dir) / "real_time.json") << j.dump(2) << "\n";

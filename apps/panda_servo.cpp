@@ -61,13 +61,6 @@ void usage() {
          "run).\n";
 }
 
-double percentile(std::vector<double> v, double q) {
-  std::erase_if(v, [](double x) { return !std::isfinite(x); });
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, std::size_t(q * double(v.size() - 1) + 0.5))];
-}
-
 // Line plot of several series against time.
 void plotSeries(const std::string& path, const std::string& title, const std::string& unit,
                 const std::vector<double>& t,
@@ -171,7 +164,7 @@ int runVirtual(const robot::Modeld& model, const ServoRunConfig& config, const s
     std::printf(
         "  seen through OLT (virtual time): %ld frames, %ld without a usable pose; object estimate error "
         "median %.1f mm, p90 %.1f mm\n",
-        r.frames, r.lost_frames, percentile(est, 0.5), percentile(est, 0.9));
+        r.frames, r.lost_frames, apps::percentile(est, 0.5), apps::percentile(est, 0.9));
   }
   std::printf("results: %s (virtual_log.csv, virtual_error.png, virtual_summary.json)\n", out_dir.c_str());
   return 0;
@@ -587,9 +580,9 @@ int main(int argc, char** argv) try {
       {"motion", motion},
       {"perception", perception},
       {"feedback_lateness_us",
-       {{"median", percentile(late, 0.5)},
-        {"p99_9", percentile(late, 0.999)},
-        {"max", percentile(late, 1.0)}}},
+       {{"median", apps::percentile(late, 0.5)},
+        {"p99_9", apps::percentile(late, 0.999)},
+        {"max", apps::percentile(late, 1.0)}}},
       {"missed_1khz_deadlines", missed},
       {"robot_thread_realtime_priority", realtime_priority},
       {"watchdog_trips", watchdog_trips},
@@ -601,36 +594,37 @@ int main(int argc, char** argv) try {
       {"localizer_outage_s", {outage_from, outage_to}},
       {"occlusion_s", {occlusion_from, occlusion_to}},
       {"camera_error_mm_second_half",
-       {{"median", percentile(settled_pos, 0.5)}, {"p90", percentile(settled_pos, 0.9)}}},
-      {"estimate_error_mm", {{"median", percentile(pe, 0.5)}, {"p90", percentile(pe, 0.9)}}},
+       {{"median", apps::percentile(settled_pos, 0.5)}, {"p90", apps::percentile(settled_pos, 0.9)}}},
+      {"estimate_error_mm", {{"median", apps::percentile(pe, 0.5)}, {"p90", apps::percentile(pe, 0.9)}}},
       {"perception_latency_ms",
-       {{"median", percentile(latency_ms, 0.5)}, {"p99", percentile(latency_ms, 0.99)}}},
+       {{"median", apps::percentile(latency_ms, 0.5)}, {"p99", apps::percentile(latency_ms, 0.99)}}},
       {"frames", perception_log.size()},
       {"lost_frames", lost_frames},
-      {"mpc_ms", {{"median", percentile(mpc_ms, 0.5)}, {"p99", percentile(mpc_ms, 0.99)}}},
-      {"render_ms", {{"median", percentile(render_ms, 0.5)}}}};
+      {"mpc_ms", {{"median", apps::percentile(mpc_ms, 0.5)}, {"p99", apps::percentile(mpc_ms, 0.99)}}},
+      {"render_ms", {{"median", apps::percentile(render_ms, 0.5)}}}};
   std::ofstream(fs::path(out_dir) / "summary.json") << summary.dump(2) << "\n";
   std::printf("panda_servo: %.1f s of %s following a %s %s%s\n", seconds, "a simulated Panda", motion.c_str(),
               object_name.c_str(), perception ? " seen through OLT" : " (object pose known)");
   std::printf(
       "  camera vs reference (second half): median %.1f mm, p90 %.1f mm; max |tau|/limit %.2f; torque rate "
       "RMS %.1f N m/s\n",
-      percentile(settled_pos, 0.5), percentile(settled_pos, 0.9), max_torque_ratio, torque_rate_rms);
+      apps::percentile(settled_pos, 0.5), apps::percentile(settled_pos, 0.9), max_torque_ratio,
+      torque_rate_rms);
   if (perception)
     std::printf(
         "  object estimate error: median %.1f mm, p90 %.1f mm; %zu frames, %ld lost; frame-to-pose latency "
         "median %.1f ms\n",
-        percentile(pe, 0.5), percentile(pe, 0.9), perception_log.size(), lost_frames,
-        percentile(latency_ms, 0.5));
+        apps::percentile(pe, 0.5), apps::percentile(pe, 0.9), perception_log.size(), lost_frames,
+        apps::percentile(latency_ms, 0.5));
   if (rejected_jumps > 0)
     std::printf("  implausible estimate jumps held off by the MPC: %ld steps\n", rejected_jumps);
   std::printf(
       "  1 kHz loop%s: wake-up lateness median %.0f us, 99.9th percentile %.0f us, %ld missed deadlines; "
       "watchdog trips %ld\n",
-      realtime_priority ? " (SCHED_FIFO)" : "", percentile(late, 0.5), percentile(late, 0.999), missed,
-      watchdog_trips);
-  std::printf("  MPC step median %.2f ms; render median %.1f ms\n", percentile(mpc_ms, 0.5),
-              percentile(render_ms, 0.5));
+      realtime_priority ? " (SCHED_FIFO)" : "", apps::percentile(late, 0.5), apps::percentile(late, 0.999),
+      missed, watchdog_trips);
+  std::printf("  MPC step median %.2f ms; render median %.1f ms\n", apps::percentile(mpc_ms, 0.5),
+              apps::percentile(render_ms, 0.5));
   std::printf("results in %s: log.csv, perception.csv, error.png, torques.png%s, summary.json%s\n",
               out_dir.c_str(), perception ? ", perception_error.png" : "",
               save_frames ? ", camera.avi (camera view: estimate green, target blue)" : "");

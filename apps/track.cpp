@@ -45,12 +45,6 @@ void usage() {
          "  --basin       also measure the convergence basin (offsets from the ground truth)\n";
 }
 
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, std::size_t(q * double(v.size() - 1) + 0.5))];
-}
-
 // Probability that a correct frame scores above a lost one (ties count half): the ROC AUC.
 double rocAuc(const std::vector<double>& positive, const std::vector<double>& negative) {
   if (positive.empty() || negative.empty()) return std::nan("");
@@ -243,10 +237,10 @@ int main(int argc, char** argv) try {
   nlohmann::json summary;
   summary["mode"] = mode;
   summary["object_frames"] = object_frames;
-  summary["time_ms"] = {{"median", percentile(times, 0.5)},
-                        {"p90", percentile(times, 0.9)},
-                        {"p99", percentile(times, 0.99)},
-                        {"max", percentile(times, 1.0)},
+  summary["time_ms"] = {{"median", apps::percentile(times, 0.5)},
+                        {"p90", apps::percentile(times, 0.9)},
+                        {"p99", apps::percentile(times, 0.99)},
+                        {"max", apps::percentile(times, 1.0)},
                         {"region_mean", region_ms / double(std::max(1L, object_frames))},
                         {"depth_mean", depth_ms / double(std::max(1L, object_frames))},
                         {"other_mean", other_ms / double(std::max(1L, object_frames))}};
@@ -323,9 +317,9 @@ int main(int argc, char** argv) try {
   std::printf(
       "  time per object-frame: median %.3f ms, p90 %.3f, p99 %.3f, max %.3f (region %.3f, depth %.3f, rest "
       "%.3f mean)\n",
-      percentile(times, 0.5), percentile(times, 0.9), percentile(times, 0.99), percentile(times, 1.0),
-      region_ms / double(std::max(1L, object_frames)), depth_ms / double(std::max(1L, object_frames)),
-      other_ms / double(std::max(1L, object_frames)));
+      apps::percentile(times, 0.5), apps::percentile(times, 0.9), apps::percentile(times, 0.99),
+      apps::percentile(times, 1.0), region_ms / double(std::max(1L, object_frames)),
+      depth_ms / double(std::max(1L, object_frames)), other_ms / double(std::max(1L, object_frames)));
   std::printf("  ADD AUC %.3f, ADD-S AUC %.3f (to 10 cm)\n", double(summary["auc_add"]),
               double(summary["auc_adds"]));
   std::printf("  lost (ADD-S > 0.1 d): %.1f %% of frames; lost flag raised on %.1f %%, agreeing on %.1f %%\n",
