@@ -18,3 +18,5 @@ target_link_libraries(bench_eval PRIVATE poseservo::poseservo benchmark::benchma
 
 add_executable(bench_perception bench_perception.cpp)
 target_link_libraries(bench_perception PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
+# The orbiting camera of the perception tests' scene (tests/support/box_scene.hpp).
+target_include_directories(bench_perception PRIVATE ${PROJECT_SOURCE_DIR}/tests)

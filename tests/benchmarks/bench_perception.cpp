@@ -13,6 +13,7 @@
 #include "poseservo/perception/tracker.hpp"
 #include "poseservo/perception/view_model.hpp"
 #include "poseservo/render/renderer.hpp"
+#include "support/box_scene.hpp"
 
 namespace {
 
@@ -47,17 +48,6 @@ void BM_ClosestView(benchmark::State& state) {
 }
 BENCHMARK(BM_ClosestView);
 
-SE3d orbitCamera(double azimuth, double elevation, const Eigen::Vector3d& target) {
-  const Eigen::Vector3d eye =
-      target + 0.6 * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
-                                     std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
-  const Eigen::Vector3d z = (target - eye).normalized();
-  const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
-  Eigen::Matrix3d R;
-  R << x, z.cross(x), z;
-  return SE3d(SO3d::fromMatrix(R, 1e-9), eye);
-}
-
 // One object-frame of tracking with the default (2,562-view) model, cached in the temp folder.
 struct TrackingFrames {
   std::shared_ptr<const ViewModel> model;
@@ -81,7 +71,7 @@ const TrackingFrames& trackingFrames() {
     scene.commit();
     const Renderer renderer;
     for (int k = 0; k < 60; ++k) {
-      const SE3d X_WC = orbitCamera(k * M_PI / 180.0, 0.5, {0, 0, 0.11});
+      const SE3d X_WC = test::BoxScene::cameraPose(k * M_PI / 180.0, 0.5);
       RenderImages images;
       renderer.render(scene, PinholeCamerad(CameraIntrinsics{}), X_WC, {true, false, false, true}, images);
       d.frames.push_back({k / 30.0, images.color, images.depth});
