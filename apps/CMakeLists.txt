@@ -15,6 +15,10 @@ add_executable(poseservo-track track.cpp)
 target_link_libraries(poseservo-track PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
 install(TARGETS poseservo-track RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
+add_executable(poseservo-localize localize.cpp)
+target_link_libraries(poseservo-localize PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
+install(TARGETS poseservo-localize RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
 add_executable(poseservo-olt olt_experiment.cpp)
 target_link_libraries(poseservo-olt PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
 install(TARGETS poseservo-olt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/pose_error.hpp"
@@ -27,6 +28,7 @@ inline std::string viewModelCacheDir(const std::string& option) {
 }
 
 struct DatasetModel {
+  std::shared_ptr<const TriangleMesh> mesh;  ///< metres
   std::shared_ptr<const ViewModel> view_model;
   Eigen::Matrix3Xd points;                                  ///< m, at most ~2,000 mesh vertices
   double diameter = 0;                                      ///< m
@@ -44,6 +46,14 @@ class DatasetModels {
   }
 
   /// Loads obj_XXXXXX.ply (mm) and its view model on first use. Throws InputError for unknown ids.
+  /// The object ids of models_info.json, ascending.
+  std::vector<int> ids() const {
+    std::vector<int> out;
+    for (const auto& [id, info] : info_) out.push_back(id);
+    return out;
+  }
+  const std::string& cacheDir() const { return cache_; }
+
   const DatasetModel& get(int obj_id) {
     const auto it = models_.find(obj_id);
     if (it != models_.end()) return it->second;
@@ -54,8 +64,10 @@ class DatasetModels {
     std::snprintf(name, sizeof name, "obj_%06d.ply", obj_id);
     MeshLoadOptions mm;
     mm.unit = LengthUnit::millimeter;
-    const TriangleMesh mesh = loadMesh((std::filesystem::path(root_) / "models" / name).string(), mm);
     DatasetModel m;
+    m.mesh = std::make_shared<const TriangleMesh>(
+        loadMesh((std::filesystem::path(root_) / "models" / name).string(), mm));
+    const TriangleMesh& mesh = *m.mesh;
     std::string why;
     const auto start = std::chrono::steady_clock::now();
     const std::string cache_file =

@@ -1,6 +1,7 @@
 find_package(Threads REQUIRED)
 
 add_library(poseservo
+  core/binary_cache.cpp
   core/camera.cpp
   core/clock.cpp
   core/config.cpp
@@ -14,6 +15,7 @@ add_library(poseservo
   geometry/mesh.cpp
   perception/localizer.cpp
   perception/olt.cpp
+  perception/ppf_localizer.cpp
   perception/tracker.cpp
   perception/view_model.cpp
   geometry/primitives.cpp

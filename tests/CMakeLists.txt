@@ -53,6 +53,7 @@ poseservo_add_test(test_tracker SOURCES perception/test_tracker.cpp LABELS perce
 poseservo_add_test(test_olt_threads SOURCES perception/test_olt_threads.cpp LABELS concurrency)
 poseservo_add_test(test_olt SOURCES perception/test_olt.cpp LABELS perception)
 poseservo_add_test(test_localizer SOURCES perception/test_localizer.cpp LABELS perception)
+poseservo_add_test(test_ppf_localizer SOURCES perception/test_ppf_localizer.cpp LABELS perception)
 
 # The camera test checks projection against OpenCV's cv::projectPoints when OpenCV is there.
 poseservo_find_opencv(OPTIONAL calib3d)

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
+#include "poseservo/core/binary_cache.hpp"
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
 #include "poseservo/core/log.hpp"
@@ -23,19 +24,7 @@ namespace poseservo {
 namespace {
 constexpr char kMagic[4] = {'P', 'S', 'V', 'M'};
 constexpr std::uint32_t kVersion = 2;  // 2: contour points on the silhouette edge, not the pixel centre
-
-// FNV-1a, 64 bit: a cheap checksum that catches truncation and flipped bytes.
-struct Fnv1a {
-  std::uint64_t h = 1469598103934665603ull;
-  void add(const void* data, std::size_t n) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
-  }
-  template <class T>
-  void add(const T& value) {
-    add(&value, sizeof value);
-  }
-};
+using binary_cache::Fnv1a;
 }  // namespace
 
 std::vector<Eigen::Vector3d> geodesicSphere(int subdivisions) {
@@ -224,96 +213,53 @@ std::size_t ViewModel::closestView(const Eigen::Vector3d& direction_O) const {
 }
 
 void ViewModel::write(const std::string& path) const {
-  std::string bytes;
-  auto put = [&bytes](const auto& value) {
-    bytes.append(reinterpret_cast<const char*>(&value), sizeof value);
-  };
-  bytes.append(kMagic, 4);
-  put(kVersion);
-  put(key_);
-  put(std::uint32_t(views_.size()));
-  auto putVector = [&bytes](const Eigen::Vector3f& v) {
-    bytes.append(reinterpret_cast<const char*>(v.data()), 3 * sizeof(float));
-  };
+  binary_cache::Writer out;
+  auto putVector = [&out](const Eigen::Vector3f& v) { out.putBytes(v.data(), 3 * sizeof(float)); };
+  out.put(std::uint32_t(views_.size()));
   for (const auto& v : views_) {
     putVector(v.direction_O);
-    put(std::uint32_t(v.contour.size()));
+    out.put(std::uint32_t(v.contour.size()));
     for (const auto& p : v.contour) {
       putVector(p.p_O), putVector(p.normal_O);
-      put(p.foreground_distance), put(p.background_distance);
+      out.put(p.foreground_distance), out.put(p.background_distance);
     }
-    put(std::uint32_t(v.surface.size()));
+    out.put(std::uint32_t(v.surface.size()));
     for (const auto& p : v.surface) putVector(p.p_O), putVector(p.normal_O);
   }
-  Fnv1a checksum;
-  checksum.add(bytes.data(), bytes.size());
-  put(checksum.h);
-  // Write to a temporary file and rename: a crash mid-write never leaves a half cache behind.
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    if (!out) throw InputError({tmp, -1, {}}, "cannot write the view model cache");
-    out.write(bytes.data(), std::streamsize(bytes.size()));
-    if (!out) throw InputError({tmp, -1, {}}, "write failed");
-  }
-  std::filesystem::rename(tmp, path);
+  out.write(path, kMagic, kVersion, key_);
 }
 
 std::optional<ViewModel> ViewModel::read(const std::string& path, std::uint64_t key, std::string* why) {
-  auto reject = [why](const std::string& reason) -> std::optional<ViewModel> {
-    if (why) *why = reason;
+  auto in = binary_cache::Reader::open(path, kMagic, kVersion, key, why);
+  if (!in) return std::nullopt;
+  auto truncated = [why]() -> std::optional<ViewModel> {
+    if (why) *why = "truncated";
     return std::nullopt;
   };
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in) return reject("no cache file");
-  const auto size = std::size_t(std::max<std::streamoff>(0, in.tellg()));
-  std::string bytes(size, '\0');
-  in.seekg(0);
-  in.read(bytes.data(), std::streamsize(size));
-  if (size < 4 + 4 + 8 + 4 + 8 || std::memcmp(bytes.data(), kMagic, 4) != 0)
-    return reject("not a view model cache");
-  Fnv1a checksum;
-  checksum.add(bytes.data(), size - 8);
-  std::uint64_t stored = 0;
-  std::memcpy(&stored, bytes.data() + size - 8, 8);
-  std::size_t at = 4;
-  auto get = [&](auto& value) {
-    if (at + sizeof value > size - 8) return false;
-    std::memcpy(&value, bytes.data() + at, sizeof value);
-    at += sizeof value;
-    return true;
-  };
-  auto getVector = [&](Eigen::Vector3f& v) {
-    if (at + 3 * sizeof(float) > size - 8) return false;
-    std::memcpy(v.data(), bytes.data() + at, 3 * sizeof(float));
-    at += 3 * sizeof(float);
-    return true;
-  };
-  std::uint32_t version = 0, count = 0;
-  std::uint64_t file_key = 0;
-  get(version);
-  if (version != kVersion) return reject(detail::concat("cache version ", version, ", expected ", kVersion));
-  if (stored != checksum.h) return reject("checksum mismatch (corrupt or truncated)");
-  get(file_key);
-  if (file_key != key) return reject("cache is for another mesh or configuration");
+  auto getVector = [&in](Eigen::Vector3f& v) { return in->getBytes(v.data(), 3 * sizeof(float)); };
   ViewModel model;
   model.key_ = key;
-  if (!get(count)) return reject("truncated");
+  std::uint32_t count = 0;
+  // Each view needs at least its direction and two counts: a corrupt count cannot allocate much.
+  if (!in->get(count) || count > in->remaining() / 20) return truncated();
   model.views_.resize(count);
   for (auto& v : model.views_) {
     std::uint32_t n = 0;
-    if (!getVector(v.direction_O) || !get(n)) return reject("truncated");
+    if (!getVector(v.direction_O) || !in->get(n) || n > in->remaining() / 32) return truncated();
     v.contour.resize(n);
     for (auto& p : v.contour)
-      if (!getVector(p.p_O) || !getVector(p.normal_O) || !get(p.foreground_distance) ||
-          !get(p.background_distance))
-        return reject("truncated");
-    if (!get(n)) return reject("truncated");
+      if (!getVector(p.p_O) || !getVector(p.normal_O) || !in->get(p.foreground_distance) ||
+          !in->get(p.background_distance))
+        return truncated();
+    if (!in->get(n) || n > in->remaining() / 24) return truncated();
     v.surface.resize(n);
     for (auto& p : v.surface)
-      if (!getVector(p.p_O) || !getVector(p.normal_O)) return reject("truncated");
+      if (!getVector(p.p_O) || !getVector(p.normal_O)) return truncated();
   }
-  if (at != size - 8) return reject("trailing bytes");
+  if (!in->atEnd()) {
+    if (why) *why = "trailing bytes";
+    return std::nullopt;
+  }
   return model;
 }
 

@@ -1,0 +1,233 @@
+// poseservo-localize: runs the mesh-only localizer on frames of BOP-format RGB-D sequences (as
+// written by poseservo-synth) and reports BOP-19 AR overall and versus occlusion, time per frame,
+// and the false-positive rate on frames of another dataset where none of the objects are.
+//
+//   poseservo-localize --dataset DIR [--split test] [--scenes 1,2] [--every N] [--config FILE.yaml]
+//                      [--absent DIR] [--results est.csv] [--json summary.json] [--cache DIR] [--quiet]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "command_line.hpp"
+#include "dataset_models.hpp"
+#include "poseservo/core/config.hpp"
+#include "poseservo/dataset/bop.hpp"
+#include "poseservo/eval/bop_evaluation.hpp"
+#include "poseservo/perception/ppf_localizer.hpp"
+
+namespace fs = std::filesystem;
+using namespace poseservo;
+
+namespace {
+
+void usage() {
+  std::cout << "usage: poseservo-localize --dataset DIR [--split test] [--scenes 1,2] [--every N]\n"
+               "                          [--config FILE.yaml] [--absent DIR] [--results est.csv]\n"
+               "                          [--json summary.json] [--cache DIR] [--quiet]\n"
+               "Looks for every object of the dataset's models/ in every N-th frame (default 5).\n"
+               "  --config  a PpfLocalizerConfig YAML (keys = field names)\n"
+               "  --absent  frames of another dataset, none of whose objects are ours: false positives\n";
+}
+
+RgbdFrame loadFrame(const bop::ScenePaths& paths, const bop::SceneCamera& cameras, int im_id) {
+  RgbdFrame frame;
+  frame.color = cv::imread(paths.rgb(im_id), cv::IMREAD_COLOR);
+  if (frame.color.empty()) throw InputError({paths.rgb(im_id), -1, {}}, "cannot read the colour image");
+  frame.depth = bop::readDepthPng(paths.depth(im_id), cameras.at(im_id).depth_scale);
+  return frame;
+}
+
+std::vector<int> sceneIds(const std::string& dataset, const std::string& split,
+                          const std::vector<int>& filter) {
+  std::vector<int> scenes = filter;
+  if (scenes.empty())
+    for (const auto& entry : fs::directory_iterator(fs::path(dataset) / split))
+      if (entry.is_directory()) scenes.push_back(std::stoi(entry.path().filename().string()));
+  std::sort(scenes.begin(), scenes.end());
+  if (scenes.empty()) throw InputError({(fs::path(dataset) / split).string(), -1, {}}, "no scenes");
+  return scenes;
+}
+
+std::string ppfCacheDir(const std::string& view_model_dir) {
+  const fs::path dir = fs::path(view_model_dir).parent_path() / "ppf_models";
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) try {
+  std::string dataset, split = "test", config_path, absent, results_path, json_path, cache_option;
+  std::vector<int> scene_filter;
+  int every = 5;
+  bool quiet = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw InvalidArgument("option " + a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "--dataset")
+      dataset = value();
+    else if (a == "--split")
+      split = value();
+    else if (a == "--scenes") {
+      for (const auto& s : apps::splitList(value()))
+        scene_filter.push_back(apps::parseNumber<int>("--scenes", s));
+    } else if (a == "--every")
+      every = std::max(1, apps::parseNumber<int>("--every", value()));
+    else if (a == "--config")
+      config_path = value();
+    else if (a == "--absent")
+      absent = value();
+    else if (a == "--results")
+      results_path = value();
+    else if (a == "--json")
+      json_path = value();
+    else if (a == "--cache")
+      cache_option = value();
+    else if (a == "--quiet")
+      quiet = true;
+    else if (a == "--help" || a == "-h")
+      return usage(), 0;
+    else
+      throw InvalidArgument("unknown option " + a + " (see --help)");
+  }
+  if (dataset.empty()) return usage(), 2;
+  const PpfLocalizerConfig config =
+      config_path.empty() ? PpfLocalizerConfig{} : loadConfig<PpfLocalizerConfig>(config_path);
+
+  const bop::CameraInfo camera_info = bop::readCameraInfo((fs::path(dataset) / "camera.json").string());
+  const PinholeCamerad camera(camera_info.intrinsics);
+  apps::DatasetModels models(dataset, apps::viewModelCacheDir(cache_option), quiet);
+  const std::string ppf_dir = ppfCacheDir(models.cacheDir());
+  PpfLocalizer localizer(camera, config);
+  for (int obj_id : models.ids()) {
+    const apps::DatasetModel& m = models.get(obj_id);
+    const PpfModelConfig ppf_config{};
+    const std::string cache =
+        ppf_dir + "/" + std::to_string(PpfModel::cacheKey(*m.mesh, ppf_config)) + ".psppf";
+    const auto start = std::chrono::steady_clock::now();
+    std::string why;
+    auto ppf = std::make_shared<const PpfModel>(PpfModel::loadOrBuild(*m.mesh, ppf_config, cache, &why));
+    if (!quiet && !why.empty())
+      std::cout << "built the PPF model of object " << obj_id << " (" << ppf->points().cols() << " points, "
+                << ppf->pairCount() << " pairs) in "
+                << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << " s\n";
+    localizer.addObject(obj_id, ppf, m.view_model);
+  }
+
+  // Localize every N-th frame; keep the targets of those frames with their visibility.
+  std::vector<bop::Result> results;
+  std::vector<double> frame_ms, vote_ms;
+  struct TargetInfo {
+    bop::Target target;
+    double visib = 1;
+  };
+  std::vector<TargetInfo> targets;
+  int frames = 0;
+  for (int scene_id : sceneIds(dataset, split, scene_filter)) {
+    const bop::ScenePaths paths = bop::scenePaths(dataset, split, scene_id);
+    const bop::SceneGt gt = bop::readSceneGt(paths.sceneGt());
+    const bop::SceneGtInfo gt_info = bop::readSceneGtInfo(paths.sceneGtInfo());
+    const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
+    int k = 0;
+    for (const auto& [im_id, instances] : gt) {
+      if (k++ % every != 0) continue;
+      const RgbdFrame frame = loadFrame(paths, cameras, im_id);
+      const auto detections = localizer.detect(frame);
+      frame_ms.push_back(localizer.timing().total_ms);
+      vote_ms.push_back(localizer.timing().vote_ms);
+      for (const auto& d : detections) {
+        bop::Result r;
+        r.scene_id = scene_id, r.im_id = im_id, r.obj_id = d.obj_id, r.score = d.score;
+        r.R = d.X_CO.rotationMatrix(), r.t = 1000.0 * d.X_CO.translation();
+        r.time = localizer.timing().total_ms / 1000.0;
+        results.push_back(r);
+      }
+      for (const auto& t : bop::targetsFromGt(scene_id, {{im_id, instances}}, {{im_id, gt_info.at(im_id)}})) {
+        double visib = 1;
+        for (std::size_t g = 0; g < instances.size(); ++g)
+          if (instances[g].obj_id == t.obj_id) visib = std::min(visib, gt_info.at(im_id)[g].visib_fract);
+        targets.push_back({t, visib});
+      }
+      ++frames;
+      if (!quiet)
+        std::cout << "\rscene " << scene_id << " frame " << im_id << ": " << detections.size()
+                  << " detections, " << frame_ms.back() << " ms   " << std::flush;
+    }
+  }
+  if (!quiet) std::cout << "\n";
+  if (!results_path.empty()) bop::writeResults(results_path, results);
+
+  // AR overall and per visibility bin, each on its own targets file.
+  const fs::path work = fs::temp_directory_path() / ("poseservo_localize_" + std::to_string(::getpid()));
+  fs::create_directories(work);
+  auto score = [&](double lo, double hi) -> std::pair<eval::ArScores, int> {
+    std::vector<bop::Target> subset;
+    for (const auto& t : targets)
+      if (t.visib >= lo && t.visib <= hi) subset.push_back(t.target);
+    if (subset.empty()) return {{}, 0};
+    eval::Bop19Config eval_config;
+    eval_config.split = split;
+    eval_config.targets_path = (work / "targets.json").string();
+    bop::writeTargets(eval_config.targets_path, subset);
+    return {eval::evaluateBop19(dataset, results, eval_config).overall, int(subset.size())};
+  };
+  nlohmann::json summary;
+  const auto [overall, n_overall] = score(0.0, 1.0);
+  std::printf("frames %d, targets %d, estimates %zu\n", frames, n_overall, results.size());
+  std::printf("AR %.3f (VSD %.3f, MSSD %.3f, MSPD %.3f)\n", overall.ar, overall.ar_vsd, overall.ar_mssd,
+              overall.ar_mspd);
+  summary["frames"] = frames, summary["ar"] = overall.ar, summary["ar_vsd"] = overall.ar_vsd;
+  summary["ar_mssd"] = overall.ar_mssd, summary["ar_mspd"] = overall.ar_mspd;
+  summary["targets"] = n_overall;
+  const std::vector<std::pair<double, double>> bins{{0.95, 1.0}, {0.75, 0.95}, {0.5, 0.75}, {0.1, 0.5}};
+  nlohmann::json by_visibility = nlohmann::json::array();
+  for (const auto& [lo, hi] : bins) {
+    const auto [s, n] = score(lo, hi);
+    std::printf("  visible %.2f-%.2f: AR %.3f over %d targets\n", lo, hi, s.ar, n);
+    by_visibility.push_back({{"visib_min", lo}, {"visib_max", hi}, {"ar", s.ar}, {"targets", n}});
+  }
+  summary["ar_by_visibility"] = by_visibility;
+  fs::remove_all(work);
+  std::printf("time per frame (%zu objects): median %.1f ms, p90 %.1f ms (voting median %.1f ms)\n",
+              models.ids().size(), apps::percentile(frame_ms, 0.5), apps::percentile(frame_ms, 0.9),
+              apps::percentile(vote_ms, 0.5));
+  summary["ms_median"] = apps::percentile(frame_ms, 0.5), summary["ms_p90"] = apps::percentile(frame_ms, 0.9);
+
+  if (!absent.empty()) {
+    // None of our objects is in these frames: every detection is a false positive.
+    const bop::CameraInfo other = bop::readCameraInfo((fs::path(absent) / "camera.json").string());
+    PinholeCamerad(other.intrinsics).checkImageSize(camera.width(), camera.height(), "--absent frames");
+    long checks = 0, false_positives = 0;
+    for (int scene_id : sceneIds(absent, split, {})) {
+      const bop::ScenePaths paths = bop::scenePaths(absent, split, scene_id);
+      const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
+      int k = 0;
+      for (const auto& [im_id, entry] : cameras) {
+        if (k++ % every != 0) continue;
+        const auto detections = localizer.detect(loadFrame(paths, cameras, im_id));
+        checks += long(models.ids().size());
+        false_positives += long(detections.size());
+      }
+    }
+    const double rate = checks ? double(false_positives) / double(checks) : 0.0;
+    std::printf("false positives on %ld object-frames without the object: %ld (%.1f %%)\n", checks,
+                false_positives, 100 * rate);
+    summary["false_positive_rate"] = rate, summary["absent_checks"] = checks;
+  }
+  if (!json_path.empty()) std::ofstream(json_path) << summary.dump(2) << "\n";
+  return 0;
+} catch (const std::exception& e) {
+  std::fprintf(stderr, "poseservo-localize: %s\n", e.what());
+  return 1;
+}

@@ -1,0 +1,190 @@
+#pragma once
+/// Mesh-only RGB-D localizer: point pair features (Drost et al. 2010) with the improvements of
+/// Vidal et al. 2018 (normal-aware model subsampling, neighbour-bin voting over the rotation
+/// angle, one vote per quantised pair, pose clustering in SE(3)), support-plane removal,
+/// point-to-plane ICP by projective association, and a verification score from depth agreement,
+/// free-space violations and silhouette edges at the visible points of the object's view model.
+///
+/// Model/Data split: `PpfModel` is immutable (built once per mesh, cached on disk, shared between
+/// threads); a `PpfLocalizer` owns its workspaces and is one thread's localizer.
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "poseservo/core/camera.hpp"
+#include "poseservo/core/se3.hpp"
+#include "poseservo/geometry/mesh.hpp"
+#include "poseservo/perception/localizer.hpp"
+#include "poseservo/perception/rgbd_frame.hpp"
+#include "poseservo/perception/tracker.hpp"
+#include "poseservo/perception/view_model.hpp"
+
+namespace poseservo {
+
+class ConfigMap;
+
+/// Offline model settings; readConfig keys = field names. Defaults: Drost's (tau_d = 0.05, 30 angle bins).
+struct PpfModelConfig {
+  double sampling_step = 0.05;  ///< of the object diameter: voxel size of the model points and distance bin
+  int angle_bins = 30;          ///< bins over 2 pi for the rotation angle alpha; feature angles use half
+  double normal_cluster_angle = 0.5;  ///< rad; points of one voxel whose normals differ more are kept apart
+  int surface_samples = 40000;        ///< dense random surface samples before subsampling
+  int max_bucket =
+      64;  ///< entries kept per feature key (evenly spread): common features (coplanar pairs) vote little
+  int color_points = 3000;           ///< surface points with their texture colour, for verification
+  double symmetry_tolerance = 0.01;  ///< of the diameter: a rotation maps the surface onto itself within this
+  int seed = 1;
+};
+void readConfig(ConfigMap& map, PpfModelConfig& config);
+
+/// Points with normals of one object and the hash table of their point pair features.
+class PpfModel {
+ public:
+  /// Throws InvalidArgument for a mesh that fails validation or has no area.
+  static PpfModel build(const TriangleMesh& mesh, const PpfModelConfig& config = {});
+  /// Reads `cache_path` if it holds this mesh's model for this config, intact; otherwise builds
+  /// and writes it (`rebuilt`, if given, is empty after a cache hit and says why otherwise).
+  static PpfModel loadOrBuild(const TriangleMesh& mesh, const PpfModelConfig& config,
+                              const std::string& cache_path, std::string* rebuilt = nullptr);
+  static std::uint64_t cacheKey(const TriangleMesh& mesh, const PpfModelConfig& config);
+  void write(const std::string& path) const;
+  /// nullopt with `why` when missing, of another version or key, truncated or corrupt.
+  static std::optional<PpfModel> read(const std::string& path, std::uint64_t key, std::string* why);
+
+  const PpfModelConfig& config() const { return config_; }
+  std::uint64_t key() const { return key_; }
+  double diameter() const { return diameter_; }
+  double distanceStep() const { return diameter_ * config_.sampling_step; }
+  const Eigen::Matrix3Xf& points() const { return points_; }
+  const Eigen::Matrix3Xf& normals() const { return normals_; }
+  int featureBinCount() const { return int(table_offsets_.size()) - 1; }
+  /// A surface point with its colour (RGB in [0, 1]: texture, vertex colour or material).
+  struct ColorPoint {
+    Eigen::Vector3f p, n, rgb;
+  };
+  const std::vector<ColorPoint>& colorPoints() const { return color_points_; }
+  /// Whether the colours vary enough to tell poses apart (else colour is not used).
+  bool textured() const { return textured_; }
+  /// Rotations that map the mesh's shape onto itself (about principal axes through the centroid,
+  /// continuous ones in 10 degree steps, closed under composition); the identity first. The
+  /// localizer tries each on a geometric match and keeps the one whose colours agree best.
+  const std::vector<SE3d>& shapeSymmetries() const { return symmetries_; }
+  std::size_t pairCount() const { return table_.size(); }
+
+  /// Quantised key of the feature of (p1, n1) -> (p2, n2); -1 when the pair is too far apart or degenerate.
+  int featureKey(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Eigen::Vector3f& p2,
+                 const Eigen::Vector3f& n2) const;
+  /// The model pairs with feature key `key`: entries (first point index, alpha of the pair).
+  struct Entry {
+    std::uint16_t point;
+    float alpha;  ///< rad in (-pi, pi]: angle of the second point about the first's normal frame
+  };
+  const Entry* entriesBegin(int key) const { return table_.data() + table_offsets_[std::size_t(key)]; }
+  const Entry* entriesEnd(int key) const { return table_.data() + table_offsets_[std::size_t(key) + 1]; }
+
+ private:
+  PpfModelConfig config_;
+  std::uint64_t key_ = 0;
+  double diameter_ = 0;
+  Eigen::Matrix3Xf points_, normals_;
+  std::vector<std::uint32_t> table_offsets_;
+  std::vector<Entry> table_;
+  std::vector<ColorPoint> color_points_;
+  bool textured_ = false;
+  std::vector<SE3d> symmetries_;
+  static constexpr int kCosTable = 4096;
+  std::vector<std::uint8_t> cos_bins_;  // feature angle bin of a cosine, by table lookup
+  int angle_bins_ = 1, distance_bins_ = 1;
+  void prepareQuantizer();
+};
+
+namespace ppf_detail {
+/// Rotation R with R n = +x (a fixed choice for n = -x), as used for both model and scene points.
+Eigen::Matrix3f alignToX(const Eigen::Vector3f& n);
+/// Angle of R (p2 - p1) about x, measured from +y towards +z, with R = alignToX(n1).
+float pairAngle(const Eigen::Vector3f& p1, const Eigen::Matrix3f& R1, const Eigen::Vector3f& p2);
+/// X_CO that maps model reference point m (frame R_m) to scene point s (frame R_s) after turning by alpha.
+SE3d poseFromVote(const Eigen::Vector3f& m, const Eigen::Matrix3f& R_m, const Eigen::Vector3f& s,
+                  const Eigen::Matrix3f& R_s, float alpha);
+/// Rotations about the principal axes through the centroid (10 degree steps) under which every
+/// point has another within `tolerance`, closed under composition (at most 144); identity first.
+std::vector<SE3d> shapeSymmetries(const std::vector<Eigen::Vector3f>& points, float tolerance);
+}  // namespace ppf_detail
+
+/// Online settings; readConfig keys = field names.
+struct PpfLocalizerConfig {
+  double max_depth = 3.0;            ///< m; farther measurements are ignored
+  int reference_stride = 5;          ///< every n-th scene point is a reference point (Drost: 1/5)
+  double scene_sampling_step = 0;    ///< m; 0 = the smallest model distance step
+  bool remove_support_plane = true;  ///< RANSAC plane covering >= plane_min_fraction of the points
+  double plane_distance = 0.008;     ///< m, inlier distance of the support plane
+  double plane_min_fraction = 0.2;
+  int plane_iterations = 150;
+  double normal_radius = 0.012;      ///< m, neighbourhood of the scene normals
+  double peak_fraction = 0.9;        ///< per reference point, alpha peaks >= this x the best are kept
+  double cluster_translation = 0.1;  ///< of the diameter
+  double cluster_rotation = 0.35;    ///< rad
+  int verified_clusters = 48;  ///< heaviest clusters per object refined by ICP and checked geometrically
+  int color_candidates = 12;   ///< of those, the best checked for colour and shape symmetries
+  int icp_iterations = 8;
+  double icp_distance = 0.02;     ///< m, initial association window of ICP (shrinks to a third)
+  double inlier_distance = 0.01;  ///< m, |measured - model depth| of a supporting point
+  double min_score = 0.45;        ///< detections below are dropped
+  double min_visible_fraction = 0.1;
+  int max_instances = 1;           ///< per object and frame
+  double nms_distance = 0.5;       ///< of the diameter: same-object detections closer are duplicates
+  bool tracker_refinement = true;  ///< finish the accepted poses with region + depth tracking
+  double time_budget_ms = 0;       ///< > 0: stop verifying further clusters after this (best so far kept)
+  TrackerConfig tracker{};
+};
+void readConfig(ConfigMap& map, PpfLocalizerConfig& config);
+
+/// Wall time of the last call in ms.
+struct PpfTiming {
+  double preprocess_ms = 0, vote_ms = 0, cluster_ms = 0, verify_ms = 0, refine_ms = 0, total_ms = 0;
+  int scene_points = 0, reference_points = 0;
+};
+
+/// Verification of one pose against a frame (what the score is made of).
+struct PoseVerification {
+  /// depth_agreement x sqrt(edge_agreement) x min(1, visible / 0.3) x min(1, max(0, color_agreement) / 0.75)
+  double score = 0;
+  double depth_agreement = 0;   ///< supporting / (supporting + free-space violations + missing)
+  double edge_agreement = 0;    ///< contour points whose outside pixel is not on the object surface
+  double visible_fraction = 0;  ///< of the view's surface points: in the image and not occluded
+  double color_agreement = 1;  ///< correlation of model and image colours at supported points (1: untextured)
+};
+
+class PpfLocalizer {
+ public:
+  explicit PpfLocalizer(const PinholeCamerad& camera, const PpfLocalizerConfig& config = {});
+  ~PpfLocalizer();
+  PpfLocalizer(PpfLocalizer&&) noexcept;
+  PpfLocalizer& operator=(PpfLocalizer&&) noexcept;
+
+  /// Adds an object to look for. `view_model` gives the visible points for verification and refinement.
+  void addObject(int obj_id, std::shared_ptr<const PpfModel> model,
+                 std::shared_ptr<const ViewModel> view_model);
+  int objectCount() const;
+
+  /// Every object found in the frame, best first per object. Needs depth; colour (optional) is
+  /// used by the tracker refinement. Throws InvalidArgument for an empty or mis-sized depth image.
+  std::vector<Detection> detect(const RgbdFrame& frame);
+  /// The OLT interface (LocalizerLike): detect() on the input frame.
+  std::vector<Detection> localize(const LocalizerInput& input);
+
+  /// Scores a pose of object `obj_id` (added before) against the frame.
+  PoseVerification verify(int obj_id, const SE3d& X_CO, const RgbdFrame& frame) const;
+  const PpfTiming& timing() const;
+  const PpfLocalizerConfig& config() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace poseservo

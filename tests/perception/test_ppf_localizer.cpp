@@ -1,0 +1,274 @@
+// Mesh-only PPF localizer: the voting geometry by hand, the model table and its cache, shape
+// symmetries, end-to-end detection on rendered frames (found, accurate, absent objects not
+// found, two instances), and bad input.
+#include "poseservo/perception/ppf_localizer.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "poseservo/core/error.hpp"
+#include "poseservo/geometry/primitives.hpp"
+#include "support/box_scene.hpp"
+
+namespace poseservo {
+namespace {
+
+using test::BoxScene;
+using test::rotationErrorDeg;
+using test::translationError;
+
+Eigen::Vector3f randomUnit(std::mt19937& rng) {
+  std::normal_distribution<float> g;
+  return Eigen::Vector3f(g(rng), g(rng), g(rng)).normalized();
+}
+
+TEST(PpfGeometry, AlignToXTurnsEveryNormalOntoX) {
+  std::mt19937 rng(3);
+  std::vector<Eigen::Vector3f> normals{Eigen::Vector3f::UnitX(), -Eigen::Vector3f::UnitX(),
+                                       Eigen::Vector3f::UnitY()};
+  for (int i = 0; i < 50; ++i) normals.push_back(randomUnit(rng));
+  for (const auto& n : normals) {
+    const Eigen::Matrix3f R = ppf_detail::alignToX(n);
+    EXPECT_LT((R * n - Eigen::Vector3f::UnitX()).norm(), 1e-5f) << n.transpose();
+    EXPECT_LT((R.transpose() * R - Eigen::Matrix3f::Identity()).norm(), 1e-5f);
+    EXPECT_NEAR(R.determinant(), 1.f, 1e-5f);
+  }
+}
+
+TEST(PpfGeometry, AVoteOfTheTrueAngleGivesTheTruePose) {
+  // A model pair moved by X_CO: the pose from the reference point and the angle difference is X_CO.
+  std::mt19937 rng(5);
+  for (int trial = 0; trial < 20; ++trial) {
+    const SE3d X_CO = SE3d::exp(
+        (Eigen::Matrix<double, 6, 1>() << 0.1, -0.2, 0.6, 2.0 * randomUnit(rng).cast<double>()).finished());
+    const Eigen::Vector3f m1(0.01f, 0.02f, -0.03f), m2(-0.04f, 0.05f, 0.02f);
+    const Eigen::Vector3f n1 = randomUnit(rng);
+    const Eigen::Matrix3f R = X_CO.rotationMatrix().cast<float>();
+    const Eigen::Vector3f t = X_CO.translation().cast<float>();
+    const Eigen::Vector3f s1 = R * m1 + t, s2 = R * m2 + t, ns1 = R * n1;
+    const Eigen::Matrix3f R_m = ppf_detail::alignToX(n1), R_s = ppf_detail::alignToX(ns1);
+    const float alpha = ppf_detail::pairAngle(s1, R_s, s2) - ppf_detail::pairAngle(m1, R_m, m2);
+    const SE3d found = ppf_detail::poseFromVote(m1, R_m, s1, R_s, alpha);
+    EXPECT_LT(rotationErrorDeg(found, X_CO), 1e-3) << trial;
+    EXPECT_LT(translationError(found, X_CO), 1e-5) << trial;
+  }
+}
+
+TEST(PpfModel, FeatureKeysAreRigidInvariantAndTheTableHoldsCappedPairs) {
+  const TriangleMesh mesh = loadObject("textured_box");
+  PpfModelConfig config;
+  config.max_bucket = 0;  // no cap: every ordered pair is in the table
+  const PpfModel model = PpfModel::build(mesh, config);
+  const auto n = std::size_t(model.points().cols());
+  ASSERT_GT(n, 100u);
+  EXPECT_EQ(model.pairCount(), n * (n - 1));  // the diameter bounds every pair
+  EXPECT_NEAR(model.diameter(), meshDiameter(mesh), 1e-9);
+  const SE3d X = SE3d::exp((Eigen::Matrix<double, 6, 1>() << 0.3, 0.1, 0.5, 0.4, -1.1, 0.7).finished());
+  const Eigen::Matrix3f R = X.rotationMatrix().cast<float>();
+  const Eigen::Vector3f t = X.translation().cast<float>();
+  int same = 0, pairs = 0;
+  for (std::size_t i = 0; i < n; i += 7)
+    for (std::size_t j = 0; j < n; j += 11) {
+      if (i == j) continue;
+      const auto p1 = model.points().col(Eigen::Index(i)), p2 = model.points().col(Eigen::Index(j));
+      const auto n1 = model.normals().col(Eigen::Index(i)), n2 = model.normals().col(Eigen::Index(j));
+      const int key = model.featureKey(p1, n1, p2, n2);
+      same += key == model.featureKey(R * p1 + t, R * n1, R * p2 + t, R * n2);
+      ++pairs;
+    }
+  EXPECT_GT(double(same) / pairs, 0.99);  // only pairs on a bin boundary may move (float rounding)
+
+  config.max_bucket = 16;
+  const PpfModel capped = PpfModel::build(mesh, config);
+  EXPECT_LT(capped.pairCount(), model.pairCount());
+  for (int key = 0; key < capped.featureBinCount(); ++key)
+    ASSERT_LE(capped.entriesEnd(key) - capped.entriesBegin(key), 16);
+}
+
+TEST(PpfModel, ShapeSymmetriesOfABoxACanAndAnAsymmetricShape) {
+  const PpfModel box = PpfModel::build(loadObject("textured_box"));  // 16 x 6 x 22 cm: 180 deg turns
+  EXPECT_EQ(box.shapeSymmetries().size(), 4u);
+  EXPECT_TRUE(box.textured());
+  const PpfModel can = PpfModel::build(loadObject("labelled_can"));  // 36 turns x upside down
+  EXPECT_EQ(can.shapeSymmetries().size(), 72u);
+  const PpfModel bottle = PpfModel::build(loadObject("bottle"));  // turns only: its neck is on top
+  EXPECT_EQ(bottle.shapeSymmetries().size(), 36u);
+  // Each reported symmetry maps the box's points onto its surface (within the tolerance).
+  for (const auto& S : box.shapeSymmetries())
+    for (Eigen::Index i = 0; i < box.points().cols(); i += 25) {
+      const Eigen::Vector3d q = S * box.points().col(i).cast<double>();
+      EXPECT_LT(((box.points().cast<double>().colwise() - q).colwise().norm()).minCoeff(), 0.03);
+    }
+  TriangleMesh flat = loadObject("textured_box");
+  flat.material.texture = cv::Mat();
+  EXPECT_FALSE(PpfModel::build(flat).textured());
+}
+
+TEST(PpfModel, CacheRoundTripAndRebuildsWhenStaleOrCorrupt) {
+  const TriangleMesh mesh = loadObject("labelled_can");
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("ppf_cache_" + std::to_string(::getpid()) + ".psppf"))
+          .string();
+  std::filesystem::remove(path);
+  std::string why;
+  const PpfModel built = PpfModel::loadOrBuild(mesh, {}, path, &why);
+  EXPECT_EQ(why, "no cache file");
+  const PpfModel loaded = PpfModel::loadOrBuild(mesh, {}, path, &why);
+  EXPECT_TRUE(why.empty()) << why;
+  EXPECT_EQ(loaded.key(), built.key());
+  EXPECT_EQ(loaded.pairCount(), built.pairCount());
+  EXPECT_TRUE(loaded.points().isApprox(built.points()));
+  EXPECT_EQ(loaded.shapeSymmetries().size(), built.shapeSymmetries().size());
+  EXPECT_EQ(loaded.colorPoints().size(), built.colorPoints().size());
+  EXPECT_EQ(loaded.textured(), built.textured());
+  const Eigen::Vector3f p = built.points().col(3), q = built.points().col(40);
+  EXPECT_EQ(loaded.featureKey(p, built.normals().col(3), q, built.normals().col(40)),
+            built.featureKey(p, built.normals().col(3), q, built.normals().col(40)));
+
+  PpfModelConfig other;
+  other.angle_bins = 24;
+  PpfModel::loadOrBuild(mesh, other, path, &why);
+  EXPECT_NE(why.find("another mesh or configuration"), std::string::npos) << why;
+  {  // flip a byte in the middle
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(200);
+    f.put('\x5a');
+  }
+  PpfModel::loadOrBuild(mesh, other, path, &why);
+  EXPECT_NE(why.find("checksum"), std::string::npos) << why;
+  std::filesystem::resize_file(path, 100);
+  PpfModel::loadOrBuild(mesh, other, path, &why);
+  EXPECT_FALSE(why.empty());
+  std::filesystem::remove(path);
+}
+
+TEST(PpfModel, DegenerateMeshesAreRejectedWithTheirName) {
+  TriangleMesh mesh = loadObject("textured_box");
+  mesh.name = "flat_thing";
+  mesh.vertices.row(2).setZero();  // every triangle in one plane: there is area, but ...
+  mesh.faces.setZero();            // ... now no triangle has area at all
+  try {
+    PpfModel::build(mesh);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("flat_thing"), std::string::npos) << e.what();
+  }
+  PpfModelConfig bad;
+  bad.sampling_step = 0;
+  EXPECT_THROW(PpfModel::build(loadObject("textured_box"), bad), InvalidArgument);
+}
+
+// A table scene with the box, a can and a ball; the box is the object looked for.
+struct TableScene : BoxScene {
+  std::shared_ptr<const PpfModel> box_ppf = std::make_shared<const PpfModel>(PpfModel::build(*mesh));
+  std::shared_ptr<const ViewModel> box_views = test::boxModel(*mesh);
+  int can = -1;
+  TableScene() {
+    can = scene.addInstance(scene.addMesh(std::make_shared<const TriangleMesh>(loadObject("labelled_can"))),
+                            SE3d::fromTranslation({0.14, 0.1, 0.051}));
+    scene.addSphere(0.04, SE3d::fromTranslation({-0.12, -0.12, 0.04}));
+    scene.commit();
+  }
+};
+
+TEST(PpfLocalizer, FindsTheBoxOnAClutteredTableFromSeveralViews) {
+  TableScene s;
+  PpfLocalizer localizer(s.camera);
+  localizer.addObject(7, s.box_ppf, s.box_views);
+  int found = 0;
+  const double azimuths[] = {0.3, 1.4, 2.6, 4.0, 5.3};
+  for (double azimuth : azimuths) {
+    SE3d X_CO;
+    const RgbdFrame frame = s.render(BoxScene::cameraPose(azimuth, 0.7), &X_CO);
+    const auto detections = localizer.detect(frame);
+    ASSERT_LE(detections.size(), 1u);
+    if (detections.empty()) continue;
+    EXPECT_EQ(detections[0].obj_id, 7);
+    EXPECT_LT(translationError(detections[0].X_CO, X_CO), 0.01) << azimuth;
+    EXPECT_LT(rotationErrorDeg(detections[0].X_CO, X_CO), 3.0) << azimuth;
+    EXPECT_GT(detections[0].score, localizer.config().min_score);
+    const PoseVerification truth = localizer.verify(7, X_CO, frame);
+    EXPECT_GT(truth.depth_agreement, 0.9);
+    // The pose turned by half a turn about the camera axis fits the depth but not the colours.
+    const SE3d flipped = X_CO * s.box_ppf->shapeSymmetries()[1];
+    EXPECT_LT(localizer.verify(7, flipped, frame).color_agreement, truth.color_agreement);
+    // Shifted by 5 cm it fits nothing.
+    EXPECT_LT(localizer.verify(7, SE3d::fromTranslation({0.05, 0, 0}) * X_CO, frame).score, 0.3);
+    ++found;
+  }
+  EXPECT_GE(found, 4);
+  EXPECT_GT(localizer.timing().scene_points, 100);
+}
+
+TEST(PpfLocalizer, AnAbsentObjectIsNotFound) {
+  TableScene s;
+  s.scene.setVisible(s.box, false);
+  s.scene.commit();
+  PpfLocalizer localizer(s.camera);
+  localizer.addObject(7, s.box_ppf, s.box_views);
+  int false_positives = 0;
+  for (double azimuth : {0.3, 2.0, 4.1})
+    false_positives += int(localizer.detect(s.render(BoxScene::cameraPose(azimuth, 0.7), nullptr)).size());
+  EXPECT_EQ(false_positives, 0);
+}
+
+TEST(PpfLocalizer, TwoInstancesAreBothFound) {
+  TableScene s;
+  s.scene.setPose(s.can, SE3d(SO3d::rotZ(0.8), Eigen::Vector3d(0.02, 0.2, 0.11)));
+  s.scene.setVisible(s.can, false);
+  const int second =
+      s.scene.addInstance(s.scene.addMesh(s.mesh), SE3d(SO3d::rotZ(1.2), Eigen::Vector3d(0.05, 0.22, 0.11)));
+  s.scene.commit();
+  PpfLocalizerConfig config;
+  config.max_instances = 3;
+  PpfLocalizer localizer(s.camera, config);
+  localizer.addObject(1, s.box_ppf, s.box_views);
+  const SE3d X_WC = BoxScene::cameraPose(0.4, 0.9);
+  const auto detections = localizer.detect(s.render(X_WC, nullptr));
+  const SE3d truths[] = {X_WC.inverse() * s.scene.pose(s.box), X_WC.inverse() * s.scene.pose(second)};
+  int matched = 0;
+  for (const auto& truth : truths)
+    for (const auto& d : detections) matched += translationError(d.X_CO, truth) < 0.01;
+  EXPECT_EQ(matched, 2) << detections.size() << " detections";
+}
+
+TEST(PpfLocalizer, BadInputGivesClearErrorsOrNothing) {
+  TableScene s;
+  PpfLocalizer localizer(s.camera);
+  EXPECT_TRUE(localizer.detect(s.render(BoxScene::cameraPose(0.3, 0.7), nullptr)).empty());  // no objects yet
+  localizer.addObject(7, s.box_ppf, s.box_views);
+  EXPECT_THROW(localizer.addObject(7, s.box_ppf, s.box_views), InvalidArgument);
+  EXPECT_THROW(localizer.addObject(8, nullptr, s.box_views), InvalidArgument);
+  RgbdFrame frame = s.render(BoxScene::cameraPose(0.3, 0.7), nullptr);
+  RgbdFrame empty = frame;
+  empty.depth = cv::Mat();
+  EXPECT_THROW(localizer.detect(empty), InvalidArgument);
+  RgbdFrame small = frame;
+  small.depth = cv::Mat(240, 320, CV_32F, cv::Scalar(0.5));
+  try {
+    localizer.detect(small);
+    FAIL() << "expected a size error";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("320x240"), std::string::npos) << e.what();
+  }
+  RgbdFrame zeros = frame;
+  zeros.depth = cv::Mat(frame.depth.size(), CV_32F, cv::Scalar(0));
+  EXPECT_TRUE(localizer.detect(zeros).empty());
+  RgbdFrame nans = frame;
+  nans.depth = cv::Mat(frame.depth.size(), CV_32F, cv::Scalar(std::nan("")));
+  EXPECT_TRUE(localizer.detect(nans).empty());
+  RgbdFrame depth_only = frame;
+  depth_only.color = cv::Mat();
+  for (const auto& d : localizer.detect(depth_only)) EXPECT_TRUE(d.X_CO.allFinite());
+  EXPECT_THROW(localizer.localize(LocalizerInput{}), InvalidArgument);
+  EXPECT_THROW(localizer.verify(99, SE3d(), frame), InvalidArgument);
+  EXPECT_EQ(localizer.verify(7, SE3d::fromTranslation({std::nan(""), 0, 0}), frame).score, 0.0);
+}
+
+static_assert(LocalizerLike<PpfLocalizer>);
+
+}  // namespace
+}  // namespace poseservo
