@@ -21,6 +21,7 @@
 #include "poseservo/core/config.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
+#include "poseservo/eval/pose_error.hpp"
 #include "poseservo/perception/ppf_localizer.hpp"
 
 namespace fs = std::filesystem;
@@ -34,7 +35,8 @@ void usage() {
                "                          [--json summary.json] [--cache DIR] [--quiet]\n"
                "Looks for every object of the dataset's models/ in every N-th frame (default 5).\n"
                "  --config  a PpfLocalizerConfig YAML (keys = field names)\n"
-               "  --absent  frames of another dataset, none of whose objects are ours: false positives\n";
+               "  --absent  frames of another dataset, none of whose objects are ours: false positives\n"
+               "            (all its frames are used)\n";
 }
 
 RgbdFrame loadFrame(const bop::ScenePaths& paths, const bop::SceneCamera& cameras, int im_id) {
@@ -127,7 +129,7 @@ int main(int argc, char** argv) try {
 
   // Localize every N-th frame; keep the targets of those frames with their visibility.
   std::vector<bop::Result> results;
-  std::vector<double> frame_ms, vote_ms;
+  std::vector<double> frame_ms, vote_ms, correct_scores, wrong_scores, absent_scores;
   struct TargetInfo {
     bop::Target target;
     double visib = 1;
@@ -147,6 +149,13 @@ int main(int argc, char** argv) try {
       frame_ms.push_back(localizer.timing().total_ms);
       vote_ms.push_back(localizer.timing().vote_ms);
       for (const auto& d : detections) {
+        // Correct = ADD-S below a tenth of the diameter against a ground-truth instance.
+        bool correct = false;
+        const apps::DatasetModel& m = models.get(d.obj_id);
+        for (const auto& g : instances)
+          if (g.obj_id == d.obj_id)
+            correct = correct || eval::adds(d.X_CO, g.X_CO(), m.points, *m.neighbors) < 0.1 * m.diameter;
+        (correct ? correct_scores : wrong_scores).push_back(d.score);
         bop::Result r;
         r.scene_id = scene_id, r.im_id = im_id, r.obj_id = d.obj_id, r.score = d.score;
         r.R = d.X_CO.rotationMatrix(), r.t = 1000.0 * d.X_CO.translation();
@@ -212,12 +221,11 @@ int main(int argc, char** argv) try {
     for (int scene_id : sceneIds(absent, split, {})) {
       const bop::ScenePaths paths = bop::scenePaths(absent, split, scene_id);
       const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
-      int k = 0;
-      for (const auto& [im_id, entry] : cameras) {
-        if (k++ % every != 0) continue;
+      for (const auto& [im_id, entry] : cameras) {  // every frame: false positives are rare events
         const auto detections = localizer.detect(loadFrame(paths, cameras, im_id));
         checks += long(models.ids().size());
         false_positives += long(detections.size());
+        for (const auto& d : detections) absent_scores.push_back(d.score);
       }
     }
     const double rate = checks ? double(false_positives) / double(checks) : 0.0;
@@ -225,6 +233,17 @@ int main(int argc, char** argv) try {
                 false_positives, 100 * rate);
     summary["false_positive_rate"] = rate, summary["absent_checks"] = checks;
   }
+  // How well the score separates right from wrong: quantiles, and the rates at other thresholds.
+  auto quantiles = [](const char* what, const std::vector<double>& v) {
+    if (v.empty()) return std::printf("  %s: none\n", what), void();
+    std::printf("  %s: %zu, score p5 %.2f, median %.2f, p95 %.2f\n", what, v.size(),
+                apps::percentile(v, 0.05), apps::percentile(v, 0.5), apps::percentile(v, 0.95));
+  };
+  std::printf("detection scores (min_score %.2f):\n", config.min_score);
+  quantiles("correct (ADD-S < 0.1 d)", correct_scores);
+  quantiles("wrong", wrong_scores);
+  quantiles("on frames without the object", absent_scores);
+  summary["correct_detections"] = correct_scores.size(), summary["wrong_detections"] = wrong_scores.size();
   if (!json_path.empty()) std::ofstream(json_path) << summary.dump(2) << "\n";
   return 0;
 } catch (const std::exception& e) {

@@ -50,6 +50,7 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
       .field("plane_iterations", c.plane_iterations)
       .field("normal_radius", c.normal_radius)
       .field("peak_fraction", c.peak_fraction)
+      .field("peaks_per_reference", c.peaks_per_reference)
       .field("cluster_translation", c.cluster_translation)
       .field("cluster_rotation", c.cluster_rotation)
       .field("verified_clusters", c.verified_clusters)
@@ -672,8 +673,9 @@ struct PpfLocalizer::Impl {
         }
       }
       std::sort(peaks.begin(), peaks.end(), [](const auto& x, const auto& y) { return x.first > y.first; });
-      for (std::size_t k = 0;
-           k < peaks.size() && k < 3 && peaks[k].first >= float(config.peak_fraction) * best; ++k) {
+      for (std::size_t k = 0; k < peaks.size() && int(k) < config.peaks_per_reference &&
+                              peaks[k].first >= float(config.peak_fraction) * best;
+           ++k) {
         const std::size_t m = peaks[k].second / std::size_t(alpha_bins);
         const int bin = int(peaks[k].second % std::size_t(alpha_bins));
         const float alpha = (float(bin) + 0.5f) / alpha_scale;
@@ -686,6 +688,22 @@ struct PpfLocalizer::Impl {
   }
 
   // Greedy clustering in SE(3), heaviest first; each cluster's pose is its vote-weighted mean.
+  // Symmetric poses of a symmetric shape are one placement: map each hypothesis to the variant whose
+  // rotation is closest to the identity, so that their votes meet in one cluster.
+  static void canonicalize(std::vector<Hypothesis>& hypotheses, const std::vector<SE3d>& symmetries) {
+    if (symmetries.size() < 2) return;
+    for (auto& h : hypotheses) {
+      const Eigen::Matrix3d& R = h.X_CO.rotationMatrix();
+      std::size_t best = 0;
+      double best_trace = -4;
+      for (std::size_t k = 0; k < symmetries.size(); ++k) {
+        const double trace = (R * symmetries[k].rotationMatrix()).trace();
+        if (trace > best_trace) best_trace = trace, best = k;
+      }
+      if (best) h.X_CO = h.X_CO * symmetries[best];
+    }
+  }
+
   std::vector<Candidate> cluster(std::vector<Hypothesis>& hypotheses, double diameter) const {
     std::sort(hypotheses.begin(), hypotheses.end(),
               [](const auto& a, const auto& b) { return a.votes > b.votes; });
@@ -894,6 +912,7 @@ struct PpfLocalizer::Impl {
       auto hypotheses = vote(object, object_step > step * 1.2 ? resample(object_step) : scene);
       timing.vote_ms += msSince(t0);
       t0 = Clock::now();
+      canonicalize(hypotheses, object.model->shapeSymmetries());
       auto candidates = cluster(hypotheses, object.model->diameter());
       if (candidates.size() > std::size_t(std::max(1, config.verified_clusters)))
         candidates.resize(std::size_t(std::max(1, config.verified_clusters)));

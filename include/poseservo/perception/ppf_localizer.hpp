@@ -125,7 +125,8 @@ struct PpfLocalizerConfig {
   double plane_min_fraction = 0.2;
   int plane_iterations = 150;
   double normal_radius = 0.012;      ///< m, neighbourhood of the scene normals
-  double peak_fraction = 0.9;        ///< per reference point, alpha peaks >= this x the best are kept
+  double peak_fraction = 0.75;       ///< per reference point, alpha peaks >= this x the best are kept ...
+  int peaks_per_reference = 3;       ///< ... at most this many
   double cluster_translation = 0.1;  ///< of the diameter
   double cluster_rotation = 0.35;    ///< rad
   int verified_clusters = 48;  ///< heaviest clusters per object refined by ICP and checked geometrically
@@ -133,7 +134,7 @@ struct PpfLocalizerConfig {
   int icp_iterations = 8;
   double icp_distance = 0.02;     ///< m, initial association window of ICP (shrinks to a third)
   double inlier_distance = 0.01;  ///< m, |measured - model depth| of a supporting point
-  double min_score = 0.45;        ///< detections below are dropped
+  double min_score = 0.6;         ///< detections below are dropped (calibrated: docs/LOCALIZER.md)
   double min_visible_fraction = 0.1;
   int max_instances = 1;           ///< per object and frame
   double nms_distance = 0.5;       ///< of the diameter: same-object detections closer are duplicates
