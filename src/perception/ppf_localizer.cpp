@@ -55,6 +55,7 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
       .field("cluster_rotation", c.cluster_rotation)
       .field("verified_clusters", c.verified_clusters)
       .field("color_candidates", c.color_candidates)
+      .field("orientations_per_placement", c.orientations_per_placement)
       .field("icp_iterations", c.icp_iterations)
       .field("icp_distance", c.icp_distance)
       .field("inlier_distance", c.inlier_distance)
@@ -914,8 +915,10 @@ struct PpfLocalizer::Impl {
       t0 = Clock::now();
       canonicalize(hypotheses, object.model->shapeSymmetries());
       auto candidates = cluster(hypotheses, object.model->diameter());
-      if (candidates.size() > std::size_t(std::max(1, config.verified_clusters)))
-        candidates.resize(std::size_t(std::max(1, config.verified_clusters)));
+      // Each instance looked for gets its own share of clusters and colour checks.
+      const int share = std::clamp(config.max_instances, 1, 4);
+      if (candidates.size() > std::size_t(std::max(1, config.verified_clusters * share)))
+        candidates.resize(std::size_t(std::max(1, config.verified_clusters * share)));
       timing.cluster_ms += msSince(t0);
       t0 = Clock::now();
       // Geometry first (ICP, depth and silhouette) for every cluster, then colour and the choice among
@@ -930,13 +933,22 @@ struct PpfLocalizer::Impl {
         c.check = check(object, c.X_CO, frame, false);
       }
       std::sort(candidates.begin(), candidates.end(), by_score);
-      const std::size_t colored =
-          std::min(candidates.size(), std::size_t(std::max(1, config.color_candidates)));
-      for (std::size_t k = 0; k < colored; ++k) {
-        candidates[k].X_CO = bestSymmetry(object, candidates[k].X_CO, frame);
-        candidates[k].check = check(object, candidates[k].X_CO, frame, true);
+      // A few orientations per placement: more would crowd out other instances and look-alikes;
+      // fewer would lose the orientation only colour can tell.
+      std::vector<Candidate> distinct;
+      const double nms = config.nms_distance * object.model->diameter();
+      for (const auto& c : candidates) {
+        if (int(distinct.size()) >= std::max(1, config.color_candidates * share)) break;
+        const auto same_place = std::count_if(distinct.begin(), distinct.end(), [&](const Candidate& d) {
+          return (d.X_CO.translation() - c.X_CO.translation()).norm() < nms;
+        });
+        if (same_place < config.orientations_per_placement) distinct.push_back(c);
       }
-      candidates.resize(colored);
+      for (auto& c : distinct) {
+        c.X_CO = bestSymmetry(object, c.X_CO, frame);
+        c.check = check(object, c.X_CO, frame, true);
+      }
+      candidates = std::move(distinct);
       std::sort(candidates.begin(), candidates.end(), by_score);
       timing.verify_ms += msSince(t0);
       // Non-maximum suppression among instances of this object.

@@ -220,19 +220,22 @@ TEST(PpfLocalizer, TwoInstancesAreBothFound) {
   s.scene.setPose(s.can, SE3d(SO3d::rotZ(0.8), Eigen::Vector3d(0.02, 0.2, 0.11)));
   s.scene.setVisible(s.can, false);
   const int second =
-      s.scene.addInstance(s.scene.addMesh(s.mesh), SE3d(SO3d::rotZ(1.2), Eigen::Vector3d(0.05, 0.22, 0.11)));
+      s.scene.addInstance(s.scene.addMesh(s.mesh), SE3d(SO3d::rotZ(0.3), Eigen::Vector3d(0.0, 0.18, 0.11)));
   s.scene.commit();
   PpfLocalizerConfig config;
   config.max_instances = 3;
   PpfLocalizer localizer(s.camera, config);
   localizer.addObject(1, s.box_ppf, s.box_views);
-  const SE3d X_WC = BoxScene::cameraPose(0.4, 0.9);
+  const SE3d X_WC = BoxScene::cameraPose(0.4, 1.1) * SE3d::fromTranslation({0.0, -0.06, -0.15});
   const auto detections = localizer.detect(s.render(X_WC, nullptr));
   const SE3d truths[] = {X_WC.inverse() * s.scene.pose(s.box), X_WC.inverse() * s.scene.pose(second)};
   int matched = 0;
   for (const auto& truth : truths)
     for (const auto& d : detections) matched += translationError(d.X_CO, truth) < 0.01;
-  EXPECT_EQ(matched, 2) << detections.size() << " detections";
+  const RgbdFrame frame = s.render(X_WC, nullptr);
+  EXPECT_EQ(matched, 2) << detections.size() << " detections; scores of the truths "
+                        << localizer.verify(1, truths[0], frame).score << ", "
+                        << localizer.verify(1, truths[1], frame).score;
 }
 
 TEST(PpfLocalizer, BadInputGivesClearErrorsOrNothing) {

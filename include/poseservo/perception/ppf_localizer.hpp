@@ -131,6 +131,7 @@ struct PpfLocalizerConfig {
   double cluster_rotation = 0.35;    ///< rad
   int verified_clusters = 48;  ///< heaviest clusters per object refined by ICP and checked geometrically
   int color_candidates = 12;   ///< of those, the best checked for colour and shape symmetries
+  int orientations_per_placement = 4;  ///< of those, at most this many within nms_distance of each other
   int icp_iterations = 8;
   double icp_distance = 0.02;     ///< m, initial association window of ICP (shrinks to a third)
   double inlier_distance = 0.01;  ///< m, |measured - model depth| of a supporting point
