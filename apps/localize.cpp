@@ -2,7 +2,8 @@
 // written by poseservo-synth) and reports BOP-19 AR overall and versus occlusion, time per frame,
 // and the false-positive rate on frames of another dataset where none of the objects are.
 //
-//   poseservo-localize --dataset DIR [--split test] [--scenes 1,2] [--every N] [--config FILE.yaml]
+//   poseservo-localize --dataset DIR [--split test] [--scenes 1,2] [--every N] [--mode rgbd|rgb] [--config
+//   FILE.yaml]
 //                      [--absent DIR] [--results est.csv] [--json summary.json] [--cache DIR] [--quiet]
 #include <algorithm>
 #include <chrono>
@@ -23,6 +24,7 @@
 #include "poseservo/eval/bop_evaluation.hpp"
 #include "poseservo/eval/pose_error.hpp"
 #include "poseservo/perception/ppf_localizer.hpp"
+#include "poseservo/perception/rgb_localizer.hpp"
 
 namespace fs = std::filesystem;
 using namespace poseservo;
@@ -30,10 +32,12 @@ using namespace poseservo;
 namespace {
 
 void usage() {
-  std::cout << "usage: poseservo-localize --dataset DIR [--split test] [--scenes 1,2] [--every N]\n"
+  std::cout << "usage: poseservo-localize --dataset DIR [--split test] [--scenes 1,2] [--every N] [--mode "
+               "rgbd|rgb]\n"
                "                          [--config FILE.yaml] [--absent DIR] [--results est.csv]\n"
                "                          [--json summary.json] [--cache DIR] [--quiet]\n"
                "Looks for every object of the dataset's models/ in every N-th frame (default 5).\n"
+               "  --mode    rgbd: point pair features (default); rgb: colour only, the weaker mode\n"
                "  --config  a PpfLocalizerConfig YAML (keys = field names)\n"
                "  --absent  frames of another dataset, none of whose objects are ours: false positives\n"
                "            (all its frames are used)\n";
@@ -67,7 +71,8 @@ std::string ppfCacheDir(const std::string& view_model_dir) {
 }  // namespace
 
 int main(int argc, char** argv) try {
-  std::string dataset, split = "test", config_path, absent, results_path, json_path, cache_option;
+  std::string dataset, split = "test", mode = "rgbd", config_path, absent, results_path, json_path,
+                       cache_option;
   std::vector<int> scene_filter;
   int every = 5;
   bool quiet = false;
@@ -86,6 +91,8 @@ int main(int argc, char** argv) try {
         scene_filter.push_back(apps::parseNumber<int>("--scenes", s));
     } else if (a == "--every")
       every = std::max(1, apps::parseNumber<int>("--every", value()));
+    else if (a == "--mode")
+      mode = value();
     else if (a == "--config")
       config_path = value();
     else if (a == "--absent")
@@ -104,6 +111,9 @@ int main(int argc, char** argv) try {
       throw InvalidArgument("unknown option " + a + " (see --help)");
   }
   if (dataset.empty()) return usage(), 2;
+  if (mode != "rgbd" && mode != "rgb")
+    throw InvalidArgument("--mode must be rgbd or rgb, got '" + mode + "'");
+  const bool rgb_only = mode == "rgb";
   const PpfLocalizerConfig config =
       config_path.empty() ? PpfLocalizerConfig{} : loadConfig<PpfLocalizerConfig>(config_path);
 
@@ -112,6 +122,7 @@ int main(int argc, char** argv) try {
   apps::DatasetModels models(dataset, apps::viewModelCacheDir(cache_option), quiet);
   const std::string ppf_dir = ppfCacheDir(models.cacheDir());
   PpfLocalizer localizer(camera, config);
+  RgbLocalizer rgb_localizer(camera);
   for (int obj_id : models.ids()) {
     const apps::DatasetModel& m = models.get(obj_id);
     const PpfModelConfig ppf_config{};
@@ -124,7 +135,10 @@ int main(int argc, char** argv) try {
       std::cout << "built the PPF model of object " << obj_id << " (" << ppf->points().cols() << " points, "
                 << ppf->pairCount() << " pairs) in "
                 << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << " s\n";
-    localizer.addObject(obj_id, ppf, m.view_model);
+    if (rgb_only)
+      rgb_localizer.addObject(obj_id, ppf, m.view_model);
+    else
+      localizer.addObject(obj_id, ppf, m.view_model);
   }
 
   // Localize every N-th frame; keep the targets of those frames with their visibility.
@@ -144,10 +158,11 @@ int main(int argc, char** argv) try {
     int k = 0;
     for (const auto& [im_id, instances] : gt) {
       if (k++ % every != 0) continue;
-      const RgbdFrame frame = loadFrame(paths, cameras, im_id);
-      const auto detections = localizer.detect(frame);
-      frame_ms.push_back(localizer.timing().total_ms);
-      vote_ms.push_back(localizer.timing().vote_ms);
+      RgbdFrame frame = loadFrame(paths, cameras, im_id);
+      if (rgb_only) frame.depth = cv::Mat();
+      const auto detections = rgb_only ? rgb_localizer.detect(frame) : localizer.detect(frame);
+      frame_ms.push_back(rgb_only ? rgb_localizer.lastMilliseconds() : localizer.timing().total_ms);
+      vote_ms.push_back(rgb_only ? 0.0 : localizer.timing().vote_ms);
       for (const auto& d : detections) {
         // Correct = ADD-S below a tenth of the diameter against a ground-truth instance.
         bool correct = false;
@@ -159,7 +174,7 @@ int main(int argc, char** argv) try {
         bop::Result r;
         r.scene_id = scene_id, r.im_id = im_id, r.obj_id = d.obj_id, r.score = d.score;
         r.R = d.X_CO.rotationMatrix(), r.t = 1000.0 * d.X_CO.translation();
-        r.time = localizer.timing().total_ms / 1000.0;
+        r.time = frame_ms.back() / 1000.0;
         results.push_back(r);
       }
       for (const auto& t : bop::targetsFromGt(scene_id, {{im_id, instances}}, {{im_id, gt_info.at(im_id)}})) {
@@ -222,7 +237,9 @@ int main(int argc, char** argv) try {
       const bop::ScenePaths paths = bop::scenePaths(absent, split, scene_id);
       const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
       for (const auto& [im_id, entry] : cameras) {  // every frame: false positives are rare events
-        const auto detections = localizer.detect(loadFrame(paths, cameras, im_id));
+        RgbdFrame frame = loadFrame(paths, cameras, im_id);
+        if (rgb_only) frame.depth = cv::Mat();
+        const auto detections = rgb_only ? rgb_localizer.detect(frame) : localizer.detect(frame);
         checks += long(models.ids().size());
         false_positives += long(detections.size());
         for (const auto& d : detections) absent_scores.push_back(d.score);

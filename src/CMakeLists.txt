@@ -16,6 +16,7 @@ add_library(poseservo
   perception/localizer.cpp
   perception/olt.cpp
   perception/ppf_localizer.cpp
+  perception/rgb_localizer.cpp
   perception/socket_localizer.cpp
   perception/tracker.cpp
   perception/view_model.cpp

@@ -100,6 +100,42 @@ SE3d poseFromVote(const Eigen::Vector3f& m, const Eigen::Matrix3f& R_m, const Ei
   return SE3d(rotation, s.cast<double>() - rotation.matrix() * m.cast<double>());
 }
 
+double colorAgreement(const PpfModel& model, const PinholeCamerad& camera, const SE3d& X_CO,
+                      const RgbdFrame& frame, double inlier_distance, std::size_t stride) {
+  if (!model.textured() || frame.color.empty()) return 1.0;
+  const Eigen::Matrix3f R = X_CO.rotationMatrix().cast<float>();
+  const Eigen::Vector3f t = X_CO.translation().cast<float>();
+  const float tau = float(inlier_distance);
+  const bool use_depth = !frame.depth.empty();
+  double sm = 0, so = 0, smm = 0, soo = 0, smo = 0;
+  int count = 0;
+  const auto& points = model.colorPoints();
+  for (std::size_t i = 0; i < points.size(); i += std::max<std::size_t>(1, stride)) {
+    const auto& cp = points[i];
+    const Eigen::Vector3f p_C = R * cp.p + t;
+    if ((R * cp.n).dot(p_C) >= 0 || p_C.z() < 0.05f) continue;  // faces away
+    const double u = camera.fx() * double(p_C.x() / p_C.z()) + camera.cx();
+    const double v = camera.fy() * double(p_C.y() / p_C.z()) + camera.cy();
+    const int iu = int(std::lround(u)), iv = int(std::lround(v));
+    if (iu < 0 || iv < 0 || iu >= frame.color.cols || iv >= frame.color.rows) continue;
+    if (use_depth) {
+      const float z = frame.depth.at<float>(iv, iu);
+      if (!(z > 0) || std::abs(z - p_C.z()) > tau) continue;  // occluded or unmeasured
+    }
+    const cv::Vec3b bgr = frame.color.at<cv::Vec3b>(iv, iu);
+    for (int ch = 0; ch < 3; ++ch) {
+      const double m = double(cp.rgb[ch]), o = double(bgr[2 - ch]) / 255.0;
+      sm += m, so += o, smm += m * m, soo += o * o, smo += m * o;
+    }
+    ++count;
+  }
+  if (count < 20) return 0.0;
+  const double n = 3.0 * count;
+  const double var_m = smm / n - (sm / n) * (sm / n), var_o = soo / n - (so / n) * (so / n);
+  if (var_m < 1e-8 || var_o < 1e-8) return 0.0;
+  return (smo / n - (sm / n) * (so / n)) / std::sqrt(var_m * var_o);
+}
+
 std::vector<SE3d> shapeSymmetries(const std::vector<Eigen::Vector3f>& points, float tolerance) {
   std::vector<SE3d> group{SE3d()};
   if (points.size() < 10 || !(tolerance > 0)) return group;
@@ -782,39 +818,9 @@ struct PpfLocalizer::Impl {
     return X_CO;
   }
 
-  // Pearson correlation of the model's colours and the image's at the points where the measured
-  // depth supports the pose: invariant to the gain and offset of the lighting. 1 when colour cannot tell.
   double colorAgreement(const Object& object, const SE3d& X_CO, const RgbdFrame& frame,
                         std::size_t stride = 1) const {
-    if (!object.model->textured() || frame.color.empty()) return 1.0;
-    const Eigen::Matrix3f R = X_CO.rotationMatrix().cast<float>();
-    const Eigen::Vector3f t = X_CO.translation().cast<float>();
-    const float tau = float(config.inlier_distance);
-    double sm = 0, so = 0, smm = 0, soo = 0, smo = 0;
-    int count = 0;
-    const auto& points = object.model->colorPoints();
-    for (std::size_t i = 0; i < points.size(); i += stride) {
-      const auto& cp = points[i];
-      const Eigen::Vector3f p_C = R * cp.p + t;
-      if ((R * cp.n).dot(p_C) >= 0 || p_C.z() < 0.05f) continue;  // faces away
-      const double u = camera.fx() * double(p_C.x() / p_C.z()) + camera.cx();
-      const double v = camera.fy() * double(p_C.y() / p_C.z()) + camera.cy();
-      const int iu = int(std::lround(u)), iv = int(std::lround(v));
-      if (iu < 0 || iv < 0 || iu >= frame.color.cols || iv >= frame.color.rows) continue;
-      const float z = depthAt(frame.depth, iu, iv);
-      if (z <= 0 || std::abs(z - p_C.z()) > tau) continue;
-      const cv::Vec3b bgr = frame.color.at<cv::Vec3b>(iv, iu);
-      for (int ch = 0; ch < 3; ++ch) {
-        const double m = double(cp.rgb[ch]), o = double(bgr[2 - ch]) / 255.0;
-        sm += m, so += o, smm += m * m, soo += o * o, smo += m * o;
-      }
-      ++count;
-    }
-    if (count < 20) return 0.0;
-    const double n = 3.0 * count;
-    const double var_m = smm / n - (sm / n) * (sm / n), var_o = soo / n - (so / n) * (so / n);
-    if (var_m < 1e-8 || var_o < 1e-8) return 0.0;
-    return (smo / n - (sm / n) * (so / n)) / std::sqrt(var_m * var_o);
+    return ppf_detail::colorAgreement(*object.model, camera, X_CO, frame, config.inlier_distance, stride);
   }
 
   // The shape symmetry of X_CO whose colours agree best (a geometric match cannot tell them apart).

@@ -2,6 +2,7 @@
 // symmetries, end-to-end detection on rendered frames (found, accurate, absent objects not
 // found, two instances), and bad input.
 #include "poseservo/perception/ppf_localizer.hpp"
+#include "poseservo/perception/rgb_localizer.hpp"
 
 #include <filesystem>
 #include <fstream>
@@ -271,7 +272,45 @@ TEST(PpfLocalizer, BadInputGivesClearErrorsOrNothing) {
   EXPECT_EQ(localizer.verify(7, SE3d::fromTranslation({std::nan(""), 0, 0}), frame).score, 0.0);
 }
 
+TEST(RgbLocalizer, FindsTheCanFromColourAloneNearTheTruthAndRejectsBadInput) {
+  // The weaker mode: the can's red label segments it; distance from its silhouette area.
+  TableScene s;
+  s.scene.setVisible(s.box, false);
+  s.scene.commit();
+  const TriangleMesh can = loadObject("labelled_can");
+  auto can_ppf = std::make_shared<const PpfModel>(PpfModel::build(can));
+  RgbLocalizer localizer(s.camera);
+  localizer.addObject(2, can_ppf, test::boxModel(can));
+  int close = 0;
+  for (double azimuth : {0.3, 1.2, 2.0, 3.0, 4.1, 5.2}) {
+    const SE3d X_WC = BoxScene::cameraPose(azimuth, 0.7);
+    RgbdFrame frame = s.render(X_WC, nullptr);
+    frame.depth = cv::Mat();
+    const SE3d X_CO = X_WC.inverse() * s.scene.pose(s.can);
+    const auto detections = localizer.detect(frame);
+    ASSERT_LE(detections.size(), 1u);
+    if (detections.empty()) continue;
+    EXPECT_EQ(detections[0].obj_id, 2);
+    // Along the image plane the blob pins it down; along the ray only the silhouette area does.
+    const Eigen::Vector3d error = detections[0].X_CO.translation() - X_CO.translation();
+    close += error.head<2>().norm() < 0.02 && std::abs(error.z()) < 0.08;
+    std::printf("RGB-only at azimuth %.1f: error %.1f mm across, %.1f mm along the ray, score %.2f\n",
+                azimuth, 1000 * error.head<2>().norm(), 1000 * error.z(), detections[0].score);
+  }
+  EXPECT_GE(close, 2);
+  RgbdFrame no_color = s.render(BoxScene::cameraPose(0.3, 0.7), nullptr);
+  no_color.color = cv::Mat();
+  EXPECT_THROW(localizer.detect(no_color), InvalidArgument);
+  TriangleMesh grey = loadObject("textured_box");
+  grey.material.texture = cv::Mat();
+  grey.material.diffuse = Eigen::Vector3f(0.5f, 0.5f, 0.5f);
+  EXPECT_THROW(
+      localizer.addObject(3, std::make_shared<const PpfModel>(PpfModel::build(grey)), test::boxModel(grey)),
+      InvalidArgument);
+}
+
 static_assert(LocalizerLike<PpfLocalizer>);
+static_assert(LocalizerLike<RgbLocalizer>);
 
 }  // namespace
 }  // namespace poseservo

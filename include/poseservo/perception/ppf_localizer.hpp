@@ -113,6 +113,11 @@ SE3d poseFromVote(const Eigen::Vector3f& m, const Eigen::Matrix3f& R_m, const Ei
 /// Rotations about the principal axes through the centroid (10 degree steps) under which every
 /// point has another within `tolerance`, closed under composition (at most 144); identity first.
 std::vector<SE3d> shapeSymmetries(const std::vector<Eigen::Vector3f>& points, float tolerance);
+/// Pearson correlation of the model's colour points (facing the camera; with depth, only where the
+/// measurement is within inlier_distance of the model) with the image's colours: invariant to the
+/// gain and offset of the lighting. 1 for an untextured model or no colour image, 0 with < 20 points.
+double colorAgreement(const PpfModel& model, const PinholeCamerad& camera, const SE3d& X_CO,
+                      const RgbdFrame& frame, double inlier_distance, std::size_t stride = 1);
 }  // namespace ppf_detail
 
 /// Online settings; readConfig keys = field names.
