@@ -14,6 +14,7 @@
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/pose_error.hpp"
 #include "poseservo/geometry/mesh.hpp"
+#include "poseservo/perception/ppf_localizer.hpp"
 #include "poseservo/perception/view_model.hpp"
 
 namespace poseservo::apps {
@@ -53,6 +54,23 @@ class DatasetModels {
     return out;
   }
   const std::string& cacheDir() const { return cache_; }
+
+  /// The PPF model of an object, cached in ppf_models/ next to the view-model cache folder.
+  std::shared_ptr<const PpfModel> ppfModel(int obj_id, const PpfModelConfig& config = {}) {
+    const DatasetModel& m = get(obj_id);
+    const std::filesystem::path dir = std::filesystem::path(cache_).parent_path() / "ppf_models";
+    std::filesystem::create_directories(dir);
+    const std::string file =
+        (dir / (std::to_string(PpfModel::cacheKey(*m.mesh, config)) + ".psppf")).string();
+    const auto start = std::chrono::steady_clock::now();
+    std::string why;
+    auto model = std::make_shared<const PpfModel>(PpfModel::loadOrBuild(*m.mesh, config, file, &why));
+    if (!quiet_ && !why.empty())
+      std::cout << "built the PPF model of object " << obj_id << " (" << model->points().cols() << " points, "
+                << model->pairCount() << " pairs) in "
+                << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << " s\n";
+    return model;
+  }
 
   const DatasetModel& get(int obj_id) {
     const auto it = models_.find(obj_id);

@@ -34,11 +34,12 @@ namespace {
 void usage() {
   std::cout << "usage: poseservo-localize --dataset DIR [--split test] [--scenes 1,2] [--every N] [--mode "
                "rgbd|rgb]\n"
-               "                          [--config FILE.yaml] [--absent DIR] [--results est.csv]\n"
-               "                          [--json summary.json] [--cache DIR] [--quiet]\n"
+               "                          [--config FILE.yaml] [--model-config FILE.yaml] [--absent DIR]\n"
+               "                          [--results est.csv] [--json summary.json] [--cache DIR] [--quiet]\n"
                "Looks for every object of the dataset's models/ in every N-th frame (default 5).\n"
                "  --mode    rgbd: point pair features (default); rgb: colour only, the weaker mode\n"
                "  --config  a PpfLocalizerConfig YAML (keys = field names)\n"
+               "  --model-config  a PpfModelConfig YAML\n"
                "  --absent  frames of another dataset, none of whose objects are ours: false positives\n"
                "            (all its frames are used)\n";
 }
@@ -62,17 +63,11 @@ std::vector<int> sceneIds(const std::string& dataset, const std::string& split,
   return scenes;
 }
 
-std::string ppfCacheDir(const std::string& view_model_dir) {
-  const fs::path dir = fs::path(view_model_dir).parent_path() / "ppf_models";
-  fs::create_directories(dir);
-  return dir.string();
-}
-
 }  // namespace
 
 int main(int argc, char** argv) try {
-  std::string dataset, split = "test", mode = "rgbd", config_path, absent, results_path, json_path,
-                       cache_option;
+  std::string dataset, split = "test", mode = "rgbd", config_path, model_config_path, absent, results_path,
+                       json_path, cache_option;
   std::vector<int> scene_filter;
   int every = 5;
   bool quiet = false;
@@ -93,6 +88,8 @@ int main(int argc, char** argv) try {
       every = std::max(1, apps::parseNumber<int>("--every", value()));
     else if (a == "--mode")
       mode = value();
+    else if (a == "--model-config")
+      model_config_path = value();
     else if (a == "--config")
       config_path = value();
     else if (a == "--absent")
@@ -120,21 +117,13 @@ int main(int argc, char** argv) try {
   const bop::CameraInfo camera_info = bop::readCameraInfo((fs::path(dataset) / "camera.json").string());
   const PinholeCamerad camera(camera_info.intrinsics);
   apps::DatasetModels models(dataset, apps::viewModelCacheDir(cache_option), quiet);
-  const std::string ppf_dir = ppfCacheDir(models.cacheDir());
   PpfLocalizer localizer(camera, config);
   RgbLocalizer rgb_localizer(camera);
   for (int obj_id : models.ids()) {
     const apps::DatasetModel& m = models.get(obj_id);
-    const PpfModelConfig ppf_config{};
-    const std::string cache =
-        ppf_dir + "/" + std::to_string(PpfModel::cacheKey(*m.mesh, ppf_config)) + ".psppf";
-    const auto start = std::chrono::steady_clock::now();
-    std::string why;
-    auto ppf = std::make_shared<const PpfModel>(PpfModel::loadOrBuild(*m.mesh, ppf_config, cache, &why));
-    if (!quiet && !why.empty())
-      std::cout << "built the PPF model of object " << obj_id << " (" << ppf->points().cols() << " points, "
-                << ppf->pairCount() << " pairs) in "
-                << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << " s\n";
+    const PpfModelConfig ppf_config =
+        model_config_path.empty() ? PpfModelConfig{} : loadConfig<PpfModelConfig>(model_config_path);
+    const auto ppf = models.ppfModel(obj_id, ppf_config);
     if (rgb_only)
       rgb_localizer.addObject(obj_id, ppf, m.view_model);
     else
@@ -195,6 +184,7 @@ int main(int argc, char** argv) try {
   // AR overall and per visibility bin, each on its own targets file.
   const fs::path work = fs::temp_directory_path() / ("poseservo_localize_" + std::to_string(::getpid()));
   fs::create_directories(work);
+  std::map<int, eval::ArScores> per_object;
   auto score = [&](double lo, double hi) -> std::pair<eval::ArScores, int> {
     std::vector<bop::Target> subset;
     for (const auto& t : targets)
@@ -204,7 +194,9 @@ int main(int argc, char** argv) try {
     eval_config.split = split;
     eval_config.targets_path = (work / "targets.json").string();
     bop::writeTargets(eval_config.targets_path, subset);
-    return {eval::evaluateBop19(dataset, results, eval_config).overall, int(subset.size())};
+    const eval::Bop19Scores scores = eval::evaluateBop19(dataset, results, eval_config);
+    if (lo == 0.0 && hi == 1.0) per_object = scores.per_object;
+    return {scores.overall, int(subset.size())};
   };
   nlohmann::json summary;
   const auto [overall, n_overall] = score(0.0, 1.0);
@@ -214,6 +206,10 @@ int main(int argc, char** argv) try {
   summary["frames"] = frames, summary["ar"] = overall.ar, summary["ar_vsd"] = overall.ar_vsd;
   summary["ar_mssd"] = overall.ar_mssd, summary["ar_mspd"] = overall.ar_mspd;
   summary["targets"] = n_overall;
+  for (const auto& [obj_id, s] : per_object) {
+    std::printf("  object %d: AR %.3f over %d targets\n", obj_id, s.ar, s.targets);
+    summary["ar_per_object"][std::to_string(obj_id)] = s.ar;
+  }
   const std::vector<std::pair<double, double>> bins{{0.95, 1.0}, {0.75, 0.95}, {0.5, 0.75}, {0.1, 0.5}};
   nlohmann::json by_visibility = nlohmann::json::array();
   for (const auto& [lo, hi] : bins) {

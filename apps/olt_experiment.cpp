@@ -21,6 +21,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -32,6 +33,7 @@
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
 #include "poseservo/perception/olt.hpp"
+#include "poseservo/perception/ppf_localizer.hpp"
 
 namespace fs = std::filesystem;
 using namespace poseservo;
@@ -47,6 +49,9 @@ void usage() {
          "                     [--latency 0.25] [--corrector-cost 0.003] [--target-period 0.2] [--warmup "
          "0.4]\n"
          "                     [--out DIR] [--real-time HZ [--seconds S]] [--cache DIR] [--quiet]\n"
+         "                     [--localizer replay|ppf]\n"
+         "  --localizer ppf   run the mesh-only PPF localizer on the frames instead of replaying CosyPose's "
+         "errors\n"
          "  --errors DIR      ycbv_keyframe_poses folder (default ../shared/data/ycbv_keyframe_poses if "
          "there)\n"
          "  --gaussian        Gaussian localizer errors (2.9 deg, 7.1 mm medians, 1.5 % misses) instead\n"
@@ -100,7 +105,7 @@ void plot(const std::string& path, const std::vector<double>& rates,
 }  // namespace
 
 int main(int argc, char** argv) try {
-  std::string dataset, errors_dir, out_dir = "olt_results", cache_option;
+  std::string dataset, errors_dir, out_dir = "olt_results", cache_option, localizer_kind = "replay";
   std::vector<double> rates{5, 10, 15, 20, 30, 60, 90, 120};
   std::vector<std::string> methods{"localizer", "tracker-init", "olt", "olt-always", "olt-notracker"};
   int scene_id = 1;
@@ -128,6 +133,8 @@ int main(int argc, char** argv) try {
       errors_dir = value();
     else if (a == "--gaussian")
       gaussian = true;
+    else if (a == "--localizer")
+      localizer_kind = value();
     else if (a == "--latency")
       latency = apps::parseNumber<double>(a, value());
     else if (a == "--corrector-cost")
@@ -152,6 +159,9 @@ int main(int argc, char** argv) try {
       throw InvalidArgument("unknown option " + a + " (see --help)");
   }
   if (dataset.empty()) return usage(), 2;
+  require(localizer_kind == "replay" || localizer_kind == "ppf", "--localizer must be replay or ppf, got '",
+          localizer_kind, "'");
+  require(localizer_kind == "replay" || real_time == 0, "--real-time runs with the replay localizer only");
   require(fps > 0 && latency >= 0 && corrector_cost > 0 && target_period > 0,
           "--fps, --corrector-cost and --target-period must be > 0 and --latency >= 0");
   std::sort(rates.begin(), rates.end());
@@ -207,6 +217,25 @@ int main(int argc, char** argv) try {
   const ViewModelLookup lookup = [&](int obj_id) { return models.get(obj_id).view_model; };
   auto tracker_factory = [&] { return Tracker(camera); };
   fs::create_directories(out_dir);
+
+  // --localizer ppf: the mesh-only localizer really runs on each frame it is asked about (once per
+  // dataset frame, remembered across rates and methods); virtual time still charges --latency.
+  std::unique_ptr<PpfLocalizer> ppf;
+  std::map<std::size_t, std::vector<Detection>> ppf_answers;
+  std::vector<double> ppf_ms;
+  if (localizer_kind == "ppf") {
+    ppf = std::make_unique<PpfLocalizer>(camera);
+    for (int obj_id : models.ids())
+      ppf->addObject(obj_id, models.ppfModel(obj_id), models.get(obj_id).view_model);
+  }
+  auto ppfAnswer = [&](std::size_t i) {
+    auto it = ppf_answers.find(i);
+    if (it == ppf_answers.end()) {
+      it = ppf_answers.emplace(i, ppf->detect(*frames[i])).first;
+      ppf_ms.push_back(ppf->timing().total_ms);
+    }
+    return it->second;
+  };
 
   if (real_time > 0) {
     // Wall clock: frame k is "captured" at start + k / f; when the pipeline is busy, the frames
@@ -291,7 +320,7 @@ int main(int argc, char** argv) try {
 
   nlohmann::json summary;
   summary["dataset"] = dataset;
-  summary["errors"] = samples.source;
+  summary["errors"] = ppf ? std::string("ppf localizer") : samples.source;
   summary["latency_s"] = latency;
   summary["corrector_cost_s"] = corrector_cost;
   summary["warmup_s"] = warmup;
@@ -308,7 +337,9 @@ int main(int argc, char** argv) try {
     }
     std::vector<std::shared_ptr<const RgbdFrame>> stream;
     for (std::size_t i : index) stream.push_back(frames[i]);
-    auto localize = [&](std::uint64_t k) { return replay.answer(index[std::size_t(k)]); };
+    auto localize = [&](std::uint64_t k) {
+      return ppf ? ppfAnswer(index[std::size_t(k)]) : replay.answer(index[std::size_t(k)]);
+    };
     const VirtualTimeCosts costs{latency, corrector_cost, 0.001};
     OltConfig gated, always;
     always.always_reinitialize = true;
@@ -396,6 +427,9 @@ int main(int argc, char** argv) try {
   std::cout << "BOP AR on " << target_gt.size() << " target frames (every " << target_period << " s from "
             << warmup << " s):\n"
             << table;
+  if (!ppf_ms.empty())
+    std::printf("PPF localizer: %zu frames, median %.1f ms, p90 %.1f ms per frame\n", ppf_ms.size(),
+                apps::percentile(ppf_ms, 0.5), apps::percentile(ppf_ms, 0.9));
   std::cout << "results, table.md, summary.json and ar_vs_rate.png in " << out_dir << "\n";
   return 0;
 } catch (const std::exception& e) {

@@ -36,7 +36,7 @@ struct PpfModelConfig {
   int max_bucket =
       64;  ///< entries kept per feature key (evenly spread): common features (coplanar pairs) vote little
   int color_points = 3000;           ///< surface points with their texture colour, for verification
-  double symmetry_tolerance = 0.01;  ///< of the diameter: a rotation maps the surface onto itself within this
+  double symmetry_tolerance = 0.02;  ///< of the diameter: a rotation maps the surface onto itself within this
   int seed = 1;
 };
 void readConfig(ConfigMap& map, PpfModelConfig& config);
