@@ -36,6 +36,7 @@
 #include "poseservo/core/ring_buffer.hpp"
 #include "poseservo/geometry/primitives.hpp"
 #include "poseservo/perception/olt.hpp"
+#include "poseservo/perception/ppf_localizer.hpp"
 #include "poseservo/render/renderer.hpp"
 #include "poseservo/render/sensor.hpp"
 #include "poseservo/robot/kinematics.hpp"
@@ -53,12 +54,15 @@ void usage() {
          "                   [--out panda_servo_results] [--camera-rate 30] [--mpc-rate 100] [--wv 100]\n"
          "                   [--latency 0.25] [--mass-scale 1.02] [--camera-latency 0] [--localizer-outage "
          "FROM,TO]\n"
-         "                   [--occlusion FROM,TO] [--no-perception] [--no-frames] [--quiet]\n"
+         "                   [--occlusion FROM,TO] [--localizer replay|ppf] [--no-perception] [--no-frames] "
+         "[--quiet]\n"
          "       panda_servo --virtual [--no-perception] [--step 30] [--seconds 3] [--wv 100] [--motion M] "
          "[--out DIR]\n"
          "Real time (default): camera -> OLT (tracker + replayed CosyPose-like localizer) -> MPC -> 1 kHz\n"
          "Riccati feedback -> simulated Panda. --virtual: deterministic virtual time (same output every "
-         "run).\n";
+         "run).\n"
+         "--localizer ppf: the mesh-only PPF localizer finds the object in the frames instead of replaying\n"
+         "recorded CosyPose errors on the ground truth.\n";
 }
 
 // Line plot of several series against time.
@@ -176,7 +180,8 @@ int main(int argc, char** argv) try {
   double seconds = 10, camera_rate = 30, mpc_rate = 100, wv = 100, latency = 0.25, step_deg = 30,
          mass_scale = 1.02, camera_latency = 0, outage_from = -1, outage_to = -1, occlusion_from = -1,
          occlusion_to = -1;
-  std::string object_name = "textured_box", motion = "drift", out_dir = "panda_servo_results", cache_option;
+  std::string object_name = "textured_box", motion = "drift", out_dir = "panda_servo_results", cache_option,
+              localizer_kind = "replay";
   bool virtual_time = false, perception = true, save_frames = true, quiet = false, seconds_given = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -204,6 +209,8 @@ int main(int argc, char** argv) try {
       step_deg = apps::parseNumber<double>(a, value());
     else if (a == "--mass-scale")
       mass_scale = apps::parseNumber<double>(a, value());
+    else if (a == "--localizer")
+      localizer_kind = value();
     else if (a == "--occlusion")
       std::tie(occlusion_from, occlusion_to) = apps::parseRange(a, value());
     else if (a == "--camera-latency")
@@ -225,6 +232,8 @@ int main(int argc, char** argv) try {
     else
       throw InvalidArgument("unknown option " + a + " (see --help)");
   }
+  require(localizer_kind == "replay" || localizer_kind == "ppf", "--localizer must be replay or ppf, got '",
+          localizer_kind, "'");
   require(seconds > 0 && camera_rate > 0 && mpc_rate > 0 && latency >= 0,
           "--seconds, --camera-rate and --mpc-rate must be > 0");
   robot::BuildOptions options;
@@ -244,6 +253,7 @@ int main(int argc, char** argv) try {
     vc.object_name = object_name;
     vc.camera_rate = camera_rate;
     vc.localizer_latency = latency;
+    vc.localizer = localizer_kind;
     if (fs::is_directory("../shared/data/ycbv_keyframe_poses"))
       vc.localizer_errors = "../shared/data/ycbv_keyframe_poses";
     if (perception) {
@@ -252,6 +262,9 @@ int main(int argc, char** argv) try {
       const TriangleMesh mesh = loadObject(object_name);
       vc.view_model_cache =
           (fs::path(cache) / (std::to_string(ViewModel::cacheKey(mesh, {})) + ".psvm")).string();
+      const fs::path ppf_cache = fs::path(cache).parent_path() / "ppf_models";
+      fs::create_directories(ppf_cache);
+      vc.ppf_model_cache = (ppf_cache / (std::to_string(PpfModel::cacheKey(mesh, {})) + ".psppf")).string();
     }
     return runVirtual(model, vc, out_dir);
   }
@@ -317,8 +330,33 @@ int main(int argc, char** argv) try {
   ReplayLocalizerConfig replay_config;
   replay_config.latency = latency;
   ReplayLocalizer localizer(errors, replay_config);
-  OltScheduler<ReplayLocalizer, Tracker> olt(
-      localizer, [&] { return Tracker(camera); }, [&](int) { return view_model; });
+  // --localizer ppf: the mesh-only localizer on the frames themselves (an outage still hides them).
+  std::unique_ptr<PpfLocalizer> ppf;
+  if (perception && localizer_kind == "ppf") {
+    const fs::path ppf_cache = fs::path(apps::viewModelCacheDir(cache_option)).parent_path() / "ppf_models";
+    fs::create_directories(ppf_cache);
+    ppf = std::make_unique<PpfLocalizer>(camera);
+    ppf->addObject(
+        1,
+        std::make_shared<const PpfModel>(PpfModel::loadOrBuild(
+            *mesh, {}, (ppf_cache / (std::to_string(PpfModel::cacheKey(*mesh, {})) + ".psppf")).string())),
+        view_model);
+  }
+  struct ChosenLocalizer final : Localizer {
+    ReplayLocalizer& replay;
+    PpfLocalizer* ppf;
+    double outage_from, outage_to;
+    ChosenLocalizer(ReplayLocalizer& r, PpfLocalizer* p, double from, double to)
+        : replay(r), ppf(p), outage_from(from), outage_to(to) {}
+    std::vector<Detection> localize(const LocalizerInput& input) override {
+      if (!ppf) return replay.localize(input);
+      const double tc = input.frame ? input.frame->time : 0.0;
+      if (tc >= outage_from && tc < outage_to) return {};
+      return ppf->localize(input);
+    }
+  } chosen(localizer, ppf.get(), outage_from, outage_to);
+  OltScheduler<Localizer, Tracker> olt(
+      chosen, [&] { return Tracker(camera); }, [&](int) { return view_model; });
 
   // ---- Buffers between the threads.
   LatestValue<StampedState> state_to_mpc, state_to_camera;  // one reader each
@@ -592,6 +630,7 @@ int main(int argc, char** argv) try {
       {"mass_scale", mass_scale},
       {"camera_latency_s", camera_latency},
       {"localizer_outage_s", {outage_from, outage_to}},
+      {"localizer", localizer_kind},
       {"occlusion_s", {occlusion_from, occlusion_to}},
       {"camera_error_mm_second_half",
        {{"median", apps::percentile(settled_pos, 0.5)}, {"p90", apps::percentile(settled_pos, 0.9)}}},

@@ -1,6 +1,7 @@
 #include "poseservo/perception/ppf_localizer.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -107,13 +108,18 @@ double colorAgreement(const PpfModel& model, const PinholeCamerad& camera, const
   const Eigen::Vector3f t = X_CO.translation().cast<float>();
   const float tau = float(inlier_distance);
   const bool use_depth = !frame.depth.empty();
-  double sm = 0, so = 0, smm = 0, soo = 0, smo = 0;
-  int count = 0;
+  // Sums per group of similar camera-frame normals: each face gets its own gain and offset
+  // (its shading), which one correlation over all faces would mistake for a texture mismatch.
+  struct Sums {
+    double m = 0, o = 0, mm = 0, oo = 0, mo = 0;
+    int count = 0;
+  };
+  std::array<Sums, 6> groups{};
   const auto& points = model.colorPoints();
   for (std::size_t i = 0; i < points.size(); i += std::max<std::size_t>(1, stride)) {
     const auto& cp = points[i];
-    const Eigen::Vector3f p_C = R * cp.p + t;
-    if ((R * cp.n).dot(p_C) >= 0 || p_C.z() < 0.05f) continue;  // faces away
+    const Eigen::Vector3f p_C = R * cp.p + t, n_C = R * cp.n;
+    if (n_C.dot(p_C) >= 0 || p_C.z() < 0.05f) continue;  // faces away
     const double u = camera.fx() * double(p_C.x() / p_C.z()) + camera.cx();
     const double v = camera.fy() * double(p_C.y() / p_C.z()) + camera.cy();
     const int iu = int(std::lround(u)), iv = int(std::lround(v));
@@ -122,18 +128,39 @@ double colorAgreement(const PpfModel& model, const PinholeCamerad& camera, const
       const float z = frame.depth.at<float>(iv, iu);
       if (!(z > 0) || std::abs(z - p_C.z()) > tau) continue;  // occluded or unmeasured
     }
+    int axis = 0;
+    n_C.cwiseAbs().maxCoeff(&axis);
+    Sums& g = groups[std::size_t(2 * axis + (n_C[axis] > 0))];
     const cv::Vec3b bgr = frame.color.at<cv::Vec3b>(iv, iu);
     for (int ch = 0; ch < 3; ++ch) {
       const double m = double(cp.rgb[ch]), o = double(bgr[2 - ch]) / 255.0;
-      sm += m, so += o, smm += m * m, soo += o * o, smo += m * o;
+      g.m += m, g.o += o, g.mm += m * m, g.oo += o * o, g.mo += m * o;
     }
-    ++count;
+    ++g.count;
   }
-  if (count < 20) return 0.0;
-  const double n = 3.0 * count;
-  const double var_m = smm / n - (sm / n) * (sm / n), var_o = soo / n - (so / n) * (so / n);
-  if (var_m < 1e-8 || var_o < 1e-8) return 0.0;
-  return (smo / n - (sm / n) * (so / n)) / std::sqrt(var_m * var_o);
+  // Count-weighted mean of the groups' correlations; groups without contrast say nothing. It is
+  // averaged with the correlation over all points, which keeps the colour differences between
+  // groups (what tells a can's label turned by one stripe).
+  double weighted = 0, weight = 0;
+  int total = 0;
+  Sums all;
+  for (const auto& g : groups) {
+    all.m += g.m, all.o += g.o, all.mm += g.mm, all.oo += g.oo, all.mo += g.mo, all.count += g.count;
+    total += g.count;
+    if (g.count < 10) continue;
+    const double n = 3.0 * g.count;
+    const double var_m = g.mm / n - (g.m / n) * (g.m / n), var_o = g.oo / n - (g.o / n) * (g.o / n);
+    if (var_m < 1e-4 || var_o < 1e-6) continue;
+    weighted += double(g.count) * (g.mo / n - (g.m / n) * (g.o / n)) / std::sqrt(var_m * var_o);
+    weight += double(g.count);
+  }
+  if (total < 20 || weight <= 0) return 0.0;
+  const double n = 3.0 * all.count;
+  const double var_m = all.mm / n - (all.m / n) * (all.m / n), var_o = all.oo / n - (all.o / n) * (all.o / n);
+  const double global = var_m > 1e-8 && var_o > 1e-8
+                            ? (all.mo / n - (all.m / n) * (all.o / n)) / std::sqrt(var_m * var_o)
+                            : 0.0;
+  return 0.5 * (weighted / weight + global);
 }
 
 std::vector<SE3d> shapeSymmetries(const std::vector<Eigen::Vector3f>& points, float tolerance) {

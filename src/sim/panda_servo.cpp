@@ -2,11 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <memory>
 
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
 #include "poseservo/geometry/primitives.hpp"
 #include "poseservo/perception/olt.hpp"
+#include "poseservo/perception/ppf_localizer.hpp"
 #include "poseservo/render/renderer.hpp"
 #include "poseservo/render/sensor.hpp"
 #include "poseservo/robot/dynamics.hpp"
@@ -204,6 +207,9 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
   std::shared_ptr<const ViewModel> view_model;
   std::unique_ptr<RenderScene> scene;
   std::unique_ptr<ReplayLocalizer> localizer;
+  std::unique_ptr<PpfLocalizer> ppf;
+  std::map<std::uint64_t, std::shared_ptr<const RgbdFrame>>
+      recent;  // the frames the PPF localizer may be asked about
   std::unique_ptr<OltVirtual<Tracker>> olt;
   const PinholeCamerad camera(config.camera);
   const Renderer renderer;  // no shadows: the loop renders 30 frames a second
@@ -227,10 +233,25 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
         config.localizer_errors.empty()
             ? gaussianErrors(2.9 * M_PI / 180.0 / 1.54, 0.0071 / 1.54, 0.015, 20000, 1)
             : readKeyframeErrors(config.localizer_errors));
-    olt = std::make_unique<OltVirtual<Tracker>>([&](std::uint64_t k) { return localizer->answer(k); },
-                                                [&] { return Tracker(camera); },
-                                                [&](int) { return view_model; }, OltConfig{},
-                                                VirtualTimeCosts{config.localizer_latency, 0.003, 0.001});
+    require(config.localizer == "replay" || config.localizer == "ppf",
+            "ServoRunConfig.localizer must be replay or ppf, got '", config.localizer, "'");
+    if (config.localizer == "ppf") {
+      ppf = std::make_unique<PpfLocalizer>(camera);
+      ppf->addObject(
+          1,
+          std::make_shared<const PpfModel>(config.ppf_model_cache.empty()
+                                               ? PpfModel::build(*mesh)
+                                               : PpfModel::loadOrBuild(*mesh, {}, config.ppf_model_cache)),
+          view_model);
+    }
+    auto localize = [&](std::uint64_t k) {
+      if (!ppf) return localizer->answer(k);
+      const auto it = recent.find(k);
+      return it == recent.end() ? std::vector<Detection>{} : ppf->detect(*it->second);
+    };
+    olt = std::make_unique<OltVirtual<Tracker>>(
+        localize, [&] { return Tracker(camera); }, [&](int) { return view_model; }, OltConfig{},
+        VirtualTimeCosts{config.localizer_latency, 0.003, 0.001});
   }
   SE3d X_BO_estimate;
   bool have_estimate = false, estimate_lost = true;
@@ -260,9 +281,13 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
       renderer.render(*scene, camera, X_BC, {true, false, false, true}, images);
       applyColorSensor(images.color, ColorSensorConfig{}, frame_index + 1);
       applyDepthSensor(images.depth, cv::Mat(), camera, DepthSensorConfig{}, frame_index + 1);
+      auto rgbd = std::make_shared<const RgbdFrame>(RgbdFrame{t, images.color, images.depth});
+      if (ppf) {
+        recent[frame_index] = rgbd;
+        while (recent.size() > 64) recent.erase(recent.begin());
+      }
       localizer->setGroundTruth(frame_index++, {{1, X_BC.inverse() * X_BO, 1.0}});
-      const OltOutput& out =
-          olt->processFrame(std::make_shared<const RgbdFrame>(RgbdFrame{t, images.color, images.depth}));
+      const OltOutput& out = olt->processFrame(rgbd);
       ++result.frames;
       estimate_lost = out.poses.empty() || out.poses.front().lost;
       result.lost_frames += estimate_lost;

@@ -117,11 +117,14 @@ struct ServoRunConfig {
   bool perception = false;                   ///< render the hand camera and track the object with OLT
   std::string object_name = "textured_box";  ///< built-in object or mesh path (metres)
   CameraIntrinsics camera = smallCamera();
-  double camera_rate = 30.0;        ///< Hz
-  double localizer_latency = 0.25;  ///< s (the replay localizer: ground truth + errors)
+  double camera_rate = 30.0;  ///< Hz
+  std::string localizer =
+      "replay";  ///< "replay": ground truth + recorded errors; "ppf": the mesh-only localizer
+  double localizer_latency = 0.25;  ///< s, modelled time of one localization (virtual time)
   std::string localizer_errors{};   ///< ycbv_keyframe_poses folder; empty: Gaussian, CosyPose-sized
   ViewModelConfig view_model{};
   std::string view_model_cache{};  ///< file; empty: build every run
+  std::string ppf_model_cache{};   ///< file for the PPF model; empty: build every run
   static CameraIntrinsics smallCamera() {
     CameraIntrinsics c;
     c.width = 320, c.height = 240, c.fx = c.fy = 300, c.cx = 159.5, c.cy = 119.5;
