@@ -54,7 +54,7 @@ poseservo_add_test(test_olt_threads SOURCES perception/test_olt_threads.cpp LABE
 poseservo_add_test(test_olt SOURCES perception/test_olt.cpp LABELS perception)
 poseservo_add_test(test_localizer SOURCES perception/test_localizer.cpp LABELS perception)
 poseservo_add_test(test_ppf_localizer SOURCES perception/test_ppf_localizer.cpp LABELS perception)
-poseservo_add_test(test_socket_localizer SOURCES perception/test_socket_localizer.cpp LABELS perception LIBS nlohmann_json::nlohmann_json)
+poseservo_add_test(test_socket_localizer SOURCES perception/test_socket_localizer.cpp LABELS perception concurrency LIBS nlohmann_json::nlohmann_json)
 
 # The camera test checks projection against OpenCV's cv::projectPoints when OpenCV is there.
 poseservo_find_opencv(OPTIONAL calib3d)

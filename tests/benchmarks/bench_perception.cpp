@@ -10,6 +10,7 @@
 #include <filesystem>
 #include "poseservo/geometry/primitives.hpp"
 
+#include "poseservo/perception/ppf_localizer.hpp"
 #include "poseservo/perception/tracker.hpp"
 #include "poseservo/perception/view_model.hpp"
 #include "poseservo/render/renderer.hpp"
@@ -106,6 +107,38 @@ void BM_TrackObjectFrame(benchmark::State& state) {
   state.counters["max_t_err_mm"] = 1000.0 * error;
 }
 BENCHMARK(BM_TrackObjectFrame)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+// One frame of the mesh-only PPF localizer looking for the box (every 6th frame of the same orbit),
+// and the PPF model build it needs once per mesh.
+void BM_PpfLocalizeFrame(benchmark::State& state) {
+  const auto& [model, frames, truth] = trackingFrames();
+  const PinholeCamerad camera(CameraIntrinsics{});
+  PpfLocalizer localizer(camera);
+  localizer.addObject(1, std::make_shared<const PpfModel>(PpfModel::build(loadObject("textured_box"))), model);
+  std::size_t k = 0;
+  double found = 0, vote = 0, verify = 0, error = 0;
+  for (auto _ : state) {
+    const std::size_t i = (6 * k++) % frames.size();
+    const auto detections = localizer.detect(frames[i]);
+    vote += localizer.timing().vote_ms, verify += localizer.timing().verify_ms;
+    if (!detections.empty()) {
+      found += 1;
+      error = std::max(error, (detections[0].X_CO.translation() - truth[i].translation()).norm());
+    }
+  }
+  const double n = double(state.iterations());
+  state.counters["found"] = found / n;
+  state.counters["vote_ms"] = vote / n;
+  state.counters["verify_ms"] = verify / n;
+  state.counters["max_t_err_mm"] = 1000.0 * error;
+}
+BENCHMARK(BM_PpfLocalizeFrame)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_PpfModelBuild(benchmark::State& state) {
+  const TriangleMesh mesh = loadObject("textured_box");
+  for (auto _ : state) benchmark::DoNotOptimize(PpfModel::build(mesh).pairCount());
+}
+BENCHMARK(BM_PpfModelBuild)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
