@@ -921,7 +921,36 @@ struct PpfLocalizer::Impl {
     return result;
   }
 
-  std::vector<Detection> detect(const RgbdFrame& frame) {
+  // The object's hints as a filter on scene points: near a hinted pose's centre or in a hinted box.
+  std::vector<ScenePoint> withinHints(const Object& object, const std::vector<ScenePoint>& cloud,
+                                      const std::vector<LocalizerHint>& hints) const {
+    std::vector<ScenePoint> kept;
+    const double radius = config.roi_radius * object.model->diameter();
+    for (const auto& p : cloud) {
+      const Eigen::Vector3d q = p.p.cast<double>();
+      Eigen::Vector2d pixel;
+      const bool projected = camera.tryProject(q, pixel, 0.05);
+      for (const auto& h : hints) {
+        if (h.obj_id != object.obj_id) continue;
+        if (h.X_CO && h.X_CO->allFinite() && (q - h.X_CO->translation()).norm() < radius) {
+          kept.push_back(p);
+          break;
+        }
+        if (h.box && projected) {
+          const auto& b = *h.box;
+          const double margin = 0.1 * std::max(b[2], b[3]);
+          if (pixel.x() >= b[0] - margin && pixel.x() <= b[0] + b[2] + margin && pixel.y() >= b[1] - margin &&
+              pixel.y() <= b[1] + b[3] + margin) {
+            kept.push_back(p);
+            break;
+          }
+        }
+      }
+    }
+    return kept;
+  }
+
+  std::vector<Detection> detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints = {}) {
     const auto start = Clock::now();
     timing = {};
     checkFrame(frame, camera, false, true, "PpfLocalizer: frame");
@@ -943,11 +972,20 @@ struct PpfLocalizer::Impl {
       auto t0 = Clock::now();
       const double object_step =
           std::max(step, config.scene_sampling_step > 0 ? 0.0 : object.model->distanceStep());
-      auto hypotheses = vote(object, object_step > step * 1.2 ? resample(object_step) : scene);
+      const bool hinted = std::any_of(hints.begin(), hints.end(), [&](const LocalizerHint& h) {
+        return h.obj_id == object.obj_id && ((h.X_CO && h.X_CO->allFinite()) || h.box);
+      });
+      std::vector<ScenePoint> cloud = object_step > step * 1.2 ? resample(object_step) : scene;
+      if (hinted) cloud = withinHints(object, cloud, hints);
+      auto hypotheses = vote(object, cloud);
       timing.vote_ms += msSince(t0);
       t0 = Clock::now();
       canonicalize(hypotheses, object.model->shapeSymmetries());
       auto candidates = cluster(hypotheses, object.model->diameter());
+      // A hinted pose is a candidate too (first: it is verified like the clusters).
+      for (const auto& h : hints)
+        if (h.obj_id == object.obj_id && h.X_CO && h.X_CO->allFinite() && h.X_CO->translation().z() > 0.05)
+          candidates.insert(candidates.begin(), Candidate{*h.X_CO, 0.0, {}});
       // Each instance looked for gets its own share of clusters and colour checks.
       const int share = std::clamp(config.max_instances, 1, 4);
       if (candidates.size() > std::size_t(std::max(1, config.verified_clusters * share)))
@@ -1050,6 +1088,9 @@ void PpfLocalizer::addObject(int obj_id, std::shared_ptr<const PpfModel> model,
 int PpfLocalizer::objectCount() const { return int(impl_->objects.size()); }
 
 std::vector<Detection> PpfLocalizer::detect(const RgbdFrame& frame) { return impl_->detect(frame); }
+std::vector<Detection> PpfLocalizer::detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints) {
+  return impl_->detect(frame, hints);
+}
 
 std::vector<Detection> PpfLocalizer::localize(const LocalizerInput& input) {
   require(input.frame != nullptr, "PpfLocalizer::localize: no frame");

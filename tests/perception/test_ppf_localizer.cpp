@@ -239,6 +239,36 @@ TEST(PpfLocalizer, TwoInstancesAreBothFound) {
                         << localizer.verify(1, truths[1], frame).score;
 }
 
+TEST(PpfLocalizer, HintsRestrictTheSearchAndSeedIt) {
+  TableScene s;
+  PpfLocalizer localizer(s.camera);
+  localizer.addObject(7, s.box_ppf, s.box_views);
+  SE3d X_CO;
+  const RgbdFrame frame = s.render(BoxScene::cameraPose(0.3, 0.7), &X_CO);
+  // A prediction 1.5 cm and 4 degrees off: found near the truth.
+  LocalizerHint near{
+      7, std::nullopt,
+      X_CO * SE3d::exp((Eigen::Matrix<double, 6, 1>() << 0.01, -0.011, 0, 0, 0.07, 0).finished())};
+  auto detections = localizer.detect(frame, {near});
+  ASSERT_EQ(detections.size(), 1u);
+  EXPECT_LT(translationError(detections[0].X_CO, X_CO), 0.005);
+  EXPECT_LT(rotationErrorDeg(detections[0].X_CO, X_CO), 2.0);
+  const int all_points = localizer.timing().scene_points;
+  // A prediction 60 cm to the side, on the empty table: only points there vote, nothing is found.
+  LocalizerHint far{7, std::nullopt,
+                    SE3d::fromTranslation(X_CO.rotationMatrix() * Eigen::Vector3d(0.6, 0, 0)) * X_CO};
+  EXPECT_TRUE(localizer.detect(frame, {far}).empty());
+  // A box around the can's pixels only: the box is not there.
+  const SE3d X_CK = BoxScene::cameraPose(0.3, 0.7).inverse() * s.scene.pose(s.can);
+  const Eigen::Vector2d can_pixel = s.camera.project(X_CK.translation());
+  LocalizerHint can_box{7, std::array<int, 4>{int(can_pixel.x()) - 25, int(can_pixel.y()) - 35, 50, 70},
+                        std::nullopt};
+  EXPECT_TRUE(localizer.detect(frame, {can_box}).empty());
+  // Hints for another object leave this one's search alone.
+  EXPECT_EQ(localizer.detect(frame, {LocalizerHint{99, std::nullopt, X_CO}}).size(), 1u);
+  EXPECT_EQ(localizer.timing().scene_points, all_points);
+}
+
 TEST(PpfLocalizer, BadInputGivesClearErrorsOrNothing) {
   TableScene s;
   PpfLocalizer localizer(s.camera);

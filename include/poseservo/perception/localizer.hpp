@@ -4,11 +4,13 @@
 /// abstract `Localizer` is the run-time-polymorphic form (plug-ins). `ReplayLocalizer` stands in
 /// for a learned one: it returns the ground truth corrupted by recorded errors of a real
 /// localizer (CosyPose on YCB-Video) and misses detections as often as it did.
+#include <array>
 #include <concepts>
 #include <cstdint>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -25,6 +27,14 @@ struct Detection {
   int obj_id = 0;
   SE3d X_CO;
   double score = 1.0;  ///< higher = more confident
+};
+
+/// Prior knowledge a localization may use (a tracker's last pose, a detector's box): the PPF
+/// localizer looks only around it and tries the pose; a plug-in passes it to its server.
+struct LocalizerHint {
+  int obj_id = 0;
+  std::optional<std::array<int, 4>> box;  ///< x, y, width, height in pixels
+  std::optional<SE3d> X_CO;               ///< initial pose
 };
 
 /// What a localizer is given: the frame and where it sits in the stream.

@@ -145,6 +145,7 @@ struct PpfLocalizerConfig {
   int max_instances = 1;           ///< per object and frame
   double nms_distance = 0.5;       ///< of the diameter: same-object detections closer are duplicates
   bool tracker_refinement = true;  ///< finish the accepted poses with region + depth tracking
+  double roi_radius = 1.0;         ///< of the diameter, around a hinted pose (detect with hints)
   double time_budget_ms = 0;       ///< > 0: stop verifying further clusters after this (best so far kept)
   TrackerConfig tracker{};
 };
@@ -181,6 +182,10 @@ class PpfLocalizer {
   /// Every object found in the frame, best first per object. Needs depth; colour (optional) is
   /// used by the tracker refinement. Throws InvalidArgument for an empty or mis-sized depth image.
   std::vector<Detection> detect(const RgbdFrame& frame);
+  /// With hints: an object with hints votes only on the scene points near a hinted pose (within
+  /// roi_radius diameters of its centre) or inside a hinted box, and each hinted pose is also
+  /// refined and verified as a candidate. Objects without hints are looked for everywhere.
+  std::vector<Detection> detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints);
   /// The OLT interface (LocalizerLike): detect() on the input frame.
   std::vector<Detection> localize(const LocalizerInput& input);
 

@@ -53,13 +53,6 @@ struct SocketLocalizerConfig {
 };
 void readConfig(ConfigMap& map, SocketLocalizerConfig& config);
 
-/// Prior knowledge a request may carry (a tracker's last pose, a detector's box).
-struct LocalizerHint {
-  int obj_id = 0;
-  std::optional<std::array<int, 4>> box;  ///< x, y, width, height in pixels
-  std::optional<SE3d> X_CO;               ///< initial pose
-};
-
 /// What happened to the last request.
 enum class SocketStatus { ok, not_connected, timeout, connection_lost, bad_answer, server_error };
 const char* socketStatusName(SocketStatus status);
