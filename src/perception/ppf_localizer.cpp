@@ -531,6 +531,56 @@ struct Hypothesis {
   float votes;
 };
 
+// A planar patch: points of similar normal and offset; centroid, unit normal, in-plane principal axes.
+struct PlanarPatch {
+  Eigen::Vector3d centroid, normal, axis1, axis2;
+  double extent1 = 0, extent2 = 0;  // standard deviations along the axes
+  int count = 0;
+};
+
+// Greedy grouping of points (positions, unit normals) into planar patches of at least `min_count`.
+template <class Points>
+std::vector<PlanarPatch> planarPatches(const Points& points, double offset_tolerance, double max_extent,
+                                       int min_count, std::size_t max_patches) {
+  const float cos_limit = std::cos(0.17f);  // 10 degrees
+  std::vector<char> used(points.size(), 0);
+  std::vector<PlanarPatch> patches;
+  for (std::size_t seed = 0; seed < points.size(); ++seed) {
+    if (used[seed]) continue;
+    const Eigen::Vector3f n0 = points[seed].n, p0 = points[seed].p;
+    std::vector<std::size_t> members;
+    for (std::size_t j = seed; j < points.size(); ++j)
+      if (!used[j] && points[j].n.dot(n0) > cos_limit &&
+          double(std::abs(n0.dot(points[j].p - p0))) < offset_tolerance &&
+          double((points[j].p - p0).norm()) < max_extent)
+        members.push_back(j);
+    if (int(members.size()) < min_count) continue;
+    PlanarPatch patch;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+    for (std::size_t j : members)
+      c += points[j].p.template cast<double>(), n += points[j].n.template cast<double>(), used[j] = 1;
+    c /= double(members.size());
+    n.normalize();
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (std::size_t j : members) {
+      Eigen::Vector3d d = points[j].p.template cast<double>() - c;
+      d -= n * n.dot(d);
+      cov += d * d.transpose();
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov / double(members.size()));
+    patch.centroid = c, patch.normal = n;
+    patch.axis1 = eig.eigenvectors().col(2);
+    patch.axis2 = n.cross(patch.axis1).normalized();
+    patch.extent1 = std::sqrt(std::max(0.0, eig.eigenvalues()(2)));
+    patch.extent2 = std::sqrt(std::max(0.0, eig.eigenvalues()(1)));
+    patch.count = int(members.size());
+    patches.push_back(patch);
+  }
+  std::sort(patches.begin(), patches.end(), [](const auto& a, const auto& b) { return a.count > b.count; });
+  if (patches.size() > max_patches) patches.resize(max_patches);
+  return patches;
+}
+
 struct Candidate {
   SE3d X_CO;
   double votes = 0;
@@ -562,6 +612,7 @@ struct PpfLocalizer::Impl {
     std::shared_ptr<const ViewModel> view_model;
     std::vector<Eigen::Matrix3f> model_frames;  // alignToX of each model normal
     int tracker_index = -1;
+    std::vector<PlanarPatch> faces;  // the model's large flat faces (for views that show one plane)
   };
 
   PinholeCamerad camera;
@@ -982,14 +1033,37 @@ struct PpfLocalizer::Impl {
       t0 = Clock::now();
       canonicalize(hypotheses, object.model->shapeSymmetries());
       auto candidates = cluster(hypotheses, object.model->diameter());
-      // A hinted pose is a candidate too (first: it is verified like the clusters).
-      for (const auto& h : hints)
-        if (h.obj_id == object.obj_id && h.X_CO && h.X_CO->allFinite() && h.X_CO->translation().z() > 0.05)
-          candidates.insert(candidates.begin(), Candidate{*h.X_CO, 0.0, {}});
       // Each instance looked for gets its own share of clusters and colour checks.
       const int share = std::clamp(config.max_instances, 1, 4);
       if (candidates.size() > std::size_t(std::max(1, config.verified_clusters * share)))
         candidates.resize(std::size_t(std::max(1, config.verified_clusters * share)));
+      // A view that shows one flat face gives point pairs nothing to go on: also lay each of the
+      // model's large faces onto each large scene patch (four turns about the normal).
+      if (!object.faces.empty()) {
+        const double step_o = object.model->distanceStep();
+        for (const auto& patch : planarPatches(cloud, 0.5 * step_o, object.model->diameter(), 8, 3)) {
+          for (const auto& face : object.faces) {
+            // The whole face in view, no more and no less (a partly seen face has other faces beside it).
+            if (std::abs(patch.extent1 - face.extent1) > 0.25 * face.extent1 + 0.5 * step_o ||
+                std::abs(patch.extent2 - face.extent2) > 0.25 * face.extent2 + 0.5 * step_o)
+              continue;
+            for (int turn = 0; turn < 4; ++turn) {
+              const double angle = turn * std::numbers::pi / 2;
+              const Eigen::Vector3d s1 = std::cos(angle) * patch.axis1 + std::sin(angle) * patch.axis2;
+              const Eigen::Vector3d s2 = patch.normal.cross(s1);
+              Eigen::Matrix3d S, F;
+              S << s1, s2, patch.normal;
+              F << face.axis1, face.normal.cross(face.axis1), face.normal;
+              const SO3d R = SO3d::projectFromMatrix(S * F.transpose());
+              candidates.push_back({SE3d(R, patch.centroid - R.matrix() * face.centroid), 0.0, {}});
+            }
+          }
+        }
+      }
+      // A hinted pose is a candidate too (verified like the clusters).
+      for (const auto& h : hints)
+        if (h.obj_id == object.obj_id && h.X_CO && h.X_CO->allFinite() && h.X_CO->translation().z() > 0.05)
+          candidates.insert(candidates.begin(), Candidate{*h.X_CO, 0.0, {}});
       timing.cluster_ms += msSince(t0);
       t0 = Clock::now();
       // Geometry first (ICP, depth and silhouette) for every cluster, then colour and the choice among
@@ -1078,9 +1152,16 @@ void PpfLocalizer::addObject(int obj_id, std::shared_ptr<const PpfModel> model,
           " is empty");
   for (const auto& o : impl_->objects)
     require(o.obj_id != obj_id, "PpfLocalizer::addObject: object ", obj_id, " added twice");
-  Impl::Object object{obj_id, std::move(model), view_model, {}, -1};
+  Impl::Object object{obj_id, std::move(model), view_model, {}, -1, {}};
   for (Eigen::Index i = 0; i < object.model->normals().cols(); ++i)
     object.model_frames.push_back(ppf_detail::alignToX(object.model->normals().col(i)));
+  struct Point {
+    Eigen::Vector3f p, n;
+  };
+  std::vector<Point> points;
+  for (Eigen::Index i = 0; i < object.model->points().cols(); ++i)
+    points.push_back({object.model->points().col(i), object.model->normals().col(i)});
+  object.faces = planarPatches(points, 0.5 * object.model->distanceStep(), object.model->diameter(), 12, 8);
   object.tracker_index = impl_->tracker.addObject(std::to_string(obj_id), std::move(view_model));
   impl_->objects.push_back(std::move(object));
 }

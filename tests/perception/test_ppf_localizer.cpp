@@ -204,6 +204,19 @@ TEST(PpfLocalizer, FindsTheBoxOnAClutteredTableFromSeveralViews) {
   EXPECT_GT(localizer.timing().scene_points, 100);
 }
 
+TEST(PpfLocalizer, ABoxSeenFromStraightAboveIsPlacedByItsTopFace) {
+  // One plane in view: point pairs alone cannot place it; the model's faces laid on the patch can.
+  TableScene s;
+  PpfLocalizer localizer(s.camera);
+  localizer.addObject(7, s.box_ppf, s.box_views);
+  SE3d X_CO;
+  const RgbdFrame frame = s.render(BoxScene::cameraPose(0.4, 1.5), &X_CO);
+  const auto detections = localizer.detect(frame);
+  ASSERT_EQ(detections.size(), 1u);
+  EXPECT_LT(translationError(detections[0].X_CO, X_CO), 0.005);
+  EXPECT_LT(rotationErrorDeg(detections[0].X_CO, X_CO), 2.0);
+}
+
 TEST(PpfLocalizer, AnAbsentObjectIsNotFound) {
   TableScene s;
   s.scene.setVisible(s.box, false);
