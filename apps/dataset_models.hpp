@@ -28,6 +28,14 @@ inline std::string viewModelCacheDir(const std::string& option) {
   return (std::filesystem::temp_directory_path() / "poseservo_view_models").string();
 }
 
+/// The cache file of a mesh's PPF model: ppf_models/ next to the view-model cache folder (created).
+inline std::string ppfModelCacheFile(const std::string& view_model_cache_dir, const TriangleMesh& mesh,
+                                     const PpfModelConfig& config = {}) {
+  const std::filesystem::path dir = std::filesystem::path(view_model_cache_dir).parent_path() / "ppf_models";
+  std::filesystem::create_directories(dir);
+  return (dir / (std::to_string(PpfModel::cacheKey(mesh, config)) + ".psppf")).string();
+}
+
 struct DatasetModel {
   std::shared_ptr<const TriangleMesh> mesh;  ///< metres
   std::shared_ptr<const ViewModel> view_model;
@@ -58,10 +66,7 @@ class DatasetModels {
   /// The PPF model of an object, cached in ppf_models/ next to the view-model cache folder.
   std::shared_ptr<const PpfModel> ppfModel(int obj_id, const PpfModelConfig& config = {}) {
     const DatasetModel& m = get(obj_id);
-    const std::filesystem::path dir = std::filesystem::path(cache_).parent_path() / "ppf_models";
-    std::filesystem::create_directories(dir);
-    const std::string file =
-        (dir / (std::to_string(PpfModel::cacheKey(*m.mesh, config)) + ".psppf")).string();
+    const std::string file = ppfModelCacheFile(cache_, *m.mesh, config);
     const auto start = std::chrono::steady_clock::now();
     std::string why;
     auto model = std::make_shared<const PpfModel>(PpfModel::loadOrBuild(*m.mesh, config, file, &why));

@@ -262,9 +262,7 @@ int main(int argc, char** argv) try {
       const TriangleMesh mesh = loadObject(object_name);
       vc.view_model_cache =
           (fs::path(cache) / (std::to_string(ViewModel::cacheKey(mesh, {})) + ".psvm")).string();
-      const fs::path ppf_cache = fs::path(cache).parent_path() / "ppf_models";
-      fs::create_directories(ppf_cache);
-      vc.ppf_model_cache = (ppf_cache / (std::to_string(PpfModel::cacheKey(mesh, {})) + ".psppf")).string();
+      vc.ppf_model_cache = apps::ppfModelCacheFile(cache, mesh);
     }
     return runVirtual(model, vc, out_dir);
   }
@@ -333,14 +331,11 @@ int main(int argc, char** argv) try {
   // --localizer ppf: the mesh-only localizer on the frames themselves (an outage still hides them).
   std::unique_ptr<PpfLocalizer> ppf;
   if (perception && localizer_kind == "ppf") {
-    const fs::path ppf_cache = fs::path(apps::viewModelCacheDir(cache_option)).parent_path() / "ppf_models";
-    fs::create_directories(ppf_cache);
     ppf = std::make_unique<PpfLocalizer>(camera);
-    ppf->addObject(
-        1,
-        std::make_shared<const PpfModel>(PpfModel::loadOrBuild(
-            *mesh, {}, (ppf_cache / (std::to_string(PpfModel::cacheKey(*mesh, {})) + ".psppf")).string())),
-        view_model);
+    ppf->addObject(1,
+                   std::make_shared<const PpfModel>(PpfModel::loadOrBuild(
+                       *mesh, {}, apps::ppfModelCacheFile(apps::viewModelCacheDir(cache_option), *mesh))),
+                   view_model);
   }
   struct ChosenLocalizer final : Localizer {
     ReplayLocalizer& replay;
