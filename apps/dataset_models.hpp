@@ -1,6 +1,7 @@
 #pragma once
 // The objects of a BOP dataset as the tracking apps need them: view models (built once per mesh
 // and cached on disk), model points for ADD / ADD-S, and diameters.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -26,6 +27,20 @@ inline std::string viewModelCacheDir(const std::string& option) {
   if (const char* xdg = std::getenv("XDG_CACHE_HOME")) return std::string(xdg) + "/poseservo/view_models";
   if (const char* home = std::getenv("HOME")) return std::string(home) + "/.cache/poseservo/view_models";
   return (std::filesystem::temp_directory_path() / "poseservo_view_models").string();
+}
+
+/// The scene ids to use: `filter` if given, else every scene folder under <dataset>/<split>;
+/// sorted. Throws InputError naming the folder when there is none.
+inline std::vector<int> sceneIds(const std::string& dataset, const std::string& split,
+                                 const std::vector<int>& filter) {
+  namespace fs = std::filesystem;
+  std::vector<int> scenes = filter;
+  if (scenes.empty())
+    for (const auto& entry : fs::directory_iterator(fs::path(dataset) / split))
+      if (entry.is_directory()) scenes.push_back(std::stoi(entry.path().filename().string()));
+  std::sort(scenes.begin(), scenes.end());
+  if (scenes.empty()) throw InputError({(fs::path(dataset) / split).string(), -1, {}}, "no scenes");
+  return scenes;
 }
 
 /// The cache file of a mesh's PPF model: ppf_models/ next to the view-model cache folder (created).

@@ -52,17 +52,6 @@ RgbdFrame loadFrame(const bop::ScenePaths& paths, const bop::SceneCamera& camera
   return frame;
 }
 
-std::vector<int> sceneIds(const std::string& dataset, const std::string& split,
-                          const std::vector<int>& filter) {
-  std::vector<int> scenes = filter;
-  if (scenes.empty())
-    for (const auto& entry : fs::directory_iterator(fs::path(dataset) / split))
-      if (entry.is_directory()) scenes.push_back(std::stoi(entry.path().filename().string()));
-  std::sort(scenes.begin(), scenes.end());
-  if (scenes.empty()) throw InputError({(fs::path(dataset) / split).string(), -1, {}}, "no scenes");
-  return scenes;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) try {
@@ -139,7 +128,7 @@ int main(int argc, char** argv) try {
   };
   std::vector<TargetInfo> targets;
   int frames = 0;
-  for (int scene_id : sceneIds(dataset, split, scene_filter)) {
+  for (int scene_id : apps::sceneIds(dataset, split, scene_filter)) {
     const bop::ScenePaths paths = bop::scenePaths(dataset, split, scene_id);
     const bop::SceneGt gt = bop::readSceneGt(paths.sceneGt());
     const bop::SceneGtInfo gt_info = bop::readSceneGtInfo(paths.sceneGtInfo());
@@ -229,7 +218,7 @@ int main(int argc, char** argv) try {
     const bop::CameraInfo other = bop::readCameraInfo((fs::path(absent) / "camera.json").string());
     PinholeCamerad(other.intrinsics).checkImageSize(camera.width(), camera.height(), "--absent frames");
     long checks = 0, false_positives = 0;
-    for (int scene_id : sceneIds(absent, split, {})) {
+    for (int scene_id : apps::sceneIds(absent, split, {})) {
       const bop::ScenePaths paths = bop::scenePaths(absent, split, scene_id);
       const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
       for (const auto& [im_id, entry] : cameras) {  // every frame: false positives are rare events

@@ -135,12 +135,7 @@ int main(int argc, char** argv) try {
   apps::DatasetModels dataset_models(dataset, apps::viewModelCacheDir(cache_option), quiet);
   auto model = [&](int obj_id) -> const apps::DatasetModel& { return dataset_models.get(obj_id); };
 
-  std::vector<int> scenes = scene_filter;
-  if (scenes.empty())
-    for (const auto& entry : fs::directory_iterator(fs::path(dataset) / split))
-      if (entry.is_directory()) scenes.push_back(std::stoi(entry.path().filename().string()));
-  std::sort(scenes.begin(), scenes.end());
-  if (scenes.empty()) throw InputError({(fs::path(dataset) / split).string(), -1, {}}, "no scenes");
+  const std::vector<int> scenes = apps::sceneIds(dataset, split, scene_filter);
 
   std::vector<bop::Result> results;
   std::vector<double> times, add_errors, adds_errors, score_good, score_lost;
