@@ -24,6 +24,7 @@ endfunction()
 
 poseservo_add_test(test_so3 SOURCES core/test_so3.cpp LABELS core)
 poseservo_add_test(test_se3 SOURCES core/test_se3.cpp LABELS core)
+poseservo_add_test(test_small_spd SOURCES core/test_small_spd.cpp LABELS core)
 poseservo_add_test(test_config SOURCES core/test_config.cpp LABELS core)
 poseservo_add_test(test_error_log SOURCES core/test_error_log.cpp LABELS concurrency)
 poseservo_add_test(test_ring_buffer SOURCES core/test_ring_buffer.cpp LABELS concurrency)

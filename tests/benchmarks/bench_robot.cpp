@@ -1,5 +1,6 @@
 // Rigid-body dynamics on the Panda (7 DoF, fingers locked, armature 0.1), one core.
-// Run: build/release/tests/benchmarks/bench_robot --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+// Run: build/release/tests/benchmarks/bench_robot --benchmark_repetitions=5
+// --benchmark_report_aggregates_only=true
 #include <random>
 
 #include <benchmark/benchmark.h>
@@ -56,10 +57,11 @@ BENCHMARK(BM_Panda_Aba);
 void BM_Panda_ForwardDynamicsByCholesky(benchmark::State& state) {
   Panda p;
   VectorXd ddq(7);
+  Eigen::LLT<Eigen::MatrixXd> llt(7);
   for (auto _ : state) {
     crba(p.model, p.data, p.q);
-    p.data.llt.compute(p.data.M);
-    ddq = p.data.llt.solve(p.tau - nonLinearEffects(p.model, p.data, p.q, p.v));
+    llt.compute(p.data.M);
+    ddq = llt.solve(p.tau - nonLinearEffects(p.model, p.data, p.q, p.v));
     benchmark::DoNotOptimize(ddq.data());
   }
 }
@@ -73,6 +75,26 @@ void BM_Panda_RneaDerivatives(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_Panda_RneaDerivatives);
+
+void BM_Panda_GravityDerivatives(benchmark::State& state) {
+  Panda p;
+  for (auto _ : state) {
+    computeGeneralizedGravityDerivatives(p.model, p.data, p.q);
+    benchmark::DoNotOptimize(p.data.dg_dq.data());
+  }
+}
+BENCHMARK(BM_Panda_GravityDerivatives);
+
+// Baseline: the same matrix as RNEA derivatives at v = a = 0.
+void BM_Panda_GravityDerivativesByRnea(benchmark::State& state) {
+  Panda p;
+  const VectorXd zero = VectorXd::Zero(7);
+  for (auto _ : state) {
+    computeRNEADerivatives(p.model, p.data, p.q, zero, zero);
+    benchmark::DoNotOptimize(p.data.dtau_dq.data());
+  }
+}
+BENCHMARK(BM_Panda_GravityDerivativesByRnea);
 
 void BM_Panda_AbaDerivatives(benchmark::State& state) {
   Panda p;

@@ -12,7 +12,8 @@ using Eigen::VectorXd;
 
 /// Central differences of f on the configuration manifold (q (+) h e_i) and in v / tau.
 template <class F>
-MatrixXd centralDifference(const Modeld& model, const VectorXd& x, bool on_configuration, F&& f, double h = 1e-6) {
+MatrixXd centralDifference(const Modeld& model, const VectorXd& x, bool on_configuration, F&& f,
+                           double h = 1e-6) {
   const VectorXd f0 = f(x);
   MatrixXd J(f0.size(), x.size());
   for (int i = 0; i < x.size(); ++i) {
@@ -34,7 +35,8 @@ std::vector<Case> cases() {
   panda.armature = VectorXd::Constant(7, 0.1);
   Modeld two_link = buildModel(parseUrdfString(test::twoLinkUrdf(), "two_link.urdf"));
   two_link.gravity = Eigen::Vector3d(0.3, -9.81, 1.2);  // off-plane gravity exercises all terms
-  return {{"panda", panda}, {"panda_with_fingers (branched)", test::pandaModel(true)}, {"two_link", two_link}};
+  return {
+      {"panda", panda}, {"panda_with_fingers (branched)", test::pandaModel(true)}, {"two_link", two_link}};
 }
 
 TEST(Derivatives, RneaMatchesFiniteDifferences) {
@@ -45,15 +47,15 @@ TEST(Derivatives, RneaMatchesFiniteDifferences) {
       const VectorXd v = test::randomVector(model.nv), a = test::randomVector(model.nv);
       computeRNEADerivatives(model, data, q, v, a);
       EXPECT_TRUE(data.tau.isApprox(rnea(model, fd_data, q, v, a), 1e-12)) << name;
-      const MatrixXd dq = centralDifference(model, q, true, [&](const VectorXd& x) {
-        return VectorXd(rnea(model, fd_data, x, v, a));
-      });
-      const MatrixXd dv = centralDifference(model, v, false, [&](const VectorXd& x) {
-        return VectorXd(rnea(model, fd_data, q, x, a));
-      });
+      const MatrixXd dq = centralDifference(
+          model, q, true, [&](const VectorXd& x) { return VectorXd(rnea(model, fd_data, x, v, a)); });
+      const MatrixXd dv = centralDifference(
+          model, v, false, [&](const VectorXd& x) { return VectorXd(rnea(model, fd_data, q, x, a)); });
       const double scale = 1 + dq.norm();
       EXPECT_LT((data.dtau_dq - dq).norm(), 1e-6 * scale) << name << "\n" << data.dtau_dq << "\n\n" << dq;
-      EXPECT_LT((data.dtau_dv - dv).norm(), 1e-6 * (1 + dv.norm())) << name << "\n" << data.dtau_dv << "\n\n" << dv;
+      EXPECT_LT((data.dtau_dv - dv).norm(), 1e-6 * (1 + dv.norm())) << name << "\n"
+                                                                    << data.dtau_dv << "\n\n"
+                                                                    << dv;
     }
   }
 }
@@ -69,12 +71,37 @@ TEST(Derivatives, AbaMatchesFiniteDifferences) {
       const auto forward = [&](const VectorXd& qq, const VectorXd& vv, const VectorXd& tt) {
         return VectorXd(aba(model, fd_data, qq, vv, tt));
       };
-      const MatrixXd dq = centralDifference(model, q, true, [&](const VectorXd& x) { return forward(x, v, tau); });
-      const MatrixXd dv = centralDifference(model, v, false, [&](const VectorXd& x) { return forward(q, x, tau); });
-      const MatrixXd dtau = centralDifference(model, tau, false, [&](const VectorXd& x) { return forward(q, v, x); });
+      const MatrixXd dq =
+          centralDifference(model, q, true, [&](const VectorXd& x) { return forward(x, v, tau); });
+      const MatrixXd dv =
+          centralDifference(model, v, false, [&](const VectorXd& x) { return forward(q, x, tau); });
+      const MatrixXd dtau =
+          centralDifference(model, tau, false, [&](const VectorXd& x) { return forward(q, v, x); });
       EXPECT_LT((data.ddq_dq - dq).norm(), 1e-6 * (1 + dq.norm())) << name;
       EXPECT_LT((data.ddq_dv - dv).norm(), 1e-6 * (1 + dv.norm())) << name;
       EXPECT_LT((data.Minv - dtau).norm(), 1e-6 * (1 + dtau.norm())) << name;
+    }
+  }
+}
+
+TEST(Derivatives, GravityMatchesRneaAndFiniteDifferences) {
+  for (const auto& [name, model] : cases()) {
+    Datad data(model), fd_data(model);
+    const VectorXd zero = VectorXd::Zero(model.nv);
+    for (int trial = 0; trial < 5; ++trial) {
+      const VectorXd q = randomConfiguration(model, test::robotRng());
+      computeGeneralizedGravityDerivatives(model, data, q);
+      const VectorXd g_rnea = rnea(model, fd_data, q, zero, zero);
+      EXPECT_LT((data.g - g_rnea).norm(), 1e-12 * (1 + g_rnea.norm())) << name;
+      const MatrixXd dq = centralDifference(model, q, true, [&](const VectorXd& x) {
+        return VectorXd(computeGeneralizedGravity(model, fd_data, x));
+      });
+      EXPECT_LT((data.dg_dq - dq).norm(), 1e-6 * (1 + dq.norm())) << name << "\n"
+                                                                  << data.dg_dq << "\n\n"
+                                                                  << dq;
+      EXPECT_LT((data.dg_dq - data.dg_dq.transpose()).norm(), 1e-12 * (1 + dq.norm())) << name;  // a Hessian
+      computeRNEADerivatives(model, fd_data, q, zero, zero);
+      EXPECT_LT((data.dg_dq - fd_data.dtau_dq).norm(), 1e-10 * (1 + dq.norm())) << name;
     }
   }
 }

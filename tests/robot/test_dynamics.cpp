@@ -1,7 +1,8 @@
 #include <cmath>
+#include <random>
 
-#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
+#include <Eigen/Eigenvalues>
 
 #include "poseservo/robot/configuration.hpp"
 #include "poseservo/robot/dynamics.hpp"
@@ -31,12 +32,14 @@ TEST_F(TwoLinkArm, MatchesTheClosedFormEquationsOfMotion) {
     const VectorXd q = test::randomVector(2, 1.5), v = test::randomVector(2), a = test::randomVector(2);
     const double c1 = std::cos(q(0)), c2 = std::cos(q(1)), s2 = std::sin(q(1)), c12 = std::cos(q(0) + q(1));
     MatrixXd M(2, 2);
-    M(0, 0) = p.m1 * p.lc1 * p.lc1 + p.m2 * (p.l1 * p.l1 + p.lc2 * p.lc2 + 2 * p.l1 * p.lc2 * c2) + p.I1 + p.I2;
+    M(0, 0) =
+        p.m1 * p.lc1 * p.lc1 + p.m2 * (p.l1 * p.l1 + p.lc2 * p.lc2 + 2 * p.l1 * p.lc2 * c2) + p.I1 + p.I2;
     M(0, 1) = M(1, 0) = p.m2 * (p.lc2 * p.lc2 + p.l1 * p.lc2 * c2) + p.I2;
     M(1, 1) = p.m2 * p.lc2 * p.lc2 + p.I2;
     const double h = -p.m2 * p.l1 * p.lc2 * s2;
     VectorXd b(2);
-    b(0) = h * (2 * v(0) * v(1) + v(1) * v(1)) + (p.m1 * p.lc1 + p.m2 * p.l1) * g * c1 + p.m2 * p.lc2 * g * c12;
+    b(0) =
+        h * (2 * v(0) * v(1) + v(1) * v(1)) + (p.m1 * p.lc1 + p.m2 * p.l1) * g * c1 + p.m2 * p.lc2 * g * c12;
     b(1) = -h * v(0) * v(0) + p.m2 * p.lc2 * g * c12;
     EXPECT_TRUE(crba(model, data, q).isApprox(M, 1e-12));
     EXPECT_TRUE(nonLinearEffects(model, data, q, v).isApprox(b, 1e-12));
@@ -106,11 +109,11 @@ TEST_F(PandaDynamics, GravityAtZeroMatchesHandComputation) {
   EXPECT_NEAR(g(2), 0.0, 1e-12);
   EXPECT_NEAR(g(4), 0.0, 1e-12);
   const double c45 = std::cos(3.14159265358979323846 / 4);
-  const double moment = 0.646926 * -0.003141            // link2
-                        + 3.228604 * 0.027518           // link3
+  const double moment = 0.646926 * -0.003141             // link2
+                        + 3.228604 * 0.027518            // link3
                         + 3.587895 * (0.0825 - 0.05317)  // link4
-                        + 1.225946 * -0.011953          // link5
-                        + 1.666555 * 0.060149           // link6
+                        + 1.225946 * -0.011953           // link5
+                        + 1.666555 * 0.060149            // link6
                         + 0.735522 * (0.088 + 0.010517)  // link7
                         + 0.73 * (0.088 - 0.01 * c45)    // hand: com x -0.01 along the hand x axis
                         + 0.03 * 0.088;                  // fingers: symmetric about the hand axis
@@ -126,7 +129,9 @@ TEST_F(PandaDynamics, PassiveArmConservesEnergyUnderRk4) {
   VectorXd v = VectorXd::Zero(7);
   const VectorXd zero = VectorXd::Zero(7);
   auto energy = [&] { return kineticEnergy(passive, d, q, v) + potentialEnergy(passive, d, q); };
-  auto accel = [&](const VectorXd& qq, const VectorXd& vv) { return VectorXd(aba(passive, d, qq, vv, zero)); };
+  auto accel = [&](const VectorXd& qq, const VectorXd& vv) {
+    return VectorXd(aba(passive, d, qq, vv, zero));
+  };
   const double e0 = energy();
   const double dt = 1e-3;
   double max_drift = 0;
@@ -139,8 +144,8 @@ TEST_F(PandaDynamics, PassiveArmConservesEnergyUnderRk4) {
     v += dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
     max_drift = std::max(max_drift, std::abs(energy() - e0));
   }
-  EXPECT_GT(v.norm(), 1.0);            // it really moved
-  EXPECT_LT(max_drift, 1e-6 * 50.0);   // ~50 J of potential energy exchanged
+  EXPECT_GT(v.norm(), 1.0);           // it really moved
+  EXPECT_LT(max_drift, 1e-6 * 50.0);  // ~50 J of potential energy exchanged
 }
 
 }  // namespace

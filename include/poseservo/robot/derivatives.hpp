@@ -14,16 +14,23 @@ namespace poseservo::robot {
 
 /// data.dtau_dq, data.dtau_dv and data.M (= d tau / d a, armature included); also data.tau.
 template <class S>
-void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
-                            const VectorXRef<S>& a);
+void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
+                            const VectorXRef<S>& v, const VectorXRef<S>& a);
 /// data.ddq, data.ddq_dq, data.ddq_dv, data.Minv (= d ddq / d tau), data.M.
 template <class S>
-void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
-                           const VectorXRef<S>& tau);
+void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
+                           const VectorXRef<S>& v, const VectorXRef<S>& tau);
+/// data.g = g(q) and data.dg_dq = d g / d q (= computeRNEADerivatives' dtau_dq at v = a = 0):
+/// one pass over masses and first moments, no velocity or inertia terms.
+template <class S>
+void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q);
+/// The same at the placements already in data.oMi (after forwardKinematics).
+template <class S>
+void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data);
 /// The same derivatives when ddq = ABA(q, v, tau) is already known (skips the ABA pass).
 template <class S>
-void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
-                             const VectorXRef<S>& ddq);
+void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
+                             const VectorXRef<S>& v, const VectorXRef<S>& ddq);
 
 }  // namespace poseservo::robot
 
@@ -33,6 +40,9 @@ namespace poseservo::robot {
 // Compiled once in src/robot/algorithms.cpp.
 extern template void computeRNEADerivatives<double>(const Modeld&, Datad&, const VectorXRef<double>&,
                                                     const VectorXRef<double>&, const VectorXRef<double>&);
+extern template void computeGeneralizedGravityDerivatives<double>(const Modeld&, Datad&,
+                                                                  const VectorXRef<double>&);
+extern template void computeGeneralizedGravityDerivatives<double>(const Modeld&, Datad&);
 extern template void computeABADerivatives<double>(const Modeld&, Datad&, const VectorXRef<double>&,
                                                    const VectorXRef<double>&, const VectorXRef<double>&);
 extern template void computeABADerivativesAt<double>(const Modeld&, Datad&, const VectorXRef<double>&,

@@ -4,8 +4,8 @@
 namespace poseservo::robot {
 
 template <class S>
-void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
-                            const VectorXRef<S>& a) {
+void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
+                            const VectorXRef<S>& v, const VectorXRef<S>& a) {
   const int n = model.njoints;
   // Forward: world-frame axes S_i, velocities, accelerations (gravity as base acceleration),
   // and each body's force, momentum, inertia and C_i = I_i (v_i x). The other product the
@@ -36,9 +36,9 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
     const auto k = std::size_t(i);
     const Vector6<S>& Si = data.oS[k];
     data.tau(i - 1) = Si.dot(data.of[k]) + model.armature(i - 1) * a(i - 1);
-    data.rI[k] = data.Ycrb[k] * Si;                 // Ic S_i
-    data.rC[k] = data.oCc[k].transpose() * Si;      // Cc^T S_i
-    data.rB[k] = -(data.oCc[k] * Si);               // Bc^T S_i = -Cc S_i
+    data.rI[k] = data.Ycrb[k] * Si;             // Ic S_i
+    data.rC[k] = data.oCc[k].transpose() * Si;  // Cc^T S_i
+    data.rB[k] = -(data.oCc[k] * Si);           // Bc^T S_i = -Cc S_i
     const int parent = model.parents[k];
     if (parent > 0) {
       const auto p = std::size_t(parent);
@@ -63,9 +63,10 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
       const auto i = std::size_t(ij);
       const Vector6<S>& Si = data.oS[i];
       const Vector6<S>& H = data.oh[i];
-      data.dtau_dq(ij - 1, kj - 1) = data.rI[i].dot(y) + (data.rC[i] - data.rB[i]).dot(u) + crossMotion(u, Si).dot(H);
-      data.dtau_dv(ij - 1, kj - 1) = (data.rB[i] - data.rC[i]).dot(Sk) - S(2) * data.rI[i].dot(u) -
-                                     crossMotion(Sk, Si).dot(H);
+      data.dtau_dq(ij - 1, kj - 1) =
+          data.rI[i].dot(y) + (data.rC[i] - data.rB[i]).dot(u) + crossMotion(u, Si).dot(H);
+      data.dtau_dv(ij - 1, kj - 1) =
+          (data.rB[i] - data.rC[i]).dot(Sk) - S(2) * data.rI[i].dot(u) - crossMotion(Sk, Si).dot(H);
       data.M(kj - 1, ij - 1) = data.M(ij - 1, kj - 1) = Sk.dot(data.rI[i]);
     }
     data.M(kj - 1, kj - 1) += model.armature(kj - 1);
@@ -73,7 +74,8 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
     const Matrix6<S>& Cc = data.oCc[k];
     const Vector6<S> dF_dq = crossForce(Sk, data.of[k]) + data.Ycrb[k] * y - crossForce(u, data.oh[k]) +
                              Cc.transpose() * u + Cc * u;
-    const Vector6<S> dF_dv = -(Cc.transpose() * Sk) - Cc * Sk - S(2) * (data.Ycrb[k] * u) + crossForce(Sk, data.oh[k]);
+    const Vector6<S> dF_dv =
+        -(Cc.transpose() * Sk) - Cc * Sk - S(2) * (data.Ycrb[k] * u) + crossForce(Sk, data.oh[k]);
     for (int ij = parent; ij > 0; ij = model.parents[std::size_t(ij)]) {
       data.dtau_dq(ij - 1, kj - 1) = data.oS[std::size_t(ij)].dot(dF_dq);
       data.dtau_dv(ij - 1, kj - 1) = data.oS[std::size_t(ij)].dot(dF_dv);
@@ -90,12 +92,10 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
 }
 
 template <class S>
-void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
-                             const VectorXRef<S>& ddq) {
+void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
+                             const VectorXRef<S>& v, const VectorXRef<S>& ddq) {
   computeRNEADerivatives(model, data, q, v, ddq);  // also fills data.M
-  data.llt.compute(data.M);
-  data.Minv.setIdentity();
-  data.llt.solveInPlace(data.Minv);
+  spd::invert(data.M, data.L, data.Minv);
   // Coefficient-wise products: fewer instructions than the blocked GEMM path at this size.
   data.ddq_dq.noalias() = -data.Minv.lazyProduct(data.dtau_dq);
   data.ddq_dv.noalias() = -data.Minv.lazyProduct(data.dtau_dv);
@@ -103,8 +103,44 @@ void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorX
 }
 
 template <class S>
-void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v,
-                           const VectorXRef<S>& tau) {
+void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q) {
+  for (int i = 1; i < model.njoints; ++i) detail::updatePlacement(model, data, i, q(i - 1));
+  computeGeneralizedGravityDerivatives(model, data);
+}
+
+template <class S>
+void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data) {
+  computeGeneralizedGravity(model, data);  // composite masses and first moments
+  // g = dU/dq with U = a0 . H_total. Moving q_k turns (or shifts) the subtree of k, so the
+  // subtree's first moment H_k changes by dH_k = w_k x H_k + M_k v_k (S_k = (v_k, w_k)) and its
+  // mass not at all; a joint i at or above k sees d g_i / d q_k = w_i . (dH_k x a0) (zero for a
+  // prismatic i). The matrix is symmetric (a Hessian); joints on other branches do not interact.
+  const Eigen::Matrix<S, 3, 1> a0 = -model.gravity;
+  data.dg_dq.setZero();
+  for (int kj = 1; kj < model.njoints; ++kj) {
+    const auto k = std::size_t(kj);
+    const auto& R = data.oMi[k].rotationMatrix();
+    Eigen::Matrix<S, 3, 1> dH;
+    if (model.joint_types[k] == JointType::revolute) {
+      const Eigen::Matrix<S, 3, 1> w = R.col(2);
+      dH = w.cross(data.oH[k] - data.Mc(kj - 1) * data.oMi[k].translation());  // v = p x w
+    } else {
+      dH = data.Mc(kj - 1) * R.col(2);
+    }
+    const Eigen::Matrix<S, 3, 1> c = dH.cross(a0);
+    for (int ij = kj; ij > 0; ij = model.parents[std::size_t(ij)]) {
+      const auto i = std::size_t(ij);
+      if (model.joint_types[i] != JointType::revolute) continue;
+      const S value = data.oMi[i].rotationMatrix().col(2).dot(c);
+      data.dg_dq(ij - 1, kj - 1) = value;
+      data.dg_dq(kj - 1, ij - 1) = value;
+    }
+  }
+}
+
+template <class S>
+void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
+                           const VectorXRef<S>& v, const VectorXRef<S>& tau) {
   aba(model, data, q, v, tau);
   computeABADerivativesAt(model, data, q, v, data.ddq);  // nothing below writes data.ddq until the end
 }

@@ -20,12 +20,15 @@ const typename Data<S>::VectorX& rnea(const Model<S>& model, Data<S>& data, cons
                                       const VectorXRef<S>& v, const VectorXRef<S>& a);
 /// b(q, v) = C v + g. Result in data.nle.
 template <class S>
-const typename Data<S>::VectorX& nonLinearEffects(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
-                                                  const VectorXRef<S>& v);
+const typename Data<S>::VectorX& nonLinearEffects(const Model<S>& model, Data<S>& data,
+                                                  const VectorXRef<S>& q, const VectorXRef<S>& v);
 /// g(q). Result in data.g.
 template <class S>
 const typename Data<S>::VectorX& computeGeneralizedGravity(const Model<S>& model, Data<S>& data,
                                                            const VectorXRef<S>& q);
+/// g at the placements already in data.oMi (after forwardKinematics). Result in data.g.
+template <class S>
+const typename Data<S>::VectorX& computeGeneralizedGravity(const Model<S>& model, Data<S>& data);
 /// Joint-space inertia matrix (CRBA), armature included, full symmetric. Result in data.M.
 template <class S>
 const typename Data<S>::MatrixX& crba(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q);
@@ -35,7 +38,8 @@ const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const
                                      const VectorXRef<S>& v, const VectorXRef<S>& tau);
 /// M^-1 (Cholesky of the CRBA matrix). Result in data.Minv.
 template <class S>
-const typename Data<S>::MatrixX& computeMinverse(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q);
+const typename Data<S>::MatrixX& computeMinverse(const Model<S>& model, Data<S>& data,
+                                                 const VectorXRef<S>& q);
 
 /// 1/2 v^T M v (armature included).
 template <class S>
@@ -52,14 +56,17 @@ namespace poseservo::robot {
 // Compiled once in src/robot/algorithms.cpp.
 extern template const Eigen::VectorXd& rnea<double>(const Modeld&, Datad&, const VectorXRef<double>&,
                                                     const VectorXRef<double>&, const VectorXRef<double>&);
-extern template const Eigen::VectorXd& nonLinearEffects<double>(const Modeld&, Datad&, const VectorXRef<double>&,
+extern template const Eigen::VectorXd& nonLinearEffects<double>(const Modeld&, Datad&,
+                                                                const VectorXRef<double>&,
                                                                 const VectorXRef<double>&);
 extern template const Eigen::VectorXd& computeGeneralizedGravity<double>(const Modeld&, Datad&,
                                                                          const VectorXRef<double>&);
+extern template const Eigen::VectorXd& computeGeneralizedGravity<double>(const Modeld&, Datad&);
 extern template const Eigen::MatrixXd& crba<double>(const Modeld&, Datad&, const VectorXRef<double>&);
 extern template const Eigen::VectorXd& aba<double>(const Modeld&, Datad&, const VectorXRef<double>&,
                                                    const VectorXRef<double>&, const VectorXRef<double>&);
-extern template const Eigen::MatrixXd& computeMinverse<double>(const Modeld&, Datad&, const VectorXRef<double>&);
+extern template const Eigen::MatrixXd& computeMinverse<double>(const Modeld&, Datad&,
+                                                               const VectorXRef<double>&);
 extern template double kineticEnergy<double>(const Modeld&, Datad&, const VectorXRef<double>&,
                                              const VectorXRef<double>&);
 extern template double potentialEnergy<double>(const Modeld&, Datad&, const VectorXRef<double>&);

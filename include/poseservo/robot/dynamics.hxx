@@ -1,6 +1,7 @@
 #pragma once
 // Template bodies of the dynamics algorithms. Included by dynamics.hpp.
 
+#include "poseservo/core/small_spd.hpp"
 #include "poseservo/robot/kinematics.hpp"
 
 namespace poseservo::robot {
@@ -45,7 +46,8 @@ const typename Data<S>::VectorX& rnea(const Model<S>& model, Data<S>& data, cons
   }
   for (int i = model.njoints - 1; i > 0; --i) {
     const auto k = std::size_t(i);
-    data.tau(i - 1) = detail::motionSubspaceDot(model.joint_types[k], data.f[k]) + model.armature(i - 1) * a(i - 1);
+    data.tau(i - 1) =
+        detail::motionSubspaceDot(model.joint_types[k], data.f[k]) + model.armature(i - 1) * a(i - 1);
     const int parent = model.parents[k];
     if (parent > 0) data.f[std::size_t(parent)] += actForce(data.liMi[k], data.f[k]);
   }
@@ -53,8 +55,8 @@ const typename Data<S>::VectorX& rnea(const Model<S>& model, Data<S>& data, cons
 }
 
 template <class S>
-const typename Data<S>::VectorX& nonLinearEffects(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
-                                                  const VectorXRef<S>& v) {
+const typename Data<S>::VectorX& nonLinearEffects(const Model<S>& model, Data<S>& data,
+                                                  const VectorXRef<S>& q, const VectorXRef<S>& v) {
   data.nle = rnea(model, data, q, v, Data<S>::VectorX::Zero(model.nv));
   return data.nle;
 }
@@ -62,8 +64,37 @@ const typename Data<S>::VectorX& nonLinearEffects(const Model<S>& model, Data<S>
 template <class S>
 const typename Data<S>::VectorX& computeGeneralizedGravity(const Model<S>& model, Data<S>& data,
                                                            const VectorXRef<S>& q) {
-  const typename Data<S>::VectorX zero = Data<S>::VectorX::Zero(model.nv);
-  data.g = rnea(model, data, q, zero, zero);
+  for (int i = 1; i < model.njoints; ++i) detail::updatePlacement(model, data, i, q(i - 1));
+  return computeGeneralizedGravity(model, data);
+}
+
+template <class S>
+const typename Data<S>::VectorX& computeGeneralizedGravity(const Model<S>& model, Data<S>& data) {
+  // With v = a = 0 only masses and first moments enter: g_i = S_i . (M_i a0, H_i x a0) with the
+  // subtree's mass M_i and first moment H_i in the world frame (a0 = -gravity).
+  const Eigen::Matrix<S, 3, 1> a0 = -model.gravity;
+  for (int i = 1; i < model.njoints; ++i) {
+    const auto k = std::size_t(i);
+    const Inertia<S>& I = model.inertias[k];
+    data.oH[k] = data.oMi[k].rotationMatrix() * I.first_moment + I.mass * data.oMi[k].translation();
+    data.Mc(i - 1) = I.mass;
+  }
+  for (int i = model.njoints - 1; i > 0; --i) {
+    const auto k = std::size_t(i);
+    const int parent = model.parents[k];
+    if (parent > 0) {
+      data.oH[std::size_t(parent)] += data.oH[k];
+      data.Mc(parent - 1) += data.Mc(i - 1);
+    }
+    const auto& R = data.oMi[k].rotationMatrix();
+    if (model.joint_types[k] == JointType::revolute) {
+      const Eigen::Matrix<S, 3, 1> w = R.col(2);
+      // S = (p x w, w): (p x w) . (M a0) + w . (H x a0) = w . ((H - M p) x a0).
+      data.g(i - 1) = w.dot((data.oH[k] - data.Mc(i - 1) * data.oMi[k].translation()).cross(a0));
+    } else {
+      data.g(i - 1) = data.Mc(i - 1) * R.col(2).dot(a0);
+    }
+  }
   return data.g;
 }
 
@@ -78,7 +109,8 @@ const typename Data<S>::MatrixX& crba(const Model<S>& model, Data<S>& data, cons
     for (int j = i; model.parents[std::size_t(j)] > 0;) {
       F = actForce(data.liMi[std::size_t(j)], F);
       j = model.parents[std::size_t(j)];
-      data.M(j - 1, i - 1) = data.M(i - 1, j - 1) = detail::motionSubspaceDot(model.joint_types[std::size_t(j)], F);
+      data.M(j - 1, i - 1) = data.M(i - 1, j - 1) =
+          detail::motionSubspaceDot(model.joint_types[std::size_t(j)], F);
     }
     const int parent = model.parents[k];
     if (parent > 0) data.Ycrb[std::size_t(parent)] += data.Ycrb[k].transformed(data.liMi[k]);
@@ -149,7 +181,8 @@ const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
     const int parent = model.parents[k];
-    const Vector6<S> a_in = actInvMotion(data.liMi[k], parent > 0 ? data.a[std::size_t(parent)] : a0) + data.c[k];
+    const Vector6<S> a_in =
+        actInvMotion(data.liMi[k], parent > 0 ? data.a[std::size_t(parent)] : a0) + data.c[k];
     data.ddq(i - 1) = (data.u(i - 1) - data.U[k].dot(a_in)) / data.D(i - 1);
     data.a[k] = a_in;
     data.a[k](model.joint_types[k] == JointType::revolute ? 5 : 2) += data.ddq(i - 1);
@@ -158,11 +191,10 @@ const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const
 }
 
 template <class S>
-const typename Data<S>::MatrixX& computeMinverse(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q) {
+const typename Data<S>::MatrixX& computeMinverse(const Model<S>& model, Data<S>& data,
+                                                 const VectorXRef<S>& q) {
   crba(model, data, q);
-  data.llt.compute(data.M);
-  data.Minv.setIdentity();
-  data.llt.solveInPlace(data.Minv);
+  spd::invert(data.M, data.L, data.Minv);
   return data.Minv;
 }
 
@@ -179,7 +211,8 @@ S potentialEnergy(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q) 
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
     const Inertia<S>& I = model.inertias[k];
-    const Eigen::Matrix<S, 3, 1> h_world = data.oMi[k].rotationMatrix() * I.first_moment + I.mass * data.oMi[k].translation();
+    const Eigen::Matrix<S, 3, 1> h_world =
+        data.oMi[k].rotationMatrix() * I.first_moment + I.mass * data.oMi[k].translation();
     energy -= model.gravity.dot(h_world);
   }
   return energy;

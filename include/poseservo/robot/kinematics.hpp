@@ -18,16 +18,24 @@ SE3<S> jointTransform(JointType type, S qi);
 
 /// Placements liMi, oMi.
 template <class S>
-void forwardKinematics(const Model<S>& model, Data<S>& data, const Eigen::Ref<const typename Model<S>::VectorX>& q);
+void forwardKinematics(const Model<S>& model, Data<S>& data,
+                       const Eigen::Ref<const typename Model<S>::VectorX>& q);
 /// Placements and body velocities data.v (joint frames).
 template <class S>
-void forwardKinematics(const Model<S>& model, Data<S>& data, const Eigen::Ref<const typename Model<S>::VectorX>& q,
+void forwardKinematics(const Model<S>& model, Data<S>& data,
+                       const Eigen::Ref<const typename Model<S>::VectorX>& q,
                        const Eigen::Ref<const typename Model<S>::VectorX>& v);
 /// Placements, body velocities and accelerations data.a (without gravity).
 template <class S>
-void forwardKinematics(const Model<S>& model, Data<S>& data, const Eigen::Ref<const typename Model<S>::VectorX>& q,
+void forwardKinematics(const Model<S>& model, Data<S>& data,
+                       const Eigen::Ref<const typename Model<S>::VectorX>& q,
                        const Eigen::Ref<const typename Model<S>::VectorX>& v,
                        const Eigen::Ref<const typename Model<S>::VectorX>& a);
+
+/// World placements oMi from the local ones already in data.liMi (after aba, rnea or crba at the
+/// same q): forwardKinematics without the trigonometry.
+template <class S>
+void updateGlobalPlacements(const Model<S>& model, Data<S>& data);
 
 /// data.oMf for every frame (after forwardKinematics).
 template <class S>
@@ -42,7 +50,11 @@ Vector6<S> frameVelocity(const Model<S>& model, const Data<S>& data, int frame_i
 
 /// World Jacobian data.J (6 x nv) and placements, at q.
 template <class S>
-void computeJointJacobians(const Model<S>& model, Data<S>& data, const Eigen::Ref<const typename Model<S>::VectorX>& q);
+void computeJointJacobians(const Model<S>& model, Data<S>& data,
+                           const Eigen::Ref<const typename Model<S>::VectorX>& q);
+/// World Jacobian data.J from the placements already in data.oMi (after forwardKinematics).
+template <class S>
+void computeJointJacobians(const Model<S>& model, Data<S>& data);
 /// data.J and data.dJ (its time derivative) at (q, v); also body velocities.
 template <class S>
 void computeJointJacobiansTimeVariation(const Model<S>& model, Data<S>& data,
@@ -65,16 +77,22 @@ void frameJacobianTimeVariation(const Model<S>& model, Data<S>& data, int frame_
 
 namespace poseservo::robot {
 // Compiled once in src/robot/algorithms.cpp.
-extern template void forwardKinematics<double>(const Modeld&, Datad&, const Eigen::Ref<const Eigen::VectorXd>&);
-extern template void forwardKinematics<double>(const Modeld&, Datad&, const Eigen::Ref<const Eigen::VectorXd>&,
+extern template void forwardKinematics<double>(const Modeld&, Datad&,
                                                const Eigen::Ref<const Eigen::VectorXd>&);
-extern template void forwardKinematics<double>(const Modeld&, Datad&, const Eigen::Ref<const Eigen::VectorXd>&,
+extern template void forwardKinematics<double>(const Modeld&, Datad&,
                                                const Eigen::Ref<const Eigen::VectorXd>&,
                                                const Eigen::Ref<const Eigen::VectorXd>&);
+extern template void forwardKinematics<double>(const Modeld&, Datad&,
+                                               const Eigen::Ref<const Eigen::VectorXd>&,
+                                               const Eigen::Ref<const Eigen::VectorXd>&,
+                                               const Eigen::Ref<const Eigen::VectorXd>&);
+extern template void updateGlobalPlacements<double>(const Modeld&, Datad&);
 extern template void updateFramePlacements<double>(const Modeld&, Datad&);
 extern template const SE3d& updateFramePlacement<double>(const Modeld&, Datad&, int);
 extern template Vector6<double> frameVelocity<double>(const Modeld&, const Datad&, int, ReferenceFrame);
-extern template void computeJointJacobians<double>(const Modeld&, Datad&, const Eigen::Ref<const Eigen::VectorXd>&);
+extern template void computeJointJacobians<double>(const Modeld&, Datad&,
+                                                   const Eigen::Ref<const Eigen::VectorXd>&);
+extern template void computeJointJacobians<double>(const Modeld&, Datad&);
 extern template void computeJointJacobiansTimeVariation<double>(const Modeld&, Datad&,
                                                                 const Eigen::Ref<const Eigen::VectorXd>&,
                                                                 const Eigen::Ref<const Eigen::VectorXd>&);

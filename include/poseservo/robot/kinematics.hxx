@@ -67,12 +67,14 @@ SE3<S> jointTransform(JointType type, S qi) {
 }
 
 template <class S>
-void forwardKinematics(const Model<S>& model, Data<S>& data, const Eigen::Ref<const typename Model<S>::VectorX>& q) {
+void forwardKinematics(const Model<S>& model, Data<S>& data,
+                       const Eigen::Ref<const typename Model<S>::VectorX>& q) {
   for (int i = 1; i < model.njoints; ++i) detail::updatePlacement(model, data, i, q(i - 1));
 }
 
 template <class S>
-void forwardKinematics(const Model<S>& model, Data<S>& data, const Eigen::Ref<const typename Model<S>::VectorX>& q,
+void forwardKinematics(const Model<S>& model, Data<S>& data,
+                       const Eigen::Ref<const typename Model<S>::VectorX>& q,
                        const Eigen::Ref<const typename Model<S>::VectorX>& v) {
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
@@ -84,7 +86,8 @@ void forwardKinematics(const Model<S>& model, Data<S>& data, const Eigen::Ref<co
 }
 
 template <class S>
-void forwardKinematics(const Model<S>& model, Data<S>& data, const Eigen::Ref<const typename Model<S>::VectorX>& q,
+void forwardKinematics(const Model<S>& model, Data<S>& data,
+                       const Eigen::Ref<const typename Model<S>::VectorX>& q,
                        const Eigen::Ref<const typename Model<S>::VectorX>& v,
                        const Eigen::Ref<const typename Model<S>::VectorX>& a) {
   for (int i = 1; i < model.njoints; ++i) {
@@ -127,11 +130,26 @@ Vector6<S> frameVelocity(const Model<S>& model, const Data<S>& data, int frame_i
 }
 
 template <class S>
-void computeJointJacobians(const Model<S>& model, Data<S>& data, const Eigen::Ref<const typename Model<S>::VectorX>& q) {
+void computeJointJacobians(const Model<S>& model, Data<S>& data,
+                           const Eigen::Ref<const typename Model<S>::VectorX>& q) {
+  for (int i = 1; i < model.njoints; ++i) detail::updatePlacement(model, data, i, q(i - 1));
+  computeJointJacobians(model, data);
+}
+
+template <class S>
+void computeJointJacobians(const Model<S>& model, Data<S>& data) {
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
-    detail::updatePlacement(model, data, i, q(i - 1));
     data.J.col(i - 1) = actMotion(data.oMi[k], detail::jointMotionSubspace<S>(model.joint_types[k]));
+  }
+}
+
+template <class S>
+void updateGlobalPlacements(const Model<S>& model, Data<S>& data) {
+  for (int i = 1; i < model.njoints; ++i) {
+    const auto k = std::size_t(i);
+    const int parent = model.parents[k];
+    data.oMi[k] = parent > 0 ? data.oMi[std::size_t(parent)] * data.liMi[k] : data.liMi[k];
   }
 }
 
@@ -168,9 +186,8 @@ void frameJacobian(const Model<S>& model, Data<S>& data, int frame_id, Reference
   detail::supportingColumns(model, fr.parent_joint, data.J, J);
   if (reference == ReferenceFrame::world) return;
   const SE3<S>& oMf = updateFramePlacement(model, data, frame_id);
-  const SE3<S> to_frame = reference == ReferenceFrame::local
-                              ? oMf.inverse()
-                              : SE3<S>(SO3<S>(), -oMf.translation());
+  const SE3<S> to_frame =
+      reference == ReferenceFrame::local ? oMf.inverse() : SE3<S>(SO3<S>(), -oMf.translation());
   for (int j = fr.parent_joint; j > 0; j = model.parents[std::size_t(j)])
     J.col(j - 1) = actMotion(to_frame, Vector6<S>(J.col(j - 1)));
 }
@@ -182,7 +199,8 @@ void frameJacobianTimeVariation(const Model<S>& model, Data<S>& data, int frame_
   detail::supportingColumns(model, fr.parent_joint, data.dJ, dJ);
   if (reference == ReferenceFrame::world || fr.parent_joint == 0) return;
   const SE3<S>& oMf = updateFramePlacement(model, data, frame_id);
-  const Vector6<S> v_world = actMotion(data.oMi[std::size_t(fr.parent_joint)], data.v[std::size_t(fr.parent_joint)]);
+  const Vector6<S> v_world =
+      actMotion(data.oMi[std::size_t(fr.parent_joint)], data.v[std::size_t(fr.parent_joint)]);
   if (reference == ReferenceFrame::local) {
     // J_L = Ad(oMf^-1) J_W, so dJ_L = Ad(oMf^-1) dJ_W - v_L x J_L.
     const SE3<S> fMo = oMf.inverse();
@@ -199,7 +217,8 @@ void frameJacobianTimeVariation(const Model<S>& model, Data<S>& data, int frame_
   for (int j = fr.parent_joint; j > 0; j = model.parents[std::size_t(j)]) {
     const Vector6<S> col = dJ.col(j - 1);
     const auto w = data.J.col(j - 1).template tail<3>();
-    dJ.col(j - 1).template head<3>() = col.template head<3>() - p.cross(col.template tail<3>()) - pdot.cross(w);
+    dJ.col(j - 1).template head<3>() =
+        col.template head<3>() - p.cross(col.template tail<3>()) - pdot.cross(w);
   }
 }
 

@@ -55,7 +55,7 @@ class Model {
   std::vector<int> parents{0};
   std::vector<SE3<Scalar>> joint_placements{SE3<Scalar>()};  ///< X_{parent joint, joint} at q = 0
   std::vector<JointType> joint_types{JointType::revolute};
-  std::vector<Inertia<Scalar>> inertias{Inertia<Scalar>()};   ///< body of the joint, in its frame
+  std::vector<Inertia<Scalar>> inertias{Inertia<Scalar>()};  ///< body of the joint, in its frame
   std::vector<std::string> joint_names{"universe"};
   std::vector<int> subtree_last{0};  ///< last joint of the (contiguous) subtree rooted at each joint
 
@@ -73,7 +73,8 @@ class Model {
   int frameId(const std::string& frame_name) const;
   bool hasFrame(const std::string& frame_name) const;
   /// Adds an operational frame (a camera, a tool tip) placed on an existing frame.
-  int addFrame(const std::string& frame_name, const std::string& parent_frame, const SE3<Scalar>& X_parent_frame);
+  int addFrame(const std::string& frame_name, const std::string& parent_frame,
+               const SE3<Scalar>& X_parent_frame);
   /// True if joint a is joint b or one of its ancestors.
   bool supports(int a, int b) const { return a <= b && b <= subtree_last[std::size_t(a)]; }
 
@@ -106,16 +107,17 @@ struct Data {
   explicit Data(const Model<Scalar>& model);
 
   // Kinematics, per joint: local (joint frame) and world quantities.
-  std::vector<SE3<Scalar>> liMi;  ///< X_{parent, i}
-  std::vector<SE3<Scalar>> oMi;   ///< X_{world, i}
-  std::vector<SE3<Scalar>> oMf;   ///< frame placements in the world
+  std::vector<SE3<Scalar>> liMi;         ///< X_{parent, i}
+  std::vector<SE3<Scalar>> oMi;          ///< X_{world, i}
+  std::vector<SE3<Scalar>> oMf;          ///< frame placements in the world
   std::vector<Vector6<Scalar>> v, a, f;  ///< body velocity, acceleration, force, in joint frames
-  Matrix6X J, dJ;  ///< world (spatial) joint Jacobian and its time derivative
+  Matrix6X J, dJ;                        ///< world (spatial) joint Jacobian and its time derivative
 
   // Dynamics results.
   VectorX tau, ddq, nle, g;
   MatrixX M, Minv;
   MatrixX dtau_dq, dtau_dv, ddq_dq, ddq_dv;  // ddq_dtau is Minv
+  MatrixX dg_dq;                             ///< d g / d q (symmetric: the Hessian of the potential)
 
   // Workspaces.
   std::vector<Inertia<Scalar>> Ycrb;
@@ -123,9 +125,11 @@ struct Data {
   std::vector<Vector6<Scalar>> pA, c, U;
   VectorX D, u;
   std::vector<Vector6<Scalar>> oS, ov, oa, of, oh;  // world-frame RNEA quantities (derivatives)
-  std::vector<Matrix6<Scalar>> oCc;                // composite I (v x), world frame
-  std::vector<Vector6<Scalar>> rI, rB, rC;           // S_i^T times the composites (rows)
-  Eigen::LLT<MatrixX> llt;
+  std::vector<Matrix6<Scalar>> oCc;                 // composite I (v x), world frame
+  std::vector<Vector6<Scalar>> rI, rB, rC;          // S_i^T times the composites (rows)
+  std::vector<Eigen::Matrix<Scalar, 3, 1>> oH;      // composite first moment sum m c, world frame
+  VectorX Mc;                                       // composite mass per joint (index i - 1)
+  MatrixX L;                                        // Cholesky factor of M (workspace)
 };
 
 using Datad = Data<double>;

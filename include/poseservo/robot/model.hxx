@@ -62,7 +62,8 @@ Model<T> Model<S>::cast() const {
   m.damping = damping.template cast<T>();
   m.friction = friction.template cast<T>();
   m.armature = armature.template cast<T>();
-  for (const auto& fr : frames) m.frames.push_back({fr.name, fr.parent_joint, fr.placement.template cast<T>(), fr.type});
+  for (const auto& fr : frames)
+    m.frames.push_back({fr.name, fr.parent_joint, fr.placement.template cast<T>(), fr.type});
   m.gravity = gravity.template cast<T>();
   return m;
 }
@@ -89,6 +90,7 @@ Data<S>::Data(const Model<S>& model) {
   dtau_dv = MatrixX::Zero(nv, nv);
   ddq_dq = MatrixX::Zero(nv, nv);
   ddq_dv = MatrixX::Zero(nv, nv);
+  dg_dq = MatrixX::Zero(nv, nv);
   Ycrb.assign(nj, Inertia<S>());
   Yaba.assign(nj, Matrix6<S>::Zero());
   pA.assign(nj, Vector6<S>::Zero());
@@ -98,6 +100,9 @@ Data<S>::Data(const Model<S>& model) {
   u = VectorX::Zero(nv);
   for (auto* vec : {&oS, &ov, &oa, &of, &oh, &rI, &rB, &rC}) vec->assign(nj, Vector6<S>::Zero());
   oCc.assign(nj, Matrix6<S>::Zero());
+  oH.assign(nj, Eigen::Matrix<S, 3, 1>::Zero());
+  Mc = VectorX::Zero(nv);
+  L = MatrixX::Zero(nv, nv);
 }
 
 }  // namespace poseservo::robot
