@@ -14,7 +14,8 @@ void readConfig(ConfigMap& map, FddpConfig& c) {
       .field("regularization_factor", c.regularization_factor)
       .field("accept_step", c.accept_step)
       .field("accept_negative_step", c.accept_negative_step)
-      .field("line_search_steps", c.line_search_steps);
+      .field("line_search_steps", c.line_search_steps)
+      .field("exploit_structure", c.exploit_structure);
 }
 
 void readConfig(ConfigMap& map, ServoConfig& c) {
@@ -39,22 +40,26 @@ std::unique_ptr<DifferentialActionModelFreeFwdDynamics<double>> knotModel(
   const int nv = model->nv;
   CostSum<double> costs(2 * nv, nv);
   costs.add("camera_placement",
-            std::make_unique<FramePlacementCost<double>>(*model, nv, camera_frame, SE3d(),
-                                                         Eigen::VectorXd::Constant(6, config.placement_weight)),
+            std::make_unique<FramePlacementCost<double>>(
+                *model, nv, camera_frame, SE3d(), Eigen::VectorXd::Constant(6, config.placement_weight)),
             kUnhalved);
   Eigen::VectorXd state_weights(2 * nv);
-  state_weights << Eigen::VectorXd::Constant(nv, config.q_weight), Eigen::VectorXd::Constant(nv, config.v_weight);
-  costs.add("state_regularization", std::make_unique<StateCost<double>>(*model, nv, x_rest, state_weights), kUnhalved);
+  state_weights << Eigen::VectorXd::Constant(nv, config.q_weight),
+      Eigen::VectorXd::Constant(nv, config.v_weight);
+  costs.add("state_regularization", std::make_unique<StateCost<double>>(*model, nv, x_rest, state_weights),
+            kUnhalved);
   if (!terminal)
     costs.add("control_regularization",
-              std::make_unique<ControlGravityCost<double>>(*model, Eigen::VectorXd::Constant(nv, config.control_weight)),
+              std::make_unique<ControlGravityCost<double>>(
+                  *model, Eigen::VectorXd::Constant(nv, config.control_weight)),
               kUnhalved);
   return std::make_unique<DifferentialActionModelFreeFwdDynamics<double>>(model, std::move(costs));
 }
 
 }  // namespace
 
-ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config, const Eigen::VectorXd& x_rest)
+ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config,
+                           const Eigen::VectorXd& x_rest)
     : config_(config) {
   require(config.knots >= 1, "ServoProblem: knots must be >= 1, got ", config.knots);
   require(config.dt > 0, "ServoProblem: dt must be > 0, got ", config.dt);
@@ -115,14 +120,16 @@ MpcController::MpcController(ServoProblem& servo, FddpConfig solver_config, int 
 
 MpcStatus MpcController::step(Timestamp stamp, const Eigen::VectorXd& x, const SE3d& X_BC_ref) {
   ShootingProblem<double>& problem = servo_.problem();
-  if (x.size() != problem.x0().size() || !x.allFinite() || !X_BC_ref.allFinite()) return MpcStatus::invalid_input;
+  if (x.size() != problem.x0().size() || !x.allFinite() || !X_BC_ref.allFinite())
+    return MpcStatus::invalid_input;
   problem.setX0(x);
   servo_.setCameraTarget(X_BC_ref);
   const int T = problem.T();
   if (!warm_) {
     // Cold start: hold the state, gravity-compensating torques.
     robot::Datad data(servo_.model());
-    const Eigen::VectorXd g = robot::computeGeneralizedGravity(servo_.model(), data, x.head(servo_.model().nq));
+    const Eigen::VectorXd g =
+        robot::computeGeneralizedGravity(servo_.model(), data, x.head(servo_.model().nq));
     xs_.assign(std::size_t(T + 1), x);
     us_.assign(std::size_t(T), g);
   } else {
@@ -137,7 +144,8 @@ MpcStatus MpcController::step(Timestamp stamp, const Eigen::VectorXd& x, const S
   last_iterations_ = 0;
   bool feasible = false;
   for (int i = 0; i < iterations_; ++i) {
-    last_status_ = i == 0 ? solver_.solve(xs_, us_, 1, feasible) : solver_.solve(solver_.xs(), solver_.us(), 1, feasible);
+    last_status_ = i == 0 ? solver_.solve(xs_, us_, 1, feasible)
+                          : solver_.solve(solver_.xs(), solver_.us(), 1, feasible);
     if (last_status_ == SolverStatus::regularization_limit || last_status_ == SolverStatus::invalid_input) {
       warm_ = false;
       return MpcStatus::solver_failed;

@@ -25,10 +25,12 @@ class PandaCosts : public ::testing::Test {
     return x;
   }
   SE3d randomTarget() {
-    return SE3d(SO3d::exp(test::randomVector(3, 0.5)), Eigen::Vector3d(0.4, 0.1, 0.5) + test::randomVector(3, 0.1));
+    return SE3d(SO3d::exp(test::randomVector(3, 0.5)),
+                Eigen::Vector3d(0.4, 0.1, 0.5) + test::randomVector(3, 0.1));
   }
   // Residual and its Jacobians at (x, u), with the robot data prepared as an action model does.
-  void evaluate(const CostModel<double>& cost, CostData<double>& d, const VectorXd& x, const VectorXd& u, bool diff) {
+  void evaluate(const CostModel<double>& cost, CostData<double>& d, const VectorXd& x, const VectorXd& u,
+                bool diff) {
     robot::forwardKinematics(*model, data, x.head(7));
     cost.calc(d, data, x, u);
     if (diff) {
@@ -61,6 +63,16 @@ class PandaCosts : public ::testing::Test {
       EXPECT_LT((at.Ru - Ru).norm(), 1e-6 * (1 + Ru.norm()));
       EXPECT_LT((at.Lx - Lx.transpose()).norm(), 1e-6 * (1 + Lx.norm()));
       EXPECT_TRUE(at.Lxx.isApprox(at.Lxx.transpose()));
+      // The structured Gauss-Newton products equal the dense ones.
+      const MatrixXd W = cost.weights().asDiagonal();
+      const auto expectSame = [](const MatrixXd& got, const MatrixXd& want, const char* what) {
+        EXPECT_LT((got - want).norm(), 1e-12 * (1 + want.norm())) << what << "\n" << got << "\n\n" << want;
+      };
+      expectSame(at.Lx, at.Rx.transpose() * W * at.r, "Lx");
+      expectSame(at.Lu, at.Ru.transpose() * W * at.r, "Lu");
+      expectSame(at.Lxx, at.Rx.transpose() * W * at.Rx, "Lxx");
+      expectSame(at.Lxu, at.Rx.transpose() * W * at.Ru, "Lxu");
+      expectSame(at.Luu, at.Ru.transpose() * W * at.Ru, "Luu");
     }
   }
 };
@@ -107,7 +119,8 @@ TEST_F(PandaCosts, CostSumAddsSwitchableWeightedTerms) {
   CostSum<double> sum(14, 7);
   sum.add("gravity", std::make_unique<ControlGravityCost<double>>(*model, VectorXd::Ones(7)), 2.0);
   sum.add("state", std::make_unique<StateCost<double>>(*model, 7, VectorXd::Zero(14), VectorXd::Ones(14)));
-  EXPECT_THROW(sum.add("state", std::make_unique<StateCost<double>>(*model, 7, VectorXd::Zero(14), VectorXd::Ones(14))),
+  EXPECT_THROW(sum.add("state", std::make_unique<StateCost<double>>(*model, 7, VectorXd::Zero(14),
+                                                                    VectorXd::Ones(14))),
                InvalidArgument);
   auto d = sum.createData();
   const VectorXd x = randomState(), u = test::randomVector(7);
@@ -122,6 +135,32 @@ TEST_F(PandaCosts, CostSumAddsSwitchableWeightedTerms) {
   sum.setWeight("gravity", 1.0);
   sum.calc(d, data, x, u);
   EXPECT_NEAR(both - state_only, 2 * (d.cost - state_only), 1e-9);
+  // The sum's derivatives are the weighted sum of the terms' own.
+  sum.add("placement",
+          std::make_unique<FramePlacementCost<double>>(*model, 7, camera, randomTarget(),
+                                                       VectorXd::LinSpaced(6, 1.0, 4.0)),
+          3.0);
+  d = sum.createData();
+  sum.calc(d, data, x, u);
+  robot::computeJointJacobians(*model, data, x.head(7));
+  sum.calcDiff(d, data, x, u);
+  MatrixXd Lxx = MatrixXd::Zero(14, 14), Lxu = MatrixXd::Zero(14, 7), Luu = MatrixXd::Zero(7, 7);
+  VectorXd Lx = VectorXd::Zero(14), Lu = VectorXd::Zero(7);
+  for (const auto& term : sum.terms()) {
+    CostData<double> t = term.cost->createData();
+    term.cost->calc(t, data, x, u);
+    term.cost->calcDiff(t, data, x, u);
+    Lx += term.weight * t.Lx;
+    Lu += term.weight * t.Lu;
+    Lxx += term.weight * t.Lxx;
+    Lxu += term.weight * t.Lxu;
+    Luu += term.weight * t.Luu;
+  }
+  EXPECT_LT((d.Lx - Lx).norm(), 1e-12 * (1 + Lx.norm()));
+  EXPECT_LT((d.Lu - Lu).norm(), 1e-12 * (1 + Lu.norm()));
+  EXPECT_LT((d.Lxx - Lxx).norm(), 1e-12 * (1 + Lxx.norm()));
+  EXPECT_LT((d.Lxu - Lxu).norm(), 1e-12 * (1 + Lxu.norm()));
+  EXPECT_LT((d.Luu - Luu).norm(), 1e-12 * (1 + Luu.norm()));
   EXPECT_THROW(sum.setActive("nope", true), InvalidArgument);
   EXPECT_THROW(FramePlacementCost<double>(*model, 7, camera, SE3d(), VectorXd::Ones(5)), InvalidArgument);
   EXPECT_THROW(ControlGravityCost<double>(*model, VectorXd::Constant(7, -1.0)), InvalidArgument);
@@ -133,7 +172,8 @@ class PandaActions : public PandaCosts {
     CostSum<double> costs(14, 7);
     costs.add("placement", std::make_unique<FramePlacementCost<double>>(*model, 7, camera, randomTarget(),
                                                                         VectorXd::Constant(6, 20.0)));
-    costs.add("state", std::make_unique<StateCost<double>>(*model, 7, randomState(), VectorXd::Constant(14, 0.3)));
+    costs.add("state",
+              std::make_unique<StateCost<double>>(*model, 7, randomState(), VectorXd::Constant(14, 0.3)));
     costs.add("control", std::make_unique<ControlGravityCost<double>>(*model, VectorXd::Constant(7, 0.1)));
     return std::make_unique<DifferentialActionModelFreeFwdDynamics<double>>(model, std::move(costs));
   }
@@ -149,16 +189,30 @@ TEST_F(PandaActions, DifferentialModelDerivativesMatchFiniteDifferences) {
     const MatrixXd Fx = d->Fx, Fu = d->Fu;
     const VectorXd Lx = d->Lx, Lu = d->Lu;
     auto fd = dam->createData();
-    auto acc_x = [&](const VectorXd& xx) { dam->calc(*fd, xx, u); return VectorXd(fd->a); };
-    auto acc_u = [&](const VectorXd& uu) { dam->calc(*fd, x, uu); return VectorXd(fd->a); };
-    auto cost_x = [&](const VectorXd& xx) { dam->calc(*fd, xx, u); return VectorXd::Constant(1, fd->cost); };
-    auto cost_u = [&](const VectorXd& uu) { dam->calc(*fd, x, uu); return VectorXd::Constant(1, fd->cost); };
+    auto acc_x = [&](const VectorXd& xx) {
+      dam->calc(*fd, xx, u);
+      return VectorXd(fd->a);
+    };
+    auto acc_u = [&](const VectorXd& uu) {
+      dam->calc(*fd, x, uu);
+      return VectorXd(fd->a);
+    };
+    auto cost_x = [&](const VectorXd& xx) {
+      dam->calc(*fd, xx, u);
+      return VectorXd::Constant(1, fd->cost);
+    };
+    auto cost_u = [&](const VectorXd& uu) {
+      dam->calc(*fd, x, uu);
+      return VectorXd::Constant(1, fd->cost);
+    };
     const MatrixXd Fx_fd = test::tangentDifference(acc_x, test::plus, x, 14);
     const MatrixXd Fu_fd = test::tangentDifference(acc_u, test::plus, u, 7);
     EXPECT_LT((Fx - Fx_fd).norm(), 1e-6 * (1 + Fx.norm()));
     EXPECT_LT((Fu - Fu_fd).norm(), 1e-6 * (1 + Fu.norm()));
-    EXPECT_LT((Lx - test::tangentDifference(cost_x, test::plus, x, 14).transpose()).norm(), 1e-5 * (1 + Lx.norm()));
-    EXPECT_LT((Lu - test::tangentDifference(cost_u, test::plus, u, 7).transpose()).norm(), 1e-5 * (1 + Lu.norm()));
+    EXPECT_LT((Lx - test::tangentDifference(cost_x, test::plus, x, 14).transpose()).norm(),
+              1e-5 * (1 + Lx.norm()));
+    EXPECT_LT((Lu - test::tangentDifference(cost_u, test::plus, u, 7).transpose()).norm(),
+              1e-5 * (1 + Lu.norm()));
   }
 }
 
@@ -168,9 +222,18 @@ void expectDiscreteDerivativesMatch(const ActionModel<double>& model, const Vect
   auto fd = model.createData();
   model.calc(*d, x, u);
   model.calcDiff(*d, x, u);
-  auto next_x = [&](const VectorXd& xx) { model.calc(*fd, xx, u); return model.difference(d->xnext, fd->xnext); };
-  auto next_u = [&](const VectorXd& uu) { model.calc(*fd, x, uu); return model.difference(d->xnext, fd->xnext); };
-  auto cost_x = [&](const VectorXd& xx) { model.calc(*fd, xx, u); return VectorXd::Constant(1, fd->cost); };
+  auto next_x = [&](const VectorXd& xx) {
+    model.calc(*fd, xx, u);
+    return model.difference(d->xnext, fd->xnext);
+  };
+  auto next_u = [&](const VectorXd& uu) {
+    model.calc(*fd, x, uu);
+    return model.difference(d->xnext, fd->xnext);
+  };
+  auto cost_x = [&](const VectorXd& xx) {
+    model.calc(*fd, xx, u);
+    return VectorXd::Constant(1, fd->cost);
+  };
   auto integrate = [&](const VectorXd& xx, const VectorXd& dx) { return model.integrate(xx, dx); };
   const MatrixXd Fx_fd = test::tangentDifference(next_x, integrate, x, model.ndx());
   const MatrixXd Fu_fd = test::tangentDifference(next_u, test::plus, u, model.nu());

@@ -29,10 +29,10 @@ struct Lqr {
   std::unique_ptr<ShootingProblem<double>> problem(const VectorXd& x0) const {
     std::vector<std::unique_ptr<ActionModel<double>>> running;
     for (int t = 0; t < T; ++t)
-      running.push_back(std::make_unique<ActionModelLQR<double>>(A, B, VectorXd::Zero(n), Q, R, MatrixXd::Zero(n, m),
-                                                                 VectorXd::Zero(n), VectorXd::Zero(m)));
-    auto terminal = std::make_unique<ActionModelLQR<double>>(A, B, VectorXd::Zero(n), QT, R, MatrixXd::Zero(n, m),
-                                                             VectorXd::Zero(n), VectorXd::Zero(m));
+      running.push_back(std::make_unique<ActionModelLQR<double>>(
+          A, B, VectorXd::Zero(n), Q, R, MatrixXd::Zero(n, m), VectorXd::Zero(n), VectorXd::Zero(m)));
+    auto terminal = std::make_unique<ActionModelLQR<double>>(
+        A, B, VectorXd::Zero(n), QT, R, MatrixXd::Zero(n, m), VectorXd::Zero(n), VectorXd::Zero(m));
     return std::make_unique<ShootingProblem<double>>(x0, std::move(running), std::move(terminal));
   }
 };
@@ -109,7 +109,8 @@ TEST_F(PandaServo, ColdStartConvergesTowardTheCameraTargetWithinTorqueLimits) {
   solver.callback = [&](const IterationInfo<double>& info) { costs.push_back(info.cost); };
   robot::Datad data(servo.model());
   const VectorXd g = robot::computeGeneralizedGravity(servo.model(), data, x_rest.head(7));
-  const SolverStatus status = solver.solve(std::vector<VectorXd>(31, x_rest), std::vector<VectorXd>(30, g), 200);
+  const SolverStatus status =
+      solver.solve(std::vector<VectorXd>(31, x_rest), std::vector<VectorXd>(30, g), 200);
   EXPECT_EQ(status, SolverStatus::converged) << toString(status) << " after " << solver.iterations();
   EXPECT_LT(solver.iterations(), 100);
   for (std::size_t i = 1; i < costs.size(); ++i) EXPECT_LE(costs[i], costs[i - 1] + 1e-9);
@@ -135,7 +136,8 @@ TEST_F(PandaServo, FeedbackGainPredictsTheChangeOfTheOptimalTorque) {
   const VectorXd change = solver.us()[0] - tau0;
   const VectorXd predicted = -K0 * delta;
   // Gauss-Newton gains: first-order exact up to the neglected second-order dynamics terms.
-  EXPECT_LT((change - predicted).norm(), 0.1 * predicted.norm()) << change.transpose() << "\n" << predicted.transpose();
+  EXPECT_LT((change - predicted).norm(), 0.1 * predicted.norm()) << change.transpose() << "\n"
+                                                                 << predicted.transpose();
 }
 
 TEST_F(PandaServo, MpcClosesTheLoopOnTheSimulatedArm) {
@@ -154,7 +156,8 @@ TEST_F(PandaServo, MpcClosesTheLoopOnTheSimulatedArm) {
     }
     const FeedbackStatus status = feedback.evaluate(mpc.command(), x, now, tau);
     ASSERT_TRUE(status == FeedbackStatus::ok || status == FeedbackStatus::saturated);
-    const VectorXd a = robot::aba(plant, plant_data, x.head(7), x.tail(7), VectorXd(tau - plant.damping.cwiseProduct(x.tail(7))));
+    const VectorXd a = robot::aba(plant, plant_data, x.head(7), x.tail(7),
+                                  VectorXd(tau - plant.damping.cwiseProduct(x.tail(7))));
     x.tail(7) += 1e-3 * a;
     x.head(7) += 1e-3 * x.tail(7);
   }
@@ -170,8 +173,8 @@ TEST_F(PandaServo, MpcClosesTheLoopOnTheSimulatedArm) {
 }
 
 /// The FDDP direction rolled out through the linearised dynamics with gaps.
-void linearRollout(const SolverFDDP<double>& solver, ShootingProblem<double>& problem, std::vector<VectorXd>& dxs,
-                   std::vector<VectorXd>& dus) {
+void linearRollout(const SolverFDDP<double>& solver, ShootingProblem<double>& problem,
+                   std::vector<VectorXd>& dxs, std::vector<VectorXd>& dus) {
   dxs = {solver.gaps()[0]};
   dus.clear();
   for (int t = 0; t < problem.T(); ++t) {
@@ -225,8 +228,10 @@ TEST(SparseKkt, MatchesTheFddpDirectionOnLqrFromAnInfeasibleGuess) {
   const KktStep kkt = solveKkt(*problem, xs);
   ASSERT_TRUE(kkt.ok);
   for (int t = 0; t < lqr.T; ++t) {
-    EXPECT_LT((kkt.dus[std::size_t(t)] - dus[std::size_t(t)]).norm(), 1e-9 * (1 + dus[std::size_t(t)].norm()));
-    EXPECT_LT((kkt.dxs[std::size_t(t)] - dxs[std::size_t(t)]).norm(), 1e-9 * (1 + dxs[std::size_t(t)].norm()));
+    EXPECT_LT((kkt.dus[std::size_t(t)] - dus[std::size_t(t)]).norm(),
+              1e-9 * (1 + dus[std::size_t(t)].norm()));
+    EXPECT_LT((kkt.dxs[std::size_t(t)] - dxs[std::size_t(t)]).norm(),
+              1e-9 * (1 + dxs[std::size_t(t)].norm()));
   }
 }
 
@@ -249,8 +254,36 @@ TEST_F(PandaServo, SparseKktStepEqualsTheFddpSearchDirection) {
   const KktStep kkt = solveKkt(servo.problem(), xs);
   ASSERT_TRUE(kkt.ok);
   for (int t = 0; t < config.knots; ++t) {
-    EXPECT_LT((kkt.dus[std::size_t(t)] - dus[std::size_t(t)]).norm(), 1e-7 * (1 + dus[std::size_t(t)].norm())) << t;
-    EXPECT_LT((kkt.dxs[std::size_t(t + 1)] - dxs[std::size_t(t + 1)]).norm(), 1e-7 * (1 + dxs[std::size_t(t + 1)].norm()));
+    EXPECT_LT((kkt.dus[std::size_t(t)] - dus[std::size_t(t)]).norm(), 1e-7 * (1 + dus[std::size_t(t)].norm()))
+        << t;
+    EXPECT_LT((kkt.dxs[std::size_t(t + 1)] - dxs[std::size_t(t + 1)]).norm(),
+              1e-7 * (1 + dxs[std::size_t(t + 1)].norm()));
+  }
+}
+
+TEST_F(PandaServo, StructuredBackwardPassEqualsTheDenseOne) {
+  config.knots = 10;
+  ServoProblem servo(model, config, x_rest);
+  servo.setCameraTarget(target(servo));
+  robot::Datad data(servo.model());
+  const VectorXd g = robot::computeGeneralizedGravity(servo.model(), data, x_rest.head(7));
+  std::vector<VectorXd> xs, us;
+  for (int t = 0; t <= config.knots; ++t) xs.push_back(x_rest + 0.01 * test::randomVector(14));
+  for (int t = 0; t < config.knots; ++t) us.push_back(g + 0.5 * test::randomVector(7));
+  FddpConfig dense_config;
+  dense_config.exploit_structure = false;
+  SolverFDDP<double> structured(servo.problem()), dense(servo.problem(), dense_config);
+  ASSERT_TRUE(structured.computeDirection(xs, us));
+  ASSERT_GT(servo.problem().runningData(0).euler_dt, 0.0);  // the structure is really there
+  ASSERT_TRUE(dense.computeDirection(xs, us));
+  for (int t = 0; t <= config.knots; ++t) {
+    const auto i = std::size_t(t);
+    const MatrixXd& V = dense.Vxx()[i];
+    EXPECT_LT((structured.Vxx()[i] - V).norm(), 1e-10 * V.norm()) << t;
+    EXPECT_LT((structured.Vx()[i] - dense.Vx()[i]).norm(), 1e-10 * (1 + dense.Vx()[i].norm())) << t;
+    if (t == config.knots) continue;
+    EXPECT_LT((structured.K()[i] - dense.K()[i]).norm(), 1e-10 * dense.K()[i].norm()) << t;
+    EXPECT_LT((structured.k()[i] - dense.k()[i]).norm(), 1e-10 * (1 + dense.k()[i].norm())) << t;
   }
 }
 
@@ -262,20 +295,24 @@ std::unique_ptr<ShootingProblem<double>> pendulumSwingUp(int T, double dt) {
       "<mass value=\"1\"/><inertia ixx=\"0.01\" ixy=\"0\" ixz=\"0\" iyy=\"0.01\" iyz=\"0\" izz=\"0.001\"/>"
       "</inertial></link><joint name=\"hinge\" type=\"continuous\"><parent link=\"base\"/>"
       "<child link=\"bob\"/><axis xyz=\"0 1 0\"/></joint></robot>";
-  auto model = std::make_shared<robot::Modeld>(robot::buildModel(robot::parseUrdfString(urdf, "pendulum.urdf")));
+  auto model =
+      std::make_shared<robot::Modeld>(robot::buildModel(robot::parseUrdfString(urdf, "pendulum.urdf")));
   const VectorXd upright = (VectorXd(2) << 3.14159265358979323846, 0.0).finished();
   auto knot = [&](bool terminal) {
     CostSum<double> costs(2, 1);
     if (terminal)
-      costs.add("upright", std::make_unique<StateCost<double>>(*model, 1, upright, VectorXd::Constant(2, 100.0)));
+      costs.add("upright",
+                std::make_unique<StateCost<double>>(*model, 1, upright, VectorXd::Constant(2, 100.0)));
     else
       costs.add("effort", std::make_unique<ControlGravityCost<double>>(*model, VectorXd::Constant(1, 1e-2)));
     return std::make_unique<DifferentialActionModelFreeFwdDynamics<double>>(model, std::move(costs));
   };
   std::vector<std::unique_ptr<ActionModel<double>>> running;
-  for (int t = 0; t < T; ++t) running.push_back(std::make_unique<IntegratedActionModelEuler<double>>(knot(false), dt));
-  return std::make_unique<ShootingProblem<double>>(VectorXd::Zero(2), std::move(running),
-                                                   std::make_unique<IntegratedActionModelEuler<double>>(knot(true), 0.0));
+  for (int t = 0; t < T; ++t)
+    running.push_back(std::make_unique<IntegratedActionModelEuler<double>>(knot(false), dt));
+  return std::make_unique<ShootingProblem<double>>(
+      VectorXd::Zero(2), std::move(running),
+      std::make_unique<IntegratedActionModelEuler<double>>(knot(true), 0.0));
 }
 
 TEST(Fddp, PendulumSwingUpConverges) {

@@ -23,11 +23,16 @@ struct ActionData {
   ActionData(int nx, int ndx, int nu);
   virtual ~ActionData() = default;
 
-  VectorX<S> xnext;    ///< f(x, u)
-  S cost = S(0);       ///< l(x, u)
-  MatrixX<S> Fx, Fu;   ///< d f / d x (ndx x ndx), d f / d u (ndx x nu)
-  VectorX<S> Lx, Lu;   ///< cost gradient
+  VectorX<S> xnext;          ///< f(x, u)
+  S cost = S(0);             ///< l(x, u)
+  MatrixX<S> Fx, Fu;         ///< d f / d x (ndx x ndx), d f / d u (ndx x nu)
+  VectorX<S> Lx, Lu;         ///< cost gradient
   MatrixX<S> Lxx, Lxu, Luu;  ///< cost Hessian (Gauss-Newton for least squares)
+  /// Optional structure of Fx and Fu for solvers to exploit, set by the Euler integrator of a
+  /// second-order system (nv = ndx / 2): Fx = [I, dt I; 0, I] + G Ax and Fu = G Au with
+  /// G = [dt^2 I; dt I]. euler_dt < 0: none. Fx and Fu are filled either way.
+  S euler_dt = S(-1);
+  MatrixX<S> Ax, Au;  ///< d acceleration / d x (nv x ndx) and / d u (nv x nu)
 };
 
 template <class S>

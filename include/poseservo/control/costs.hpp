@@ -24,35 +24,59 @@ struct CostData {
         Lxx(MatrixX<S>::Zero(ndx, ndx)),
         Lxu(MatrixX<S>::Zero(ndx, nu)),
         Luu(MatrixX<S>::Zero(nu, nu)),
+        Wr(VectorX<S>::Zero(nr)),
         WRx(MatrixX<S>::Zero(nr, ndx)),
-        WRu(MatrixX<S>::Zero(nr, nu)) {}
+        WRu(MatrixX<S>::Zero(nr, nu)),
+        frame_jacobian(6, ndx / 2) {
+    frame_jacobian.setZero();
+  }
   VectorX<S> r;
   MatrixX<S> Rx, Ru;
   S cost = S(0);
+  /// Filled by CostModel::calcDiff; CostSum adds the terms straight into its own sums instead.
   VectorX<S> Lx, Lu;
   MatrixX<S> Lxx, Lxu, Luu;
-  MatrixX<S> WRx, WRu;  ///< weights times the residual Jacobians (workspace)
+  VectorX<S> Wr;                                       ///< weights times the residual (workspace)
+  MatrixX<S> WRx, WRu;                                 ///< weights times the residual Jacobians (workspace)
+  Eigen::Matrix<S, 6, Eigen::Dynamic> frame_jacobian;  ///< workspace of the frame costs
+};
+
+/// Which parts of a residual's Jacobian [Rq Rv | Ru] can be non-zero. The Gauss-Newton products
+/// skip the rest: for the servo OCP's costs they are mostly zero or identity blocks.
+struct ResidualStructure {
+  bool q = true, v = true, u = true;  ///< the residual depends on q, on v, on u
+  bool Rx_identity = false;           ///< Rx = I (nr == ndx)
+  bool Ru_identity = false;           ///< Ru = I (nr == nu)
 };
 
 template <class S>
 class CostModel {
  public:
   /// `weights` has one entry per residual (all >= 0).
-  CostModel(const robot::Model<S>& model, int nu, VectorX<S> weights);
+  CostModel(const robot::Model<S>& model, int nu, VectorX<S> weights, ResidualStructure structure = {});
   virtual ~CostModel() = default;
 
   CostData<S> createData() const { return CostData<S>(nr(), 2 * model_.nv, nu_); }
   void calc(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u) const;
-  void calcDiff(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u) const;
+  /// Residual Jacobians and data.Lx ... data.Luu (Gauss-Newton: Lxx = Rx^T W Rx, ...).
+  void calcDiff(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x,
+                const VectorX<S>& u) const;
+  /// Residual Jacobians, then adds `weight` times this cost's gradient and Gauss-Newton Hessian
+  /// to the given sums (data.Lx ... are left alone).
+  void calcDiffAdd(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u,
+                   S weight, VectorX<S>& Lx, VectorX<S>& Lu, MatrixX<S>& Lxx, MatrixX<S>& Lxu,
+                   MatrixX<S>& Luu) const;
 
   int nr() const { return int(weights_.size()); }
   const VectorX<S>& weights() const { return weights_; }
   void setWeights(const VectorX<S>& w);
+  const ResidualStructure& structure() const { return structure_; }
 
  protected:
   virtual void residual(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x,
                         const VectorX<S>& u) const = 0;
-  /// data.Rx and data.Ru (data.r is already set by residual()).
+  /// data.Rx and data.Ru (data.r is already set by residual()). Blocks that structure() says
+  /// are zero or identity must hold exactly that.
   virtual void residualDiff(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x,
                             const VectorX<S>& u) const = 0;
   const robot::Model<S>& model_;
@@ -60,13 +84,15 @@ class CostModel {
 
  private:
   VectorX<S> weights_;
+  ResidualStructure structure_;
 };
 
 /// r = log6(X_ref^-1 X_world_frame(q)): the pose error of a frame, in the frame (linear first).
 template <class S>
 class FramePlacementCost final : public CostModel<S> {
  public:
-  FramePlacementCost(const robot::Model<S>& model, int nu, int frame_id, const SE3<S>& X_ref, VectorX<S> weights);
+  FramePlacementCost(const robot::Model<S>& model, int nu, int frame_id, const SE3<S>& X_ref,
+                     VectorX<S> weights);
   void setReference(const SE3<S>& X_ref);
   const SE3<S>& reference() const { return X_ref_; }
   int frameId() const { return frame_id_; }

@@ -8,13 +8,19 @@
 namespace poseservo::control {
 
 template <class S>
-CostModel<S>::CostModel(const robot::Model<S>& model, int nu, VectorX<S> weights) : model_(model), nu_(nu) {
+CostModel<S>::CostModel(const robot::Model<S>& model, int nu, VectorX<S> weights, ResidualStructure structure)
+    : model_(model), nu_(nu), structure_(structure) {
   setWeights(weights);
+  require(!structure.Rx_identity || (nr() == 2 * model.nv && structure.q && structure.v),
+          "CostModel: an identity Rx needs ", 2 * model.nv, " residuals that depend on q and v");
+  require(!structure.Ru_identity || (nr() == nu && structure.u), "CostModel: an identity Ru needs ", nu,
+          " residuals that depend on u");
 }
 
 template <class S>
 void CostModel<S>::setWeights(const VectorX<S>& w) {
-  require(w.allFinite() && (w.array() >= S(0)).all(), "cost weights must be finite and >= 0, got ", w.transpose());
+  require(w.allFinite() && (w.array() >= S(0)).all(), "cost weights must be finite and >= 0, got ",
+          w.transpose());
   weights_ = w;
 }
 
@@ -25,25 +31,65 @@ void CostModel<S>::calc(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x,
 }
 
 template <class S>
-void CostModel<S>::calcDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u) const {
+void CostModel<S>::calcDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x,
+                            const VectorX<S>& u) const {
+  d.Lx.setZero();
+  d.Lu.setZero();
+  d.Lxx.setZero();
+  d.Lxu.setZero();
+  d.Luu.setZero();
+  calcDiffAdd(d, rd, x, u, S(1), d.Lx, d.Lu, d.Lxx, d.Lxu, d.Luu);
+}
+
+template <class S>
+void CostModel<S>::calcDiffAdd(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u,
+                               S weight, VectorX<S>& Lx, VectorX<S>& Lu, MatrixX<S>& Lxx, MatrixX<S>& Lxu,
+                               MatrixX<S>& Luu) const {
   residualDiff(d, rd, x, u);
-  d.WRx.noalias() = weights_.asDiagonal() * d.Rx;
-  d.WRu.noalias() = weights_.asDiagonal() * d.Ru;
-  d.Lx.noalias() = d.WRx.transpose() * d.r;
-  d.Lu.noalias() = d.WRu.transpose() * d.r;
-  d.Lxx.noalias() = d.Rx.transpose() * d.WRx;
-  d.Lxu.noalias() = d.Rx.transpose() * d.WRu;
-  d.Luu.noalias() = d.Ru.transpose() * d.WRu;
+  const ResidualStructure& s = structure_;
+  const int nv = model_.nv;
+  d.Wr = weight * weights_.cwiseProduct(d.r);
+  // The columns of Rx that can be non-zero: q and v are adjacent, so they form one range.
+  const int x0 = s.q ? 0 : nv;
+  const int nxa = (s.q ? nv : 0) + (s.v ? nv : 0);
+  if (s.Rx_identity) {
+    Lx += d.Wr;
+    Lxx.diagonal() += weight * weights_;
+  } else if (nxa > 0) {
+    const auto Rx = d.Rx.middleCols(x0, nxa);
+    auto WRx = d.WRx.middleCols(x0, nxa);
+    WRx.noalias() = (weight * weights_).asDiagonal() * Rx;
+    Lx.segment(x0, nxa).noalias() += Rx.transpose() * d.Wr;
+    Lxx.block(x0, x0, nxa, nxa).noalias() += Rx.transpose() * WRx;
+  }
+  if (!s.u) return;
+  if (s.Ru_identity) {
+    Lu += d.Wr;
+    Luu.diagonal() += weight * weights_;
+    if (s.Rx_identity)
+      Lxu.diagonal() += weight * weights_;
+    else if (nxa > 0)
+      Lxu.middleRows(x0, nxa) += d.WRx.middleCols(x0, nxa).transpose();
+    return;
+  }
+  d.WRu.noalias() = (weight * weights_).asDiagonal() * d.Ru;
+  Lu.noalias() += d.Ru.transpose() * d.Wr;
+  Luu.noalias() += d.Ru.transpose() * d.WRu;
+  if (s.Rx_identity)
+    Lxu += d.WRu;
+  else if (nxa > 0)
+    Lxu.middleRows(x0, nxa).noalias() += d.Rx.middleCols(x0, nxa).transpose() * d.WRu;
 }
 
 // ---- frame placement ----
 
 template <class S>
-FramePlacementCost<S>::FramePlacementCost(const robot::Model<S>& model, int nu, int frame_id, const SE3<S>& X_ref,
-                                          VectorX<S> weights)
-    : CostModel<S>(model, nu, std::move(weights)), frame_id_(frame_id) {
+FramePlacementCost<S>::FramePlacementCost(const robot::Model<S>& model, int nu, int frame_id,
+                                          const SE3<S>& X_ref, VectorX<S> weights)
+    : CostModel<S>(model, nu, std::move(weights), {.q = true, .v = false, .u = false}), frame_id_(frame_id) {
   require(this->nr() == 6, "FramePlacementCost: needs 6 weights, got ", this->nr());
-  require(frame_id >= 0 && std::size_t(frame_id) < model.frames.size(), "FramePlacementCost: no frame ", frame_id);
+  require(frame_id >= 0 && std::size_t(frame_id) < model.frames.size(), "FramePlacementCost: no frame ",
+          frame_id);
   setReference(X_ref);
 }
 
@@ -54,7 +100,8 @@ void FramePlacementCost<S>::setReference(const SE3<S>& X_ref) {
 }
 
 template <class S>
-void FramePlacementCost<S>::residual(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>&, const VectorX<S>&) const {
+void FramePlacementCost<S>::residual(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>&,
+                                     const VectorX<S>&) const {
   const SE3<S>& oMf = robot::updateFramePlacement(this->model_, rd, frame_id_);
   d.r = (X_ref_.inverse() * oMf).log();
 }
@@ -64,9 +111,9 @@ void FramePlacementCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, con
                                          const VectorX<S>&) const {
   // X(q + dq) = X(q) exp(J_local dq), so r(q + dq) = log(exp(r) exp(J dq)) = r + Jr^-1(r) J dq.
   const int nv = this->model_.nv;
-  Eigen::Matrix<S, 6, Eigen::Dynamic> J(6, nv);
-  robot::frameJacobian(this->model_, rd, frame_id_, robot::ReferenceFrame::local, J);
-  d.Rx.leftCols(nv).noalias() = SE3<S>::rightJacobianInverse(typename SE3<S>::Vector6(d.r)) * J;
+  robot::frameJacobian(this->model_, rd, frame_id_, robot::ReferenceFrame::local, d.frame_jacobian);
+  d.Rx.leftCols(nv).noalias() =
+      SE3<S>::rightJacobianInverse(typename SE3<S>::Vector6(d.r)) * d.frame_jacobian;
   d.Rx.rightCols(nv).setZero();
   d.Ru.setZero();
 }
@@ -76,9 +123,10 @@ void FramePlacementCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, con
 template <class S>
 FrameVelocityCost<S>::FrameVelocityCost(const robot::Model<S>& model, int nu, int frame_id,
                                         const robot::Vector6<S>& v_ref, VectorX<S> weights)
-    : CostModel<S>(model, nu, std::move(weights)), frame_id_(frame_id) {
+    : CostModel<S>(model, nu, std::move(weights), {.q = true, .v = true, .u = false}), frame_id_(frame_id) {
   require(this->nr() == 6, "FrameVelocityCost: needs 6 weights, got ", this->nr());
-  require(frame_id >= 0 && std::size_t(frame_id) < model.frames.size(), "FrameVelocityCost: no frame ", frame_id);
+  require(frame_id >= 0 && std::size_t(frame_id) < model.frames.size(), "FrameVelocityCost: no frame ",
+          frame_id);
   setReference(v_ref);
 }
 
@@ -89,7 +137,8 @@ void FrameVelocityCost<S>::setReference(const robot::Vector6<S>& v_ref) {
 }
 
 template <class S>
-void FrameVelocityCost<S>::residual(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>&) const {
+void FrameVelocityCost<S>::residual(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x,
+                                    const VectorX<S>&) const {
   const robot::Model<S>& m = this->model_;
   robot::forwardKinematics(m, rd, x.head(m.nq), x.tail(m.nv));  // velocities are this cost's own business
   d.r = robot::frameVelocity(m, rd, frame_id_, robot::ReferenceFrame::local) - v_ref_;
@@ -105,7 +154,7 @@ void FrameVelocityCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, cons
   const int nv = m.nv;
   robot::forwardKinematics(m, rd, x.head(m.nq), x.tail(nv));
   robot::computeJointJacobians(m, rd, x.head(m.nq));
-  Eigen::Matrix<S, 6, Eigen::Dynamic> J(6, nv);
+  auto& J = d.frame_jacobian;
   robot::frameJacobian(m, rd, frame_id_, robot::ReferenceFrame::local, J);
   const SE3<S> fMo = rd.oMf[std::size_t(frame_id_)].inverse();
   d.Rx.setZero();
@@ -114,7 +163,8 @@ void FrameVelocityCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, cons
     if (parent == 0) continue;  // the base does not move
     const robot::Vector6<S> v_parent_world =
         robot::actMotion(rd.oMi[std::size_t(parent)], rd.v[std::size_t(parent)]);
-    d.Rx.col(j - 1) = robot::crossMotion(robot::actMotion(fMo, v_parent_world), robot::Vector6<S>(J.col(j - 1)));
+    d.Rx.col(j - 1) =
+        robot::crossMotion(robot::actMotion(fMo, v_parent_world), robot::Vector6<S>(J.col(j - 1)));
   }
   d.Rx.rightCols(nv) = J;
   d.Ru.setZero();
@@ -124,7 +174,7 @@ void FrameVelocityCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, cons
 
 template <class S>
 StateCost<S>::StateCost(const robot::Model<S>& model, int nu, VectorX<S> x_ref, VectorX<S> weights)
-    : CostModel<S>(model, nu, std::move(weights)) {
+    : CostModel<S>(model, nu, std::move(weights), {.q = true, .v = true, .u = false, .Rx_identity = true}) {
   require(this->nr() == 2 * model.nv, "StateCost: needs ", 2 * model.nv, " weights, got ", this->nr());
   setReference(x_ref);
 }
@@ -153,23 +203,23 @@ void StateCost<S>::residualDiff(CostData<S>& d, robot::Data<S>&, const VectorX<S
 
 template <class S>
 ControlGravityCost<S>::ControlGravityCost(const robot::Model<S>& model, VectorX<S> weights)
-    : CostModel<S>(model, model.nv, std::move(weights)) {
+    : CostModel<S>(model, model.nv, std::move(weights),
+                   {.q = true, .v = false, .u = true, .Ru_identity = true}) {
   require(this->nr() == model.nv, "ControlGravityCost: needs ", model.nv, " weights, got ", this->nr());
 }
 
 template <class S>
-void ControlGravityCost<S>::residual(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x,
+void ControlGravityCost<S>::residual(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>&,
                                      const VectorX<S>& u) const {
-  d.r = u - robot::computeGeneralizedGravity(this->model_, rd, x.head(this->model_.nq));
+  d.r = u - robot::computeGeneralizedGravity(this->model_, rd);  // at the placements of x's q
 }
 
 template <class S>
-void ControlGravityCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x,
+void ControlGravityCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>&,
                                          const VectorX<S>&) const {
   const int nv = this->model_.nv;
-  const VectorX<S> zero = VectorX<S>::Zero(nv);
-  robot::computeRNEADerivatives(this->model_, rd, x.head(this->model_.nq), zero, zero);
-  d.Rx.leftCols(nv) = -rd.dtau_dq;
+  robot::computeGeneralizedGravityDerivatives(this->model_, rd);
+  d.Rx.leftCols(nv) = -rd.dg_dq;
   d.Rx.rightCols(nv).setZero();
   d.Ru.setIdentity();
 }
@@ -235,14 +285,7 @@ void CostSum<S>::calcDiff(Data& d, robot::Data<S>& rd, const VectorX<S>& x, cons
   d.Luu.setZero();
   for (std::size_t i = 0; i < terms_.size(); ++i) {
     if (!terms_[i].active) continue;
-    CostData<S>& t = d.terms[i];
-    terms_[i].cost->calcDiff(t, rd, x, u);
-    const S w = terms_[i].weight;
-    d.Lx += w * t.Lx;
-    d.Lu += w * t.Lu;
-    d.Lxx += w * t.Lxx;
-    d.Lxu += w * t.Lxu;
-    d.Luu += w * t.Luu;
+    terms_[i].cost->calcDiffAdd(d.terms[i], rd, x, u, terms_[i].weight, d.Lx, d.Lu, d.Lxx, d.Lxu, d.Luu);
   }
 }
 

@@ -21,15 +21,18 @@ namespace poseservo::control {
 
 struct FddpConfig {
   int max_iterations = 100;
-  double stop_tolerance = 1e-9;     ///< on sum_t |Qu_t|^2
-  double gap_tolerance = 1e-9;      ///< feasibility threshold on the gaps
+  double stop_tolerance = 1e-9;  ///< on sum_t |Qu_t|^2
+  double gap_tolerance = 1e-9;   ///< feasibility threshold on the gaps
   double regularization_init = 1e-9;
   double regularization_min = 1e-9;
   double regularization_max = 1e9;
   double regularization_factor = 10.0;
-  double accept_step = 0.1;          ///< accept when actual >= accept_step * expected decrease
+  double accept_step = 0.1;           ///< accept when actual >= accept_step * expected decrease
   double accept_negative_step = 2.0;  ///< ... or, closing gaps, when the increase is bounded
-  int line_search_steps = 10;        ///< step lengths 1, 1/2, ..., 2^-(n-1)
+  int line_search_steps = 10;         ///< step lengths 1, 1/2, ..., 2^-(n-1)
+  /// Use the Euler structure of the knots' Jacobians (ActionData::euler_dt) in the backward
+  /// pass: the same Q function with ~2.6x fewer multiplications than the dense products.
+  bool exploit_structure = true;
   /// Box constraints on every control (e.g. the effort limits); empty = unconstrained. With
   /// them the solver is box-FDDP: each backward step solves a box QP by projected Newton
   /// (Tassa et al. 2014), the gains of clamped controls are zero and the rollout clamps.
@@ -41,10 +44,10 @@ struct FddpConfig {
 void readConfig(ConfigMap& map, FddpConfig& config);
 
 enum class SolverStatus {
-  converged,            ///< stopping criterion met on a feasible trajectory
-  max_iterations,       ///< the iteration budget ran out (the iterate is still the best one)
-  regularization_limit, ///< no descent direction even with maximal damping
-  invalid_input,        ///< NaN/inf in x0, the warm start or a model evaluation
+  converged,             ///< stopping criterion met on a feasible trajectory
+  max_iterations,        ///< the iteration budget ran out (the iterate is still the best one)
+  regularization_limit,  ///< no descent direction even with maximal damping
+  invalid_input,         ///< NaN/inf in x0, the warm start or a model evaluation
 };
 std::string toString(SolverStatus status);
 
@@ -95,6 +98,8 @@ class SolverFDDP {
 
  private:
   bool backwardPass();
+  /// Qxx_, Qxu_, Quu_ = L.. + the Fx, Fu products with Vxx_next, dense or structured.
+  void quadraticQ(const ActionData<S>& d, const MatrixX<S>& Vxx_next);
   bool boxed() const { return lower_.size() > 0; }
   /// Box QP at knot i: min 1/2 d^T Quu d + Qu^T d, lower <= us_i + d <= upper; sets k_i, K_i.
   bool solveBoxQp(std::size_t i);
@@ -111,10 +116,12 @@ class SolverFDDP {
   std::vector<VectorX<S>> k_, Vx_, Qu_, Quuk_;
   std::vector<MatrixX<S>> K_, Vxx_;
   MatrixX<S> FxTV_, FuTV_, Qxx_, Qxu_, Quu_;
+  MatrixX<S> VG_, P_, W_, ATW_, C_, CA_, WB_;  ///< workspaces of the structured Q function
   VectorX<S> lower_, upper_;
   std::vector<std::vector<int>> free_;  // per knot: controls not clamped by the box
   VectorX<S> Qx_;
-  Eigen::LLT<MatrixX<S>> llt_;
+  MatrixX<S> Quu_factor_;  ///< Cholesky factor of Quu (core/small_spd.hpp layout)
+  MatrixX<S> KT_;          ///< K^T workspace
   S cost_ = S(0), cost_try_ = S(0), stop_ = S(0), reg_ = S(0), dg_ = S(0), dq_ = S(0);
   int iterations_ = 0;
   bool is_feasible_ = false;

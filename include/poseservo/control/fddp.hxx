@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/small_spd.hpp"
 
 namespace poseservo::control {
 
@@ -29,6 +30,16 @@ SolverFDDP<S>::SolverFDDP(ShootingProblem<S>& problem, FddpConfig cfg) : config(
   Qxx_ = MatrixX<S>::Zero(ndx, ndx);
   Qxu_ = MatrixX<S>::Zero(ndx, nu);
   Quu_ = MatrixX<S>::Zero(nu, nu);
+  Quu_factor_ = MatrixX<S>::Zero(nu, nu);
+  KT_ = MatrixX<S>::Zero(ndx, nu);
+  const int n = ndx / 2;
+  VG_ = MatrixX<S>::Zero(ndx, n);
+  P_ = VG_;
+  C_ = VG_;
+  ATW_ = VG_;
+  W_ = MatrixX<S>::Zero(n, n);
+  CA_ = MatrixX<S>::Zero(ndx, ndx);
+  WB_ = MatrixX<S>::Zero(n, nu);
   Qx_ = VectorX<S>::Zero(ndx);
   require(config.control_lower.size() == config.control_upper.size() &&
               (config.control_lower.empty() || int(config.control_lower.size()) == nu),
@@ -44,10 +55,14 @@ SolverFDDP<S>::SolverFDDP(ShootingProblem<S>& problem, FddpConfig cfg) : config(
 
 inline std::string toString(SolverStatus status) {
   switch (status) {
-    case SolverStatus::converged: return "converged";
-    case SolverStatus::max_iterations: return "max_iterations";
-    case SolverStatus::regularization_limit: return "regularization_limit";
-    case SolverStatus::invalid_input: return "invalid_input";
+    case SolverStatus::converged:
+      return "converged";
+    case SolverStatus::max_iterations:
+      return "max_iterations";
+    case SolverStatus::regularization_limit:
+      return "regularization_limit";
+    case SolverStatus::invalid_input:
+      return "invalid_input";
   }
   return "?";
 }
@@ -72,7 +87,8 @@ template <class S>
 void SolverFDDP<S>::computeGaps() {
   fs_[0] = problem_.terminal().difference(xs_[0], problem_.x0());
   for (int t = 0; t < problem_.T(); ++t)
-    fs_[std::size_t(t + 1)] = problem_.running(t).difference(xs_[std::size_t(t + 1)], problem_.runningData(t).xnext);
+    fs_[std::size_t(t + 1)] =
+        problem_.running(t).difference(xs_[std::size_t(t + 1)], problem_.runningData(t).xnext);
 }
 
 template <class S>
@@ -102,22 +118,15 @@ bool SolverFDDP<S>::backwardPass() {
     const MatrixX<S>& Vxx_next = Vxx_[i + 1];
     const VectorX<S>& Vx_next = Vx_[i + 1];
     // Preallocated workspaces: the backward pass allocates nothing.
-    FxTV_.noalias() = d.Fx.transpose() * Vxx_next;
-    FuTV_.noalias() = d.Fu.transpose() * Vxx_next;
-    Qxx_ = d.Lxx;
-    Qxx_.noalias() += FxTV_ * d.Fx;
+    quadraticQ(d, Vxx_next);
     Qx_ = d.Lx;
     Qx_.noalias() += d.Fx.transpose() * Vx_next;
-    Qxu_ = d.Lxu;
-    Qxu_.noalias() += FxTV_ * d.Fu;
-    Quu_ = d.Luu;
-    Quu_.noalias() += FuTV_ * d.Fu;
     Qu_[i] = d.Lu;
     Qu_[i].noalias() += d.Fu.transpose() * Vx_next;
     Quu_.diagonal().array() += reg_;
-    llt_.compute(Quu_);
-    if (llt_.info() != Eigen::Success) return false;
-    k_[i] = llt_.solve(Qu_[i]);
+    if (!spd::factor(Quu_, Quu_factor_)) return false;
+    k_[i] = Qu_[i];
+    spd::solveInPlace(Quu_factor_, k_[i]);
     if (boxed()) {
       if (!solveBoxQp(i)) return false;
       // With clamped controls the value function is the Q function at du = -k - K dx.
@@ -131,11 +140,14 @@ bool SolverFDDP<S>::backwardPass() {
       Qxx_.noalias() += K_[i].transpose() * Quu_ * K_[i];
       for (int j : free_[i]) stop_ += Qu_[i](j) * Qu_[i](j);
     } else {
-      K_[i] = Qxu_.transpose();
-      llt_.solveInPlace(K_[i]);
+      // K^T = Qxu Quu^-1, solved by contiguous columns (a symmetric rank update instead of the
+      // product below measured no faster at this size).
+      KT_ = Qxu_;
+      spd::solveRightInPlace(Quu_factor_, KT_);
+      K_[i] = KT_.transpose();
       Quuk_[i].noalias() = Quu_ * k_[i];
       Vx_[i] = Qx_;
-      Vx_[i].noalias() -= K_[i].transpose() * Qu_[i];
+      Vx_[i].noalias() -= KT_ * Qu_[i];
       Qxx_.noalias() -= Qxu_ * K_[i];
       stop_ += Qu_[i].squaredNorm();
     }
@@ -145,6 +157,49 @@ bool SolverFDDP<S>::backwardPass() {
     if (!Vx_[i].allFinite() || !Vxx_[i].allFinite()) return false;
   }
   return true;
+}
+
+template <class S>
+void SolverFDDP<S>::quadraticQ(const ActionData<S>& d, const MatrixX<S>& V) {
+  Qxx_ = d.Lxx;
+  Qxu_ = d.Lxu;
+  Quu_ = d.Luu;
+  const int ndx = int(d.Fx.rows()), n = ndx / 2;
+  if (!config.exploit_structure || d.euler_dt <= S(0) || d.Ax.rows() != n || 2 * n != ndx) {
+    FxTV_.noalias() = d.Fx.transpose() * V;
+    FuTV_.noalias() = d.Fu.transpose() * V;
+    Qxx_.noalias() += FxTV_ * d.Fx;
+    Qxu_.noalias() += FxTV_ * d.Fu;
+    Quu_.noalias() += FuTV_ * d.Fu;
+    return;
+  }
+  // Fx = E + G A, Fu = G B with E = [I, dt I; 0, I], G = [dt^2 I; dt I], A = Ax, B = Au, so
+  //   Fx^T V Fx = E^T V E + C A + (C A)^T  with P = E^T V G, W = G^T V G, C = P + A^T W / 2,
+  //   Fx^T V Fu = (P + A^T W) B,  Fu^T V Fu = B^T W B.
+  // E and G are identity blocks: their products are sums of blocks of V; what is left are
+  // products with the n-row A and B (3.4 k instead of 8.9 k multiply-adds for the Panda).
+  const S dt = d.euler_dt, dt2 = dt * dt;
+  const MatrixX<S>& A = d.Ax;
+  const MatrixX<S>& B = d.Au;
+  VG_.noalias() = dt2 * V.leftCols(n) + dt * V.rightCols(n);  // V G (ndx x n)
+  P_.topRows(n) = VG_.topRows(n);                             // E^T V G
+  P_.bottomRows(n).noalias() = dt * VG_.topRows(n) + VG_.bottomRows(n);
+  W_.noalias() = dt2 * VG_.topRows(n) + dt * VG_.bottomRows(n);  // G^T V G
+  // E^T V E, block by block (V symmetric): [V11, V11 dt + V12; ., dt^2 V11 + dt (V12 + V21) + V22].
+  Qxx_.topLeftCorner(n, n) += V.topLeftCorner(n, n);
+  Qxx_.topRightCorner(n, n).noalias() += dt * V.topLeftCorner(n, n) + V.topRightCorner(n, n);
+  Qxx_.bottomLeftCorner(n, n).noalias() += dt * V.topLeftCorner(n, n) + V.bottomLeftCorner(n, n);
+  Qxx_.bottomRightCorner(n, n).noalias() += dt2 * V.topLeftCorner(n, n) +
+                                            dt * (V.topRightCorner(n, n) + V.bottomLeftCorner(n, n)) +
+                                            V.bottomRightCorner(n, n);
+  ATW_.noalias() = A.transpose() * W_;
+  C_ = P_ + S(0.5) * ATW_;
+  CA_.noalias() = C_ * A;
+  Qxx_ += CA_ + CA_.transpose();
+  C_ = P_ + ATW_;
+  Qxu_.noalias() += C_ * B;
+  WB_.noalias() = W_ * B;
+  Quu_.noalias() += B.transpose() * WB_;
 }
 
 template <class S>
@@ -249,7 +304,8 @@ S SolverFDDP<S>::forwardPass(S alpha) {
   for (int t = 0; t < T; ++t) {
     const auto i = std::size_t(t);
     ActionModel<S>& m = problem_.running(t);
-    xs_try_[i] = (is_feasible_ || alpha == S(1)) ? xnext : m.integrate(xnext, VectorX<S>(fs_[i] * (alpha - S(1))));
+    xs_try_[i] =
+        (is_feasible_ || alpha == S(1)) ? xnext : m.integrate(xnext, VectorX<S>(fs_[i] * (alpha - S(1))));
     const VectorX<S> dx = m.difference(xs_[i], xs_try_[i]);
     us_try_[i] = us_[i] - alpha * k_[i] - K_[i] * dx;
     clampControl(us_try_[i]);
@@ -260,15 +316,16 @@ S SolverFDDP<S>::forwardPass(S alpha) {
     if (!std::isfinite(double(cost)) || !xnext.allFinite()) return S(INFINITY);
   }
   ActionModel<S>& mT = problem_.terminal();
-  xs_try_.back() = (is_feasible_ || alpha == S(1)) ? xnext : mT.integrate(xnext, VectorX<S>(fs_.back() * (alpha - S(1))));
+  xs_try_.back() =
+      (is_feasible_ || alpha == S(1)) ? xnext : mT.integrate(xnext, VectorX<S>(fs_.back() * (alpha - S(1))));
   mT.calc(problem_.terminalData(), xs_try_.back(), VectorX<S>::Zero(mT.nu()));
   cost += problem_.terminalData().cost;
   return std::isfinite(double(cost)) ? cost : S(INFINITY);
 }
 
 template <class S>
-SolverStatus SolverFDDP<S>::solve(const std::vector<VectorX<S>>& init_xs, const std::vector<VectorX<S>>& init_us,
-                                  int max_iterations, bool feasible) {
+SolverStatus SolverFDDP<S>::solve(const std::vector<VectorX<S>>& init_xs,
+                                  const std::vector<VectorX<S>>& init_us, int max_iterations, bool feasible) {
   const int T = problem_.T();
   const int nu = problem_.terminal().nu();
   // Warm start (checked: a bad one is a status, not an exception).
@@ -310,9 +367,9 @@ SolverStatus SolverFDDP<S>::solve(const std::vector<VectorX<S>>& init_xs, const 
       if (!std::isfinite(double(cost_try_))) continue;
       const S dV = cost_ - cost_try_;
       const S dV_expected = expectedImprovement(alpha);
-      const bool accept = dV_expected >= S(0)
-                              ? (std::abs(dg_) < S(config.stop_tolerance) || dV > S(config.accept_step) * dV_expected)
-                              : dV > S(config.accept_negative_step) * dV_expected;
+      const bool accept = dV_expected >= S(0) ? (std::abs(dg_) < S(config.stop_tolerance) ||
+                                                 dV > S(config.accept_step) * dV_expected)
+                                              : dV > S(config.accept_negative_step) * dV_expected;
       if (accept) {
         accepted = true;
         xs_.swap(xs_try_);

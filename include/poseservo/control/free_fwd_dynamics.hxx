@@ -41,7 +41,7 @@ void DifferentialActionModelFreeFwdDynamics<S>::calc(DifferentialActionData<S>& 
   const auto v = x.tail(m.nv);
   d.tau = u - m.damping.cwiseProduct(v);
   d.a = robot::aba(m, d.robot, q, v, d.tau);
-  robot::forwardKinematics(m, d.robot, q);
+  robot::updateGlobalPlacements(m, d.robot);  // ABA left the local placements of q
   costs_.calc(d.costs, d.robot, x, u);
   d.cost = d.costs.cost;
 }
@@ -59,7 +59,7 @@ void DifferentialActionModelFreeFwdDynamics<S>::calcDiff(DifferentialActionData<
   d.Fx.rightCols(nv) = d.robot.ddq_dv;
   d.Fx.rightCols(nv).noalias() -= d.robot.Minv * m.damping.asDiagonal();
   d.Fu = d.robot.Minv;
-  robot::computeJointJacobians(m, d.robot, q);
+  robot::computeJointJacobians(m, d.robot);  // the RNEA derivatives left the world placements of q
   costs_.calcDiff(d.costs, d.robot, x, u);
   d.Lx = d.costs.Lx;
   d.Lu = d.costs.Lu;
@@ -79,11 +79,13 @@ IntegratedActionModelEuler<S>::IntegratedActionModelEuler(
 
 template <class S>
 std::unique_ptr<ActionData<S>> IntegratedActionModelEuler<S>::createData() const {
-  return std::make_unique<IntegratedActionData<S>>(this->nx(), this->ndx(), this->nu(), differential_->createData());
+  return std::make_unique<IntegratedActionData<S>>(this->nx(), this->ndx(), this->nu(),
+                                                   differential_->createData());
 }
 
 template <class S>
-void IntegratedActionModelEuler<S>::calc(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const {
+void IntegratedActionModelEuler<S>::calc(ActionData<S>& data, const VectorX<S>& x,
+                                         const VectorX<S>& u) const {
   auto& d = static_cast<IntegratedActionData<S>&>(data);
   const robot::Model<S>& m = differential_->model();
   differential_->calc(*d.differential, x, u);
@@ -99,12 +101,14 @@ void IntegratedActionModelEuler<S>::calc(ActionData<S>& data, const VectorX<S>& 
 }
 
 template <class S>
-void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const {
+void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<S>& x,
+                                             const VectorX<S>& u) const {
   auto& d = static_cast<IntegratedActionData<S>&>(data);
   const int nv = differential_->model().nv;
   DifferentialActionData<S>& dd = *d.differential;
   differential_->calcDiff(dd, x, u);
   if (dt_ == S(0)) {
+    d.euler_dt = S(-1);
     d.Fx.setIdentity();
     d.Fu.setZero();
     d.Lx = dd.Lx;
@@ -123,6 +127,9 @@ void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<
   d.Fx.block(nv, nv, nv, nv).diagonal().array() += S(1);
   d.Fu.topRows(nv) = dt2 * dd.Fu;
   d.Fu.bottomRows(nv) = dt_ * dd.Fu;
+  d.euler_dt = dt_;
+  d.Ax = dd.Fx;
+  d.Au = dd.Fu;
   d.Lx = dt_ * dd.Lx;
   d.Lu = dt_ * dd.Lu;
   d.Lxx = dt_ * dd.Lxx;
@@ -154,7 +161,8 @@ IntegratedActionModelRK4<S>::IntegratedActionModelRK4(
     : ActionModel<S>(differential->nx(), differential->ndx(), differential->nu()),
       differential_(std::move(differential)),
       dt_(dt) {
-  require(dt > S(0), "IntegratedActionModelRK4: dt must be > 0 (use Euler with dt = 0 as terminal), got ", dt);
+  require(dt > S(0), "IntegratedActionModelRK4: dt must be > 0 (use Euler with dt = 0 as terminal), got ",
+          dt);
   require(differential_->model().nq == differential_->model().nv,
           "IntegratedActionModelRK4: needs Euclidean joints (nq == nv)");
 }
@@ -185,7 +193,8 @@ void IntegratedActionModelRK4<S>::calc(ActionData<S>& data, const VectorX<S>& x,
 }
 
 template <class S>
-void IntegratedActionModelRK4<S>::calcDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const {
+void IntegratedActionModelRK4<S>::calcDiff(ActionData<S>& data, const VectorX<S>& x,
+                                           const VectorX<S>& u) const {
   auto& d = static_cast<RK4ActionData<S>&>(data);
   const int nv = differential_->model().nv, ndx = 2 * nv, nu = this->nu();
   const S c[4] = {S(0), S(0.5) * dt_, S(0.5) * dt_, dt_};
