@@ -7,6 +7,7 @@ add_library(poseservo
   core/config.cpp
   core/data_path.cpp
   core/error.cpp
+  core/fork_join.cpp
   core/lie.cpp
   core/log.cpp
   control/instantiate.cpp

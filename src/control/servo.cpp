@@ -26,7 +26,8 @@ void readConfig(ConfigMap& map, ServoConfig& c) {
       .field("v_weight", c.v_weight)
       .field("control_weight", c.control_weight)
       .field("armature", c.armature)
-      .field("camera_frame", c.camera_frame);
+      .field("camera_frame", c.camera_frame)
+      .field("threads", c.threads);
 }
 
 namespace {
@@ -76,6 +77,7 @@ ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config
   auto terminal = std::make_unique<IntegratedActionModelEuler<double>>(
       knotModel(model_, config, camera_frame_, x_rest, true), 0.0);
   problem_ = std::make_unique<ShootingProblem<double>>(x_rest, std::move(running), std::move(terminal));
+  problem_->setThreads(config.threads);
   robot::Datad data(*model_);
   robot::forwardKinematics(*model_, data, x_rest.head(model_->nq));
   setCameraTarget(robot::updateFramePlacement(*model_, data, camera_frame_));

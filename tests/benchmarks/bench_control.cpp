@@ -31,9 +31,10 @@ SE3d shiftedCameraTarget(const ServoProblem& servo, const VectorXd& x) {
 }
 
 /// The servo OCP with `knots` knots, starting at rest, aimed at the shifted camera target.
-std::unique_ptr<ServoProblem> servoProblem(int knots) {
+std::unique_ptr<ServoProblem> servoProblem(int knots, int threads = 1) {
   ServoConfig config;
   config.knots = knots;
+  config.threads = threads;
   auto servo = std::make_unique<ServoProblem>(panda(), config, restState());
   servo->setCameraTarget(shiftedCameraTarget(*servo, restState()));
   return servo;
@@ -41,7 +42,7 @@ std::unique_ptr<ServoProblem> servoProblem(int knots) {
 
 // One MPC-style FDDP iteration from the converged solution, with a slightly moved x0 each time.
 void BM_Fddp_OneIteration(benchmark::State& state) {
-  const auto servo = servoProblem(int(state.range(0)));
+  const auto servo = servoProblem(int(state.range(0)), int(state.range(1)));
   const VectorXd x_rest = restState();
   SolverFDDP<double> solver(servo->problem());
   solver.solve({}, {}, 100);
@@ -56,7 +57,11 @@ void BM_Fddp_OneIteration(benchmark::State& state) {
     benchmark::DoNotOptimize(solver.us().front().data());
   }
 }
-BENCHMARK(BM_Fddp_OneIteration)->Arg(30)->Arg(60)->Unit(benchmark::kMicrosecond);
+// Arguments: knots, threads.
+BENCHMARK(BM_Fddp_OneIteration)->Args({30, 1})->Args({60, 1})->Unit(benchmark::kMicrosecond);
+// The same with the knots evaluated on two threads (calc and calcDiff; the rollout and the
+// backward pass stay sequential). Wall-clock time: the helper thread's CPU time is not counted.
+BENCHMARK(BM_Fddp_OneIteration)->Args({30, 2})->Args({60, 2})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 // Cold start to convergence (the first MPC step); reports the iteration count.
 void BM_Fddp_ColdSolve(benchmark::State& state) {

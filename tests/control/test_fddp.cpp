@@ -287,6 +287,33 @@ TEST_F(PandaServo, StructuredBackwardPassEqualsTheDenseOne) {
   }
 }
 
+TEST_F(PandaServo, ParallelKnotsGiveTheSameSolution) {
+  // Each knot writes only its own data and costs are summed in knot order: bit-for-bit equal.
+  struct Solution {
+    std::vector<VectorXd> xs, us;
+    std::vector<MatrixXd> K;
+    double cost;
+  };
+  std::vector<Solution> solutions;
+  for (int threads : {1, 2, 3}) {
+    config.threads = threads;
+    ServoProblem servo(model, config, x_rest);
+    ASSERT_EQ(servo.problem().threads(), threads);
+    servo.setCameraTarget(target(servo));
+    SolverFDDP<double> solver(servo.problem());
+    solver.solve({}, {}, 5);
+    solutions.push_back({solver.xs(), solver.us(), solver.K(), solver.cost()});
+  }
+  for (std::size_t s = 1; s < solutions.size(); ++s) {
+    EXPECT_EQ(solutions[s].cost, solutions[0].cost) << s + 1 << " threads";
+    for (std::size_t t = 0; t < solutions[0].us.size(); ++t) {
+      EXPECT_EQ(solutions[s].us[t], solutions[0].us[t]) << t;
+      EXPECT_EQ(solutions[s].K[t], solutions[0].K[t]) << t;
+    }
+    EXPECT_EQ(solutions[s].xs.back(), solutions[0].xs.back());
+  }
+}
+
 /// One link hanging from a horizontal axis: centre of mass 0.5 m below it at q = 0, so holding
 /// it horizontal takes m g l = 4.9 N m. Effort cost on the running knots, upright at the end.
 std::unique_ptr<ShootingProblem<double>> pendulumSwingUp(int T, double dt) {

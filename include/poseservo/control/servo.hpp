@@ -30,6 +30,9 @@ struct ServoConfig {
   double control_weight = 0.1;
   double armature = 0.1;
   std::string camera_frame = "camera_optical_frame";
+  /// Threads that evaluate the knots (ShootingProblem::setThreads); 1 leaves the other cores
+  /// to the feedback loop and the perception threads.
+  int threads = 1;
 };
 void readConfig(ConfigMap& map, ServoConfig& config);
 

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "poseservo/control/action.hpp"
+#include "poseservo/core/fork_join.hpp"
 
 namespace poseservo::control {
 
@@ -19,6 +20,12 @@ class ShootingProblem {
   const VectorX<S>& x0() const { return x0_; }
   /// Throws InvalidArgument if x0 has the wrong size or is not finite.
   void setX0(const VectorX<S>& x0);
+
+  /// Threads for calc() and calcDiff() (the knots are independent; 1 = this thread only).
+  /// Results are the same for any count: each knot writes only its own data and the costs are
+  /// summed in knot order.
+  void setThreads(int threads);
+  int threads() const { return pool_ ? pool_->threads() : 1; }
 
   /// Total cost; fills every knot's xnext and cost.
   S calc(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us);
@@ -41,6 +48,7 @@ class ShootingProblem {
   std::vector<std::unique_ptr<ActionData<S>>> running_data_;
   std::unique_ptr<ActionData<S>> terminal_data_;
   VectorX<S> zero_u_;
+  std::unique_ptr<ForkJoinPool> pool_;
 };
 
 extern template class ShootingProblem<double>;

@@ -29,21 +29,41 @@ void ShootingProblem<S>::setX0(const VectorX<S>& x0) {
 }
 
 template <class S>
+void ShootingProblem<S>::setThreads(int threads) {
+  require(threads >= 1, "ShootingProblem: threads must be >= 1, got ", threads);
+  if (threads == this->threads()) return;
+  pool_ = threads > 1 ? std::make_unique<ForkJoinPool>(threads) : nullptr;
+}
+
+template <class S>
 S ShootingProblem<S>::calc(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us) {
+  const auto knot = [&](int t) {
+    if (t < T())
+      running_[std::size_t(t)]->calc(*running_data_[std::size_t(t)], xs[std::size_t(t)], us[std::size_t(t)]);
+    else
+      terminal_->calc(*terminal_data_, xs.back(), zero_u_);
+  };
+  if (pool_)
+    pool_->run(T() + 1, knot);
+  else
+    for (int t = 0; t <= T(); ++t) knot(t);
   S cost = S(0);
-  for (int t = 0; t < T(); ++t) {
-    running_[std::size_t(t)]->calc(*running_data_[std::size_t(t)], xs[std::size_t(t)], us[std::size_t(t)]);
-    cost += running_data_[std::size_t(t)]->cost;
-  }
-  terminal_->calc(*terminal_data_, xs.back(), zero_u_);
+  for (int t = 0; t < T(); ++t) cost += running_data_[std::size_t(t)]->cost;
   return cost + terminal_data_->cost;
 }
 
 template <class S>
 void ShootingProblem<S>::calcDiff(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us) {
-  for (int t = 0; t < T(); ++t)
-    running_[std::size_t(t)]->calcDiff(*running_data_[std::size_t(t)], xs[std::size_t(t)], us[std::size_t(t)]);
-  terminal_->calcDiff(*terminal_data_, xs.back(), zero_u_);
+  const auto knot = [&](int t) {
+    if (t < T())
+      running_[std::size_t(t)]->calcDiff(*running_data_[std::size_t(t)], xs[std::size_t(t)], us[std::size_t(t)]);
+    else
+      terminal_->calcDiff(*terminal_data_, xs.back(), zero_u_);
+  };
+  if (pool_)
+    pool_->run(T() + 1, knot);
+  else
+    for (int t = 0; t <= T(); ++t) knot(t);
 }
 
 template <class S>

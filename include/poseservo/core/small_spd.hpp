@@ -54,18 +54,29 @@ void solveInPlace(const MatL& L, MatX& X) {
   }
 }
 
-/// X = X A^-1 in place (X: m x n), with L from factor(). Works on whole columns of X, which
-/// are contiguous: the form to use when X has many rows (DDP gains K^T = Qxu Quu^-1).
+/// X = X A^-1 in place (X: m x n, column-major with contiguous columns), with L from factor().
+/// Works on whole columns of X: the form to use when X has many rows (DDP gains
+/// K^T = Qxu Quu^-1). Raw column loops: Eigen's per-column expressions cost more than the
+/// arithmetic at these sizes.
 template <class MatL, class MatX>
 void solveRightInPlace(const MatL& L, MatX& X) {
-  const Eigen::Index n = L.rows();
+  using S = typename MatX::Scalar;
+  static_assert(!MatX::IsRowMajor, "solveRightInPlace works on contiguous columns");
+  const Eigen::Index n = L.rows(), m = X.rows(), stride = X.outerStride();
+  S* x = X.data();
+  const auto axpy = [m](S* to, const S* from, S a) {
+    for (Eigen::Index r = 0; r < m; ++r) to[r] -= a * from[r];
+  };
+  const auto scale = [m](S* to, S a) {
+    for (Eigen::Index r = 0; r < m; ++r) to[r] *= a;
+  };
   for (Eigen::Index j = 0; j < n; ++j) {  // Y L^T = X
-    for (Eigen::Index k = 0; k < j; ++k) X.col(j) -= L(j, k) * X.col(k);
-    X.col(j) *= L(j, j);
+    for (Eigen::Index k = 0; k < j; ++k) axpy(x + j * stride, x + k * stride, L(j, k));
+    scale(x + j * stride, L(j, j));
   }
   for (Eigen::Index j = n - 1; j >= 0; --j) {  // Z L = Y
-    for (Eigen::Index k = j + 1; k < n; ++k) X.col(j) -= L(k, j) * X.col(k);
-    X.col(j) *= L(j, j);
+    for (Eigen::Index k = j + 1; k < n; ++k) axpy(x + j * stride, x + k * stride, L(k, j));
+    scale(x + j * stride, L(j, j));
   }
 }
 
