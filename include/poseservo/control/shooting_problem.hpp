@@ -42,6 +42,9 @@ class ShootingProblem {
   ActionData<S>& terminalData() { return *terminal_data_; }
 
  private:
+  /// calc (or calcDiff) of every knot, on the pool's threads when there is one.
+  void evaluateKnots(bool derivatives, const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us);
+
   VectorX<S> x0_;
   std::vector<std::unique_ptr<ActionModel<S>>> running_;
   std::unique_ptr<ActionModel<S>> terminal_;

@@ -23,7 +23,8 @@ ShootingProblem<S>::ShootingProblem(VectorX<S> x0, std::vector<std::unique_ptr<A
 
 template <class S>
 void ShootingProblem<S>::setX0(const VectorX<S>& x0) {
-  require(x0.size() == terminal_->nx(), "ShootingProblem: x0 must have ", terminal_->nx(), " entries, got ", x0.size());
+  require(x0.size() == terminal_->nx(), "ShootingProblem: x0 must have ", terminal_->nx(), " entries, got ",
+          x0.size());
   require(x0.allFinite(), "ShootingProblem: x0 has NaN or infinite entries: ", x0.transpose());
   x0_ = x0;
 }
@@ -36,17 +37,27 @@ void ShootingProblem<S>::setThreads(int threads) {
 }
 
 template <class S>
-S ShootingProblem<S>::calc(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us) {
+void ShootingProblem<S>::evaluateKnots(bool derivatives, const std::vector<VectorX<S>>& xs,
+                                       const std::vector<VectorX<S>>& us) {
   const auto knot = [&](int t) {
-    if (t < T())
-      running_[std::size_t(t)]->calc(*running_data_[std::size_t(t)], xs[std::size_t(t)], us[std::size_t(t)]);
+    const bool terminal = t == T();
+    ActionModel<S>& model = terminal ? *terminal_ : *running_[std::size_t(t)];
+    ActionData<S>& data = terminal ? *terminal_data_ : *running_data_[std::size_t(t)];
+    const VectorX<S>& u = terminal ? zero_u_ : us[std::size_t(t)];
+    if (derivatives)
+      model.calcDiff(data, xs[std::size_t(t)], u);
     else
-      terminal_->calc(*terminal_data_, xs.back(), zero_u_);
+      model.calc(data, xs[std::size_t(t)], u);
   };
   if (pool_)
     pool_->run(T() + 1, knot);
   else
     for (int t = 0; t <= T(); ++t) knot(t);
+}
+
+template <class S>
+S ShootingProblem<S>::calc(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us) {
+  evaluateKnots(false, xs, us);
   S cost = S(0);
   for (int t = 0; t < T(); ++t) cost += running_data_[std::size_t(t)]->cost;
   return cost + terminal_data_->cost;
@@ -54,16 +65,7 @@ S ShootingProblem<S>::calc(const std::vector<VectorX<S>>& xs, const std::vector<
 
 template <class S>
 void ShootingProblem<S>::calcDiff(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us) {
-  const auto knot = [&](int t) {
-    if (t < T())
-      running_[std::size_t(t)]->calcDiff(*running_data_[std::size_t(t)], xs[std::size_t(t)], us[std::size_t(t)]);
-    else
-      terminal_->calcDiff(*terminal_data_, xs.back(), zero_u_);
-  };
-  if (pool_)
-    pool_->run(T() + 1, knot);
-  else
-    for (int t = 0; t <= T(); ++t) knot(t);
+  evaluateKnots(true, xs, us);
 }
 
 template <class S>
