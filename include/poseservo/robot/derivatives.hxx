@@ -2,6 +2,25 @@
 // Template bodies of the dynamics derivatives. Included by derivatives.hpp.
 
 namespace poseservo::robot {
+namespace detail {
+
+/// I (v x) by 3x3 blocks: [m I, -h^; h^, I_o] [w^, v^; 0, w^] = [m w^, m v^ - h^ w^; h^ w^, h^ v^ + I_o w^]
+/// (a third of the multiplications of the 6x6 product).
+template <class S>
+inline Matrix6<S> inertiaTimesCrossMotion(const Inertia<S>& I, const Vector6<S>& m) {
+  using Matrix3 = Eigen::Matrix<S, 3, 3>;
+  const Matrix3 V = SO3<S>::hat(m.template head<3>()), W = SO3<S>::hat(m.template tail<3>());
+  const Matrix3 H = SO3<S>::hat(I.first_moment);
+  const Matrix3 HW = H * W;
+  Matrix6<S> C;
+  C.template block<3, 3>(0, 0) = I.mass * W;
+  C.template block<3, 3>(0, 3) = I.mass * V - HW;
+  C.template block<3, 3>(3, 0) = HW;
+  C.template block<3, 3>(3, 3).noalias() = H * V + I.rotational * W;
+  return C;
+}
+
+}  // namespace detail
 
 template <class S>
 void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
@@ -29,16 +48,17 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
     I = model.inertias[k].transformed(data.oMi[k]);
     data.oh[k] = I * data.ov[k];
     data.of[k] = I * data.oa[k] + crossForce(data.ov[k], data.oh[k]);
-    data.oCc[k].noalias() = I.matrix() * crossMotionMatrix(data.ov[k]);  // C_i = I_i (v_i x)
+    data.oCc[k] = detail::inertiaTimesCrossMotion(I, data.ov[k]);  // C_i = I_i (v_i x)
   }
   // Backward: composites over each subtree, summed in place into the parent.
   for (int i = n - 1; i > 0; --i) {
     const auto k = std::size_t(i);
     const Vector6<S>& Si = data.oS[k];
     data.tau(i - 1) = Si.dot(data.of[k]) + model.armature(i - 1) * a(i - 1);
-    data.rI[k] = data.Ycrb[k] * Si;             // Ic S_i
-    data.rC[k] = data.oCc[k].transpose() * Si;  // Cc^T S_i
-    data.rB[k] = -(data.oCc[k] * Si);           // Bc^T S_i = -Cc S_i
+    data.rI[k] = data.Ycrb[k] * Si;  // Ic S_i
+    // (Cc^T - Bc^T) S_i + S_i x* H_i (Bc^T S_i = -Cc S_i): with (u x S_i) . H = u . (S_i x* H),
+    // each column's terms in u and S_k below become single dot products with it.
+    data.rC[k] = data.oCc[k].transpose() * Si + data.oCc[k] * Si + crossForce(Si, data.oh[k]);
     const int parent = model.parents[k];
     if (parent > 0) {
       const auto p = std::size_t(parent);
@@ -61,12 +81,8 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
     const Vector6<S> y = crossMotion(u, vp) - crossMotion(Sk, ap);
     for (int ij = kj; ij <= model.subtree_last[k]; ++ij) {
       const auto i = std::size_t(ij);
-      const Vector6<S>& Si = data.oS[i];
-      const Vector6<S>& H = data.oh[i];
-      data.dtau_dq(ij - 1, kj - 1) =
-          data.rI[i].dot(y) + (data.rC[i] - data.rB[i]).dot(u) + crossMotion(u, Si).dot(H);
-      data.dtau_dv(ij - 1, kj - 1) =
-          (data.rB[i] - data.rC[i]).dot(Sk) - S(2) * data.rI[i].dot(u) - crossMotion(Sk, Si).dot(H);
+      data.dtau_dq(ij - 1, kj - 1) = data.rI[i].dot(y) + data.rC[i].dot(u);
+      data.dtau_dv(ij - 1, kj - 1) = -data.rC[i].dot(Sk) - S(2) * data.rI[i].dot(u);
       data.M(kj - 1, ij - 1) = data.M(ij - 1, kj - 1) = Sk.dot(data.rI[i]);
     }
     data.M(kj - 1, kj - 1) += model.armature(kj - 1);
@@ -74,8 +90,8 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
     const Matrix6<S>& Cc = data.oCc[k];
     const Vector6<S> dF_dq = crossForce(Sk, data.of[k]) + data.Ycrb[k] * y - crossForce(u, data.oh[k]) +
                              Cc.transpose() * u + Cc * u;
-    const Vector6<S> dF_dv =
-        -(Cc.transpose() * Sk) - Cc * Sk - S(2) * (data.Ycrb[k] * u) + crossForce(Sk, data.oh[k]);
+    // -(Cc^T + Cc) S_k + S_k x* H_k, with rC[k] = (Cc^T + Cc) S_k + S_k x* H_k from above.
+    const Vector6<S> dF_dv = S(2) * (crossForce(Sk, data.oh[k]) - data.Ycrb[k] * u) - data.rC[k];
     for (int ij = parent; ij > 0; ij = model.parents[std::size_t(ij)]) {
       data.dtau_dq(ij - 1, kj - 1) = data.oS[std::size_t(ij)].dot(dF_dq);
       data.dtau_dv(ij - 1, kj - 1) = data.oS[std::size_t(ij)].dot(dF_dv);
