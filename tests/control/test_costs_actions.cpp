@@ -290,6 +290,11 @@ TEST_F(PandaActions, TerminalModelKeepsTheStateAndIgnoresControls) {
   EXPECT_TRUE(d->xnext.isApprox(x));
   EXPECT_TRUE(d->Fu.isZero());
   EXPECT_TRUE(d->Lu.isZero());
+  // It evaluates the costs without the dynamics; the cost and its gradient are still exact.
+  auto ddata = terminal.differential().createData();
+  terminal.differential().calc(*ddata, x, VectorXd::Zero(7));
+  EXPECT_NEAR(d->cost, ddata->cost, 1e-12 * (1 + ddata->cost));
+  expectDiscreteDerivativesMatch(terminal, x, VectorXd::Zero(7));
   EXPECT_THROW(IntegratedActionModelEuler<double>(makeDifferential(), -0.01), InvalidArgument);
 }
 

@@ -60,7 +60,7 @@ void CostModel<S>::calcDiffAdd(CostData<S>& d, robot::Data<S>& rd, const VectorX
     auto WRx = d.WRx.middleCols(x0, nxa);
     WRx.noalias() = (weight * weights_).asDiagonal() * Rx;
     Lx.segment(x0, nxa).noalias() += Rx.transpose() * d.Wr;
-    Lxx.block(x0, x0, nxa, nxa).noalias() += Rx.transpose() * WRx;
+    Lxx.block(x0, x0, nxa, nxa).noalias() += Rx.transpose().lazyProduct(WRx);
   }
   if (!s.u) return;
   if (s.Ru_identity) {

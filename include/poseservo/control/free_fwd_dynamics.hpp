@@ -38,6 +38,10 @@ class DifferentialActionModelFreeFwdDynamics {
   void calc(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
   /// Derivatives at (x, u); calc() must have been called at the same point.
   void calcDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+  /// The cost alone, without the dynamics (data.a, Fx, Fu are left as they are): for terminal
+  /// knots, whose integrator does not move. calcCostDiff after calcCost at the same point.
+  void calcCost(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+  void calcCostDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
 
   const robot::Model<S>& model() const { return *model_; }
   std::shared_ptr<const robot::Model<S>> modelPtr() const { return model_; }
@@ -48,6 +52,9 @@ class DifferentialActionModelFreeFwdDynamics {
   int nu() const { return model_->nv; }
 
  private:
+  /// Costs' derivatives into data.L.. (the robot data prepared for them).
+  void costDerivatives(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+
   std::shared_ptr<const robot::Model<S>> model_;
   CostSum<S> costs_;
 };

@@ -60,12 +60,34 @@ void DifferentialActionModelFreeFwdDynamics<S>::calcDiff(DifferentialActionData<
   d.Fx.rightCols(nv).noalias() -= d.robot.Minv * m.damping.asDiagonal();
   d.Fu = d.robot.Minv;
   robot::computeJointJacobians(m, d.robot);  // the RNEA derivatives left the world placements of q
+  costDerivatives(d, x, u);
+}
+
+template <class S>
+void DifferentialActionModelFreeFwdDynamics<S>::costDerivatives(DifferentialActionData<S>& d,
+                                                                const VectorX<S>& x,
+                                                                const VectorX<S>& u) const {
   costs_.calcDiff(d.costs, d.robot, x, u);
   d.Lx = d.costs.Lx;
   d.Lu = d.costs.Lu;
   d.Lxx = d.costs.Lxx;
   d.Lxu = d.costs.Lxu;
   d.Luu = d.costs.Luu;
+}
+
+template <class S>
+void DifferentialActionModelFreeFwdDynamics<S>::calcCost(DifferentialActionData<S>& d, const VectorX<S>& x,
+                                                         const VectorX<S>& u) const {
+  robot::forwardKinematics(*model_, d.robot, x.head(model_->nq));
+  costs_.calc(d.costs, d.robot, x, u);
+  d.cost = d.costs.cost;
+}
+
+template <class S>
+void DifferentialActionModelFreeFwdDynamics<S>::calcCostDiff(DifferentialActionData<S>& d,
+                                                             const VectorX<S>& x, const VectorX<S>& u) const {
+  robot::computeJointJacobians(*model_, d.robot, x.head(model_->nq));
+  costDerivatives(d, x, u);
 }
 
 template <class S>
@@ -88,12 +110,13 @@ void IntegratedActionModelEuler<S>::calc(ActionData<S>& data, const VectorX<S>& 
                                          const VectorX<S>& u) const {
   auto& d = static_cast<IntegratedActionData<S>&>(data);
   const robot::Model<S>& m = differential_->model();
-  differential_->calc(*d.differential, x, u);
-  if (dt_ == S(0)) {
+  if (dt_ == S(0)) {  // a terminal knot: the state does not move, no dynamics needed
+    differential_->calcCost(*d.differential, x, u);
     d.xnext = x;
     d.cost = d.differential->cost;
     return;
   }
+  differential_->calc(*d.differential, x, u);
   const VectorX<S> v_next = x.tail(m.nv) + dt_ * d.differential->a;
   d.xnext.head(m.nq) = robot::integrate(m, x.head(m.nq), VectorX<S>(dt_ * v_next));
   d.xnext.tail(m.nv) = v_next;
@@ -106,8 +129,8 @@ void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<
   auto& d = static_cast<IntegratedActionData<S>&>(data);
   const int nv = differential_->model().nv;
   DifferentialActionData<S>& dd = *d.differential;
-  differential_->calcDiff(dd, x, u);
   if (dt_ == S(0)) {
+    differential_->calcCostDiff(dd, x, u);
     d.euler_dt = S(-1);
     d.Fx.setIdentity();
     d.Fu.setZero();
@@ -118,6 +141,7 @@ void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<
     d.Luu.setZero();
     return;
   }
+  differential_->calcDiff(dd, x, u);
   // v' = v + dt a, q' = q + dt v' (Euclidean joints: integrate's Jacobians are identities).
   const S dt2 = dt_ * dt_;
   d.Fx.topRows(nv) = dt2 * dd.Fx;
