@@ -120,7 +120,7 @@ void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorX
 
 template <class S>
 void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q) {
-  for (int i = 1; i < model.njoints; ++i) detail::updatePlacement(model, data, i, q(i - 1));
+  forwardKinematics(model, data, q);
   computeGeneralizedGravityDerivatives(model, data);
 }
 

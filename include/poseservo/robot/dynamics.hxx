@@ -64,7 +64,7 @@ const typename Data<S>::VectorX& nonLinearEffects(const Model<S>& model, Data<S>
 template <class S>
 const typename Data<S>::VectorX& computeGeneralizedGravity(const Model<S>& model, Data<S>& data,
                                                            const VectorXRef<S>& q) {
-  for (int i = 1; i < model.njoints; ++i) detail::updatePlacement(model, data, i, q(i - 1));
+  forwardKinematics(model, data, q);
   return computeGeneralizedGravity(model, data);
 }
 

@@ -132,7 +132,7 @@ Vector6<S> frameVelocity(const Model<S>& model, const Data<S>& data, int frame_i
 template <class S>
 void computeJointJacobians(const Model<S>& model, Data<S>& data,
                            const Eigen::Ref<const typename Model<S>::VectorX>& q) {
-  for (int i = 1; i < model.njoints; ++i) detail::updatePlacement(model, data, i, q(i - 1));
+  forwardKinematics(model, data, q);
   computeJointJacobians(model, data);
 }
 
