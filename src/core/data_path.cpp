@@ -23,4 +23,17 @@ std::string dataPath(const std::string& relative) {
                                            "; set POSESERVO_DATA_DIR to the folder that holds it)");
 }
 
+std::string sharedDataPath(const std::string& relative) {
+  std::vector<std::filesystem::path> roots;
+  if (const char* env = std::getenv("POSESERVO_SHARED_DATA"); env && *env) roots.emplace_back(env);
+  roots.emplace_back("../shared/data");
+  roots.emplace_back(std::filesystem::path(POSESERVO_SOURCE_DATA_DIR) / ".." / ".." / "shared" / "data");
+  for (const auto& root : roots) {
+    std::error_code ec;
+    const auto candidate = root / relative;
+    if (std::filesystem::exists(candidate, ec)) return candidate.lexically_normal().string();
+  }
+  return {};
+}
+
 }  // namespace poseservo

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "poseservo/core/config.hpp"
+#include "poseservo/core/data_path.hpp"
 #include "poseservo/core/error.hpp"
 
 namespace poseservo {
@@ -80,6 +81,15 @@ PoseErrorSamples readKeyframeErrors(const std::string& dir, bool keep_symmetric)
   }
   if (samples.errors.empty()) throw InputError({dir, -1, {}}, "no pose pairs found");
   samples.miss_rate = double(misses) / double(lines);
+  return samples;
+}
+
+PoseErrorSamples defaultLocalizerErrors() {
+  const std::string dir = sharedDataPath("ycbv_keyframe_poses");
+  if (!dir.empty()) return readKeyframeErrors(dir);
+  // A mean of 1.54 sigma for the angle and norm of a 3-D isotropic Gaussian.
+  PoseErrorSamples samples = gaussianErrors(2.9 * M_PI / 180.0 / 1.54, 0.0071 / 1.54, 0.015, 20000, 1);
+  samples.source = "Gaussian errors of CosyPose's size (ycbv_keyframe_poses not found)";
   return samples;
 }
 

@@ -73,6 +73,11 @@ PoseErrorSamples readKeyframeErrors(const std::string& dir, bool keep_symmetric 
 PoseErrorSamples gaussianErrors(double rotation_sigma_rad, double translation_sigma_m, double miss_rate,
                                 int count, std::uint64_t seed);
 
+/// The errors a replayed localizer draws from: CosyPose's on YCB-Video when the reference data
+/// (`sharedDataPath("ycbv_keyframe_poses")`) is there, else Gaussian errors of CosyPose's size
+/// (2.9 deg / 7.1 mm mean, 1.5 % misses). `source` in the result says which.
+PoseErrorSamples defaultLocalizerErrors();
+
 struct ReplayLocalizerConfig {
   double latency = 0.25;  ///< s; a real-time run sleeps this long per call (virtual time models it)
   int seed = 1;

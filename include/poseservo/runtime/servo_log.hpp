@@ -1,0 +1,61 @@
+#pragma once
+/// What a ServoRuntime run leaves behind, as a user of a real arm would want it: the camera's
+/// error against its reference (when the reference is known: simulation, a motion-capture
+/// system), the estimate's error (when the camera knows the truth), torque smoothness, the 1 kHz
+/// loop's timing, and the files: log.csv (control log), perception.csv (one row per frame) and
+/// summary.json — each written to a temporary name and renamed, so no half-written file remains.
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "poseservo/robot/model.hpp"
+#include "poseservo/runtime/servo_runtime.hpp"
+
+namespace poseservo {
+
+struct ServoSummary {
+  // Per control-log row.
+  std::vector<double> t, position_error, rotation_error;  ///< s, m, rad (NaN without a reference)
+  // Per perception-log row.
+  std::vector<double> perception_t, estimate_error;              ///< s, m (NaN without the truth)
+  double camera_error_median = NAN, camera_error_p90 = NAN;      ///< m, second half of the run
+  double estimate_error_median = NAN, estimate_error_p90 = NAN;  ///< m
+  double latency_median = NAN, latency_p99 = NAN;                ///< s, capture to estimate
+  double mpc_median = NAN, mpc_p99 = NAN;                        ///< s per MPC step
+  double lateness_median_us = NAN, lateness_p999_us = NAN, lateness_max_us = NAN;  ///< driver wake-ups
+  long late_ticks = 0;         ///< wake-ups later than one period
+  double torque_rate_rms = 0;  ///< N m / s over the control log, all joints
+  long lost_frames = 0;
+  const ServoRuntimeResult* run = nullptr;
+  /// The lines panda_servo prints.
+  std::string text() const;
+};
+
+/// `X_BC_reference(t)`: where the camera should be at robot time t (empty: not known);
+/// `lateness_us`: the driver's wake-up lateness when it records it (may be empty).
+ServoSummary summarizeServoRun(const robot::Modeld& model, const std::string& camera_frame,
+                               const ServoRuntimeResult& run,
+                               const std::function<SE3d(double)>& X_BC_reference,
+                               const std::vector<double>& lateness_us);
+
+/// log.csv, perception.csv and summary.json in `dir` (created); `extra_json` (an object, may be
+/// empty) is merged into the summary. Throws InputError naming the file that cannot be written.
+void writeServoLogs(const std::string& dir, const ServoRuntimeResult& run, const ServoSummary& summary,
+                    const std::string& extra_json = "");
+
+/// The summary's series in plotting units (mm, deg, N m).
+struct ServoSeries {
+  std::vector<double> t, position_mm, rotation_deg;
+  std::vector<std::vector<double>> tau;  ///< per joint
+  std::vector<double> perception_t, estimate_mm;
+};
+ServoSeries servoSeries(const ServoSummary& summary);
+
+/// The q-quantile (nearest rank) of the finite values; NaN if none.
+double quantile(std::vector<double> values, double q);
+
+/// Writes `text` to `path` through a temporary file and a rename; throws InputError naming the
+/// path when it cannot be written completely.
+void writeFileAtomically(const std::string& path, const std::string& text);
+
+}  // namespace poseservo

@@ -1,0 +1,77 @@
+#include "poseservo/runtime/recorded_camera.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <thread>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "poseservo/core/error.hpp"
+
+namespace poseservo {
+
+namespace {
+std::int64_t steadyNanoseconds() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+}  // namespace
+
+BopSceneCamera::BopSceneCamera(BopSceneCameraConfig config)
+    : config_(std::move(config)), paths_(bop::scenePaths(config_.dataset, config_.split, config_.scene_id)) {
+  require(config_.fps > 0 && config_.fps <= 10000, "BopSceneCameraConfig.fps must be in (0, 10000], got ",
+          config_.fps);
+  require(config_.speed >= 0 && std::isfinite(config_.speed), "BopSceneCameraConfig.speed must be >= 0, got ",
+          config_.speed);
+  intrinsics_ =
+      bop::readCameraInfo((std::filesystem::path(config_.dataset) / "camera.json").string()).intrinsics;
+  cameras_ = bop::readSceneCamera(paths_.sceneCamera());
+  if (std::filesystem::exists(paths_.sceneGt())) gt_ = bop::readSceneGt(paths_.sceneGt());
+  for (const auto& [im_id, entry] : cameras_) images_.push_back(im_id);
+  if (images_.empty()) throw InputError({paths_.sceneCamera(), -1, {}}, "the scene has no images");
+}
+
+bool BopSceneCamera::next(CameraFrame& frame) {
+  if (stop_.load()) return false;
+  if (next_ >= images_.size()) {
+    if (!config_.loop) return false;
+  }
+  const std::size_t i = next_++;
+  const int im_id = images_[i % images_.size()];
+  const double stamp = config_.start_time + double(i) / config_.fps;
+  if (config_.speed > 0) {
+    if (start_ns_ < 0) start_ns_ = steadyNanoseconds();
+    const std::int64_t due = start_ns_ + std::int64_t(1e9 * double(i) / (config_.fps * config_.speed));
+    while (!stop_.load()) {  // in slices, so that stop() is seen within 50 ms
+      const std::int64_t left = due - steadyNanoseconds();
+      if (left <= 0) break;
+      std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(left, 50'000'000)));
+    }
+    if (stop_.load()) return false;
+  }
+  auto rgbd = std::make_shared<RgbdFrame>();
+  rgbd->time = stamp;
+  const std::string rgb = paths_.rgb(im_id);
+  rgbd->color = cv::imread(rgb, cv::IMREAD_COLOR);
+  if (rgbd->color.empty()) throw InputError({rgb, -1, {}}, "cannot read the colour image");
+  if (rgbd->color.cols != intrinsics_.width || rgbd->color.rows != intrinsics_.height)
+    throw InputError({rgb, -1, {}}, "image is " + std::to_string(rgbd->color.cols) + "x" +
+                                        std::to_string(rgbd->color.rows) + ", camera.json says " +
+                                        std::to_string(intrinsics_.width) + "x" +
+                                        std::to_string(intrinsics_.height));
+  if (config_.depth) {
+    const std::string depth = paths_.depth(im_id);
+    rgbd->depth = bop::readDepthPng(depth, cameras_.at(im_id).depth_scale);
+    if (rgbd->depth.size() != rgbd->color.size())
+      throw InputError({depth, -1, {}}, "depth image size differs from the colour image's");
+  }
+  frame.rgbd = std::move(rgbd);
+  frame.ground_truth.clear();
+  if (const auto it = gt_.find(im_id); it != gt_.end())
+    for (const bop::GtEntry& g : it->second) frame.ground_truth.push_back({g.obj_id, g.X_CO(), 1.0});
+  return true;
+}
+
+}  // namespace poseservo
