@@ -1,9 +1,13 @@
 #include "poseservo/sim/panda_servo.hpp"
 
 #include <algorithm>
+#include <filesystem>
+#include <sstream>
+
 #include <cmath>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
@@ -14,6 +18,7 @@
 #include "poseservo/render/sensor.hpp"
 #include "poseservo/robot/dynamics.hpp"
 #include "poseservo/robot/kinematics.hpp"
+#include "poseservo/runtime/servo_log.hpp"
 
 namespace poseservo {
 
@@ -22,20 +27,6 @@ void readConfig(ConfigMap& map, PlantConfig& c) {
       .field("damping", c.damping)
       .field("coulomb_friction", c.coulomb_friction)
       .field("dt", c.dt);
-}
-
-void readConfig(ConfigMap& map, ObjectMotionConfig& c) {
-  map.field("motion", c.motion).field("amplitude", c.amplitude).field("period", c.period);
-}
-
-void readConfig(ConfigMap& map, ServoControllerConfig& c) {
-  map.field("ocp", c.ocp)
-      .field("mpc_iterations", c.mpc_iterations)
-      .field("mpc_rate", c.mpc_rate)
-      .field("watchdog_timeout", c.watchdog_timeout)
-      .field("hold_damping", c.hold_damping)
-      .field("hold_stiffness", c.hold_stiffness)
-      .field("startup_blend", c.startup_blend);
 }
 
 // ---- SimulatedPanda ----------------------------------------------------------------------------
@@ -99,85 +90,28 @@ Eigen::VectorXd SimulatedPanda::state() const {
   return x;
 }
 
-// ---- Object motion -----------------------------------------------------------------------------
-
-SE3d objectPose(const ObjectMotionConfig& c, const SE3d& X_BO_start, double t) {
-  const double w = 2.0 * M_PI / std::max(1e-6, c.period);
-  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
-  double yaw = 0.0;
-  if (c.motion == "still") {
-  } else if (c.motion == "drift" || c.motion == "handheld") {
-    offset = c.amplitude * Eigen::Vector3d(std::sin(w * t), 1.0 - std::cos(w * t), 0.0);
-    yaw = 0.2 * std::sin(w * t);
-    if (c.motion == "handheld")  // tremor: a few millimetres at 2-5 Hz
-      offset += 0.003 * Eigen::Vector3d(std::sin(2 * M_PI * 2.3 * t), std::sin(2 * M_PI * 3.1 * t + 1.0),
-                                        std::sin(2 * M_PI * 4.7 * t + 2.0));
-  } else if (c.motion == "steps") {
-    const int k = int(std::floor(t / c.period));
-    offset = c.amplitude * Eigen::Vector3d(k % 2, (k / 2) % 2, 0.0);
-  } else {
-    throw InvalidArgument("ObjectMotionConfig.motion must be still, drift, handheld or steps, got '" +
-                          c.motion + "'");
-  }
-  return SE3d::fromTranslation(offset) * X_BO_start * SE3d(SO3d::rotZ(yaw), Eigen::Vector3d::Zero());
-}
-
-// ---- TorqueLaw ---------------------------------------------------------------------------------
-
-TorqueLaw::TorqueLaw(const robot::Modeld& model, const ServoControllerConfig& config,
-                     const Eigen::VectorXd& q_hold)
-    : model_(model),
-      data_(model),
-      config_(config),
-      feedback_(model.effort_limit, fromSeconds(config.watchdog_timeout)),
-      q_hold_(q_hold),
-      hold_(model.nv),
-      mpc_tau_(model.nv) {}
-
-TorqueLaw::Mode TorqueLaw::evaluate(double t, const Eigen::VectorXd& x,
-                                    const control::RiccatiCommand<double>* command, bool track_lost,
-                                    Eigen::VectorXd& tau) {
-  const int n = model_.nv;
-  if (!x.allFinite()) {  // nothing sensible to do but hold the last torque
-    tau = feedback_.lastGood();
-    if (tau.size() != n) tau = Eigen::VectorXd::Zero(n);
-    return last_ = Mode::safe_hold;
-  }
-  const auto q = x.head(n), v = x.tail(n);
-  const Eigen::VectorXd& g = robot::computeGeneralizedGravity(model_, data_, q);
-  Mode mode = Mode::safe_hold;
-  bool have_command = false;
-  if (command && command->valid() && !track_lost) {
-    feedback_.setHoldTorque(g);
-    const control::FeedbackStatus status =
-        feedback_.evaluate(*command, x, Timestamp::fromSeconds(t), mpc_tau_);
-    have_command = status == control::FeedbackStatus::ok || status == control::FeedbackStatus::saturated;
-  }
-  if (have_command) {
-    if (first_command_ < 0) first_command_ = t;
-    const double alpha =
-        config_.startup_blend > 0 ? std::clamp((t - first_command_) / config_.startup_blend, 0.0, 1.0) : 1.0;
-    hold_ = g + config_.hold_stiffness * (q_hold_ - q) - 2.0 * std::sqrt(config_.hold_stiffness) * v;
-    tau = (1.0 - alpha) * hold_ + alpha * mpc_tau_;
-    mode = alpha < 1.0 ? Mode::startup : Mode::mpc;
-  } else if (first_command_ < 0) {
-    tau = g + config_.hold_stiffness * (q_hold_ - q) - 2.0 * std::sqrt(config_.hold_stiffness) * v;
-    mode = Mode::startup;  // waiting for the first solution: hold the joints
-  } else {
-    tau = g - config_.hold_damping * v;  // the watchdog's safe hold
-    mode = Mode::safe_hold;
-  }
-  if (mode == Mode::safe_hold && last_ != Mode::safe_hold) ++trips_;
-  tau = tau.cwiseMax(-model_.effort_limit).cwiseMin(model_.effort_limit);
-  return last_ = mode;
-}
-
 // ---- Virtual-time loop -------------------------------------------------------------------------
 
 Eigen::VectorXd pandaReadyPose() {
   Eigen::VectorXd q(7);
   q << 0, -0.785, 0, -2.356, 0, 1.571, 0.785;
   return q;
+}
+
+ServoSceneConfig ServoRunConfig::scene() const {
+  ServoSceneConfig c;
+  c.object_name = object_name;
+  c.object = object;
+  c.object_distance = object_distance;
+  c.camera = camera;
+  c.perception = perception;
+  c.localizer = localizer;
+  c.localizer_latency = localizer_latency;
+  c.localizer_errors = localizer_errors;
+  c.view_model = view_model;
+  c.view_model_cache = view_model_cache;
+  c.ppf_model_cache = ppf_model_cache;
+  return c;
 }
 
 ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig& config) {
@@ -193,66 +127,29 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     robot::forwardKinematics(servo.model(), data, q);
     return robot::updateFramePlacement(servo.model(), data, servo.cameraFrame());
   };
-  // The object upright, straight ahead of the camera at start; the desired view is the starting
-  // one, or after the step that view orbited about the object around the camera's vertical axis.
-  const SE3d X_BC0 = cameraPose(q0);
-  const SE3d X_BO0 = SE3d::fromTranslation(X_BC0 * Eigen::Vector3d(0, 0, config.object_distance));
-  const SE3d X_OC_start = X_BO0.inverse() * X_BC0;
+  // Perception: the hand camera's frames, tracked by OLT over the scene's localizer.
+  const ServoSceneConfig scene_config = config.scene();
+  ServoScene scene(model, config.controller.ocp.camera_frame, q0, scene_config);
+  // The desired view is the starting one, or after the step that view orbited about the object
+  // around the camera's vertical axis.
+  const SE3d& X_OC_start = scene.X_OC0();
   const Eigen::Vector3d axis_O = X_OC_start.rotationMatrix() * Eigen::Vector3d::UnitY();
   const SE3d X_OC_step =
       SE3d(SO3d::exp(axis_O * (config.target_step_deg * M_PI / 180.0)), Eigen::Vector3d::Zero()) * X_OC_start;
-
-  // Perception: the hand camera's frames, tracked by OLT with a replay localizer.
-  std::shared_ptr<const TriangleMesh> mesh;
-  std::shared_ptr<const ViewModel> view_model;
-  std::unique_ptr<RenderScene> scene;
-  std::unique_ptr<ReplayLocalizer> localizer;
-  std::unique_ptr<PpfLocalizer> ppf;
   std::map<std::uint64_t, std::shared_ptr<const RgbdFrame>>
-      recent;  // the frames the PPF localizer may be asked about
+      recent;  // frames a PPF localizer may be asked about
   std::unique_ptr<OltVirtual<Tracker>> olt;
-  const PinholeCamerad camera(config.camera);
-  const Renderer renderer;  // no shadows: the loop renders 30 frames a second
-  int object_instance = -1;
   if (config.perception) {
-    mesh = std::make_shared<const TriangleMesh>(loadObject(config.object_name));
-    view_model = std::make_shared<const ViewModel>(
-        config.view_model_cache.empty()
-            ? ViewModel::build(*mesh, config.view_model)
-            : ViewModel::loadOrBuild(*mesh, config.view_model, config.view_model_cache));
-    scene = std::make_unique<RenderScene>();
-    object_instance = scene->addInstance(scene->addMesh(mesh), X_BO0);
-    BackgroundPlane table;
-    table.offset = X_BO0.translation().z() + double(mesh->vertices.row(2).minCoeff());
-    TextureConfig wood;
-    wood.pattern = "wood", wood.seed = 3;
-    table.material.texture = makeTexture(wood);
-    scene->setBackgroundPlane(table);
-    scene->commit();
-    localizer = std::make_unique<ReplayLocalizer>(
-        config.localizer_errors.empty()
-            ? gaussianErrors(2.9 * M_PI / 180.0 / 1.54, 0.0071 / 1.54, 0.015, 20000, 1)
-            : readKeyframeErrors(config.localizer_errors));
-    require(config.localizer == "replay" || config.localizer == "ppf",
-            "ServoRunConfig.localizer must be replay or ppf, got '", config.localizer, "'");
-    if (config.localizer == "ppf") {
-      ppf = std::make_unique<PpfLocalizer>(camera);
-      ppf->addObject(
-          1,
-          std::make_shared<const PpfModel>(config.ppf_model_cache.empty()
-                                               ? PpfModel::build(*mesh)
-                                               : PpfModel::loadOrBuild(*mesh, {}, config.ppf_model_cache)),
-          view_model);
-    }
-    auto localize = [&](std::uint64_t k) {
-      if (!ppf) return localizer->answer(k);
-      const auto it = recent.find(k);
-      return it == recent.end() ? std::vector<Detection>{} : ppf->detect(*it->second);
-    };
+    const PinholeCamerad camera = scene.camera();
     olt = std::make_unique<OltVirtual<Tracker>>(
-        localize, [&] { return Tracker(camera); }, [&](int) { return view_model; }, OltConfig{},
+        [&](std::uint64_t k) {
+          const auto it = recent.find(k);
+          return scene.answer(k, it == recent.end() ? nullptr : it->second.get());
+        },
+        [camera] { return Tracker(camera); }, scene.viewModels(), OltConfig{},
         VirtualTimeCosts{config.localizer_latency, 0.003, 0.001});
   }
+  EstimateGate gate(config.gate);
   SE3d X_BO_estimate;
   bool have_estimate = false, estimate_lost = true;
   double next_frame = 0.0, estimate_error = std::nan("");
@@ -270,29 +167,25 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
   for (int k = 0; k <= steps; ++k) {
     const double t = k * config.plant.dt;
     const Eigen::VectorXd x = plant.state();
-    const SE3d X_BO = objectPose(config.object, X_BO0, t);
+    const SE3d X_BO = scene.objectPose(t);
     const SE3d& X_OC_desired = t >= config.target_step_time ? X_OC_step : X_OC_start;
     const SE3d X_BC_ref = X_BO * X_OC_desired;
     if (config.perception && t >= next_frame - 1e-9) {
       next_frame += 1.0 / config.camera_rate;
       const SE3d X_BC = cameraPose(x.head(model.nq));
-      scene->setPose(object_instance, X_BO);
-      scene->commit();
-      renderer.render(*scene, camera, X_BC, {true, false, false, true}, images);
-      applyColorSensor(images.color, ColorSensorConfig{}, frame_index + 1);
-      applyDepthSensor(images.depth, cv::Mat(), camera, DepthSensorConfig{}, frame_index + 1);
+      scene.render(t, X_BC, frame_index + 1, false, 0.0, images);
       auto rgbd = std::make_shared<const RgbdFrame>(RgbdFrame{t, images.color, images.depth});
-      if (ppf) {
-        recent[frame_index] = rgbd;
-        while (recent.size() > 64) recent.erase(recent.begin());
-      }
-      localizer->setGroundTruth(frame_index++, {{1, X_BC.inverse() * X_BO, 1.0}});
+      recent[frame_index] = rgbd;
+      while (recent.size() > 64) recent.erase(recent.begin());
+      scene.observe(frame_index++, t, X_BC.inverse() * X_BO);
       const OltOutput& out = olt->processFrame(rgbd);
       ++result.frames;
       estimate_lost = out.poses.empty() || out.poses.front().lost;
       result.lost_frames += estimate_lost;
       if (!out.poses.empty()) {
-        X_BO_estimate = X_BC * out.poses.front().X_CO, have_estimate = true;
+        const OltPose& pose = out.poses.front();
+        if (pose.lost) gate.reset();
+        X_BO_estimate = gate.filter(t, X_BC * pose.X_CO), have_estimate = true;
         estimate_error = (X_BO_estimate.translation() - X_BO.translation()).norm();
       }
     }
@@ -322,9 +215,40 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     if (k < steps) plant.step(tau);
   }
   result.watchdog_trips = law.watchdogTrips();
+  result.gate_held = gate.heldCount();
   if (step_angle > 0 && last_above < config.duration - 0.2)
     result.settling_time = std::max(0.0, last_above - config.target_step_time);
   return result;
+}
+
+void writeVirtualServoLog(const std::string& dir, const ServoRunConfig& config, const ServoRunResult& r) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw InputError({dir, -1, {}}, "cannot create the results folder: " + ec.message());
+  std::ostringstream csv;
+  csv.precision(9);
+  csv << "t,position_error_m,rotation_error_rad,estimate_error_m,max_torque_ratio,mode\n";
+  for (const auto& s : r.samples)
+    csv << s.t << ',' << s.position_error << ',' << s.rotation_error << ',' << s.estimate_error << ','
+        << s.max_torque_ratio << ',' << int(s.mode) << '\n';
+  writeFileAtomically((std::filesystem::path(dir) / "virtual_log.csv").string(), csv.str());
+  std::vector<double> estimate;
+  for (const auto& s : r.samples) estimate.push_back(1000 * s.estimate_error);
+  const nlohmann::json j = {
+      {"step_deg", config.target_step_deg},
+      {"w_v", config.controller.ocp.placement_weight},
+      {"settling_time_s", r.settling_time},
+      {"final_position_error_m", r.final_position_error},
+      {"final_rotation_error_deg", r.final_rotation_error * 180 / M_PI},
+      {"max_torque_ratio", r.max_torque_ratio},
+      {"watchdog_trips", r.watchdog_trips},
+      {"perception", config.perception},
+      {"motion", config.object.motion},
+      {"frames", r.frames},
+      {"lost_frames", r.lost_frames},
+      {"rejected_estimate_jumps", r.gate_held},
+      {"estimate_error_mm", {{"median", quantile(estimate, 0.5)}, {"p90", quantile(estimate, 0.9)}}}};
+  writeFileAtomically((std::filesystem::path(dir) / "virtual_summary.json").string(), j.dump(2) + "\n");
 }
 
 }  // namespace poseservo

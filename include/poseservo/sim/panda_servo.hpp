@@ -15,6 +15,9 @@
 #include "poseservo/core/se3.hpp"
 #include "poseservo/perception/view_model.hpp"
 #include "poseservo/robot/model.hpp"
+#include "poseservo/runtime/estimate_gate.hpp"
+#include "poseservo/runtime/torque_law.hpp"
+#include "poseservo/sim/servo_scene.hpp"
 
 namespace poseservo {
 
@@ -51,56 +54,6 @@ class SimulatedPanda {
   double time_ = 0.0;
 };
 
-/// Scripted motion of the object in the robot base frame B, from its start pose.
-struct ObjectMotionConfig {
-  std::string motion = "drift";  ///< still | drift (slow circle) | handheld (drift + tremor) | steps
-  double amplitude = 0.04;       ///< m (drift radius, step size)
-  double period = 8.0;           ///< s (drift circle, time between steps)
-};
-void readConfig(ConfigMap& map, ObjectMotionConfig& config);
-SE3d objectPose(const ObjectMotionConfig& config, const SE3d& X_BO_start, double t);
-
-/// The OCP with w_v = 100: with this project's cost scaling (running costs times dt) the paper's
-/// w_v = 20 settles a 10 degree step in more than 4 s (docs/PANDA_SERVO.md).
-inline control::ServoConfig servoDefaults() {
-  control::ServoConfig c;
-  c.placement_weight = 100.0;
-  return c;
-}
-
-struct ServoControllerConfig {
-  control::ServoConfig ocp = servoDefaults();
-  int mpc_iterations = 1;          ///< FDDP iterations per MPC step
-  double mpc_rate = 100.0;         ///< Hz
-  double watchdog_timeout = 0.05;  ///< s: an older MPC command means a safe hold
-  double hold_damping = 8.0;       ///< N m s / rad of the safe hold (gravity + damping)
-  double hold_stiffness = 60.0;    ///< N m / rad of the start-up joint hold
-  double startup_blend = 0.5;      ///< s from the joint hold to the MPC torque
-};
-void readConfig(ConfigMap& map, ServoControllerConfig& config);
-
-/// The 1 kHz torque: Riccati feedback on the newest MPC command, blended in from a joint hold at
-/// start-up, and a safe hold (gravity + damping) when the command is stale or the track is lost.
-class TorqueLaw {
- public:
-  enum class Mode { startup, mpc, safe_hold };
-  TorqueLaw(const robot::Modeld& model, const ServoControllerConfig& config, const Eigen::VectorXd& q_hold);
-  /// `command` may be null (none yet). Never throws; tau is within the effort limits.
-  Mode evaluate(double t, const Eigen::VectorXd& x, const control::RiccatiCommand<double>* command,
-                bool track_lost, Eigen::VectorXd& tau);
-  long watchdogTrips() const { return trips_; }
-
- private:
-  const robot::Modeld& model_;
-  robot::Datad data_;
-  ServoControllerConfig config_;
-  control::RiccatiFeedback<double> feedback_;
-  Eigen::VectorXd q_hold_, hold_, mpc_tau_;
-  double first_command_ = -1.0;
-  Mode last_ = Mode::startup;
-  long trips_ = 0;
-};
-
 /// A virtual-time closed loop: the object pose known, or seen by the camera through OLT.
 struct ServoRunConfig {
   double duration = 3.0;
@@ -125,6 +78,9 @@ struct ServoRunConfig {
   ViewModelConfig view_model{};
   std::string view_model_cache{};  ///< file; empty: build every run
   std::string ppf_model_cache{};   ///< file for the PPF model; empty: build every run
+  EstimateGateConfig gate{};       ///< between OLT's estimates and the MPC
+  /// The scene these fields describe (object, camera, localizer, caches).
+  ServoSceneConfig scene() const;
   static CameraIntrinsics smallCamera() {
     CameraIntrinsics c;
     c.width = 320, c.height = 240, c.fx = c.fy = 300, c.cx = 159.5, c.cy = 119.5;
@@ -149,10 +105,13 @@ struct ServoRunResult {
       -1;  ///< s after the step until the rotation error stays below 5 % of the step (-1: never)
   double final_position_error = 0, final_rotation_error = 0;
   long frames = 0, lost_frames = 0;  ///< perception
+  long gate_held = 0;                ///< estimates the gate held off
 };
 
 /// The Panda ready pose (q) and the camera frame's pose X_BC there.
 Eigen::VectorXd pandaReadyPose();
 ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig& config);
+/// virtual_log.csv and virtual_summary.json in `dir` (created; written atomically).
+void writeVirtualServoLog(const std::string& dir, const ServoRunConfig& config, const ServoRunResult& result);
 
 }  // namespace poseservo
