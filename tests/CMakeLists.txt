@@ -46,6 +46,8 @@ poseservo_add_test(test_sensor SOURCES render/test_sensor.cpp LABELS render)
 poseservo_add_test(test_bop SOURCES dataset/test_bop.cpp LABELS dataset)
 poseservo_add_test(test_synthetic_sequence SOURCES sim/test_synthetic_sequence.cpp LABELS sim)
 poseservo_add_test(test_panda_servo SOURCES sim/test_panda_servo.cpp LABELS sim)
+poseservo_add_test(test_servo_runtime SOURCES runtime/test_servo_runtime.cpp LABELS runtime concurrency)
+poseservo_add_test(test_cameras SOURCES runtime/test_cameras.cpp LABELS runtime LIBS opencv_videoio)
 poseservo_add_test(test_mjpeg_avi SOURCES apps/test_mjpeg_avi.cpp LABELS apps)
 target_include_directories(test_mjpeg_avi PRIVATE ${PROJECT_SOURCE_DIR}/apps)
 poseservo_add_test(test_pose_error SOURCES eval/test_pose_error.cpp LABELS eval)
@@ -67,6 +69,19 @@ else()
   poseservo_add_test(test_camera SOURCES core/test_camera.cpp LABELS core)
 endif()
 
+# The layering is enforced by the build (src/CMakeLists.txt stages each layer's allowed headers):
+# a perception source that includes a control header does not compile, one that includes its own
+# layer's headers does.
+add_test(NAME layering_perception_cannot_include_control
+  COMMAND ${CMAKE_CXX_COMPILER} -std=c++20 -fsyntax-only -I${POSESERVO_LAYER_STAGE}/perception
+          ${CMAKE_CURRENT_SOURCE_DIR}/layering/perception_includes_control.cpp)
+set_tests_properties(layering_perception_cannot_include_control PROPERTIES LABELS "layering"
+  PASS_REGULAR_EXPRESSION "poseservo/control/servo.hpp: No such file")
+add_test(NAME layering_perception_includes_core
+  COMMAND ${CMAKE_CXX_COMPILER} -std=c++20 -fsyntax-only -I${POSESERVO_LAYER_STAGE}/perception
+          ${CMAKE_CURRENT_SOURCE_DIR}/layering/perception_includes_core.cpp)
+set_tests_properties(layering_perception_includes_core PROPERTIES LABELS "layering")
+
 # Installs the library into the build tree and builds + runs a downstream project against it.
 if(NOT POSESERVO_SANITIZE)
   add_test(NAME install_and_consume
@@ -76,6 +91,8 @@ if(NOT POSESERVO_SANITIZE)
       -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_test
       -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
       -DBUILD_TYPE=${CMAKE_BUILD_TYPE}
+      -DYOUR_ROBOT_SOURCE=${PROJECT_SOURCE_DIR}/docs/examples/your_robot.cpp
+      -DYOUR_ROBOT_DOC=${PROJECT_SOURCE_DIR}/docs/YOUR_ROBOT.md
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
   set_tests_properties(install_and_consume PROPERTIES LABELS "install" TIMEOUT 600)
 endif()

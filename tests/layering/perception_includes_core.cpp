@@ -1,0 +1,3 @@
+// Compiles in the perception layer: core is below it.
+#include "poseservo/core/error.hpp"
+int main() { return poseservo::InvalidArgument("ok").what()[0] == 'o' ? 0 : 1; }
