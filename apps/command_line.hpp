@@ -2,6 +2,9 @@
 // Small command-line helpers shared by the apps.
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <iostream>
+#include <set>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -44,5 +47,82 @@ inline std::pair<double, double> parseRange(const std::string& option, const std
   if (parts.size() != 2) throw InvalidArgument("option " + option + ": expected FROM,TO, got '" + text + "'");
   return {parseNumber<double>(option, parts[0]), parseNumber<double>(option, parts[1])};
 }
+
+/// A table of options: each entry names the option, its value's placeholder, where the value
+/// goes and a line of help; parse() fills the targets, rejects unknown options and bad values
+/// (naming the option), and prints the table on --help.
+class OptionTable {
+ public:
+  explicit OptionTable(std::string synopsis) : synopsis_(std::move(synopsis)) {}
+
+  OptionTable& flag(const std::string& name, bool& target, const std::string& help, bool value = true) {
+    return add(name, "", help, [&target, value](const std::string&) { target = value; });
+  }
+  template <class T>
+  OptionTable& number(const std::string& name, T& target, const std::string& help) {
+    return add(name, "N", help, [&target, name](const std::string& v) { target = parseNumber<T>(name, v); });
+  }
+  OptionTable& text(const std::string& name, std::string& target, const std::string& help,
+                    const std::string& placeholder = "S") {
+    return add(name, placeholder, help, [&target](const std::string& v) { target = v; });
+  }
+  OptionTable& range(const std::string& name, std::pair<double, double>& target, const std::string& help) {
+    return add(name, "FROM,TO", help,
+               [&target, name](const std::string& v) { target = parseRange(name, v); });
+  }
+  /// Any other value type: `set` parses the text (and throws InvalidArgument naming the option).
+  OptionTable& custom(const std::string& name, const std::string& placeholder, const std::string& help,
+                      std::function<void(const std::string&)> set) {
+    return add(name, placeholder, help, std::move(set));
+  }
+
+  /// False when --help was asked for (the table is printed); throws InvalidArgument otherwise.
+  bool parse(int argc, char** argv) {
+    for (int i = 1; i < argc; ++i) {
+      const std::string a = argv[i];
+      if (a == "--help" || a == "-h") {
+        std::cout << help();
+        return false;
+      }
+      const auto it =
+          std::find_if(options_.begin(), options_.end(), [&](const Option& o) { return o.name == a; });
+      if (it == options_.end()) throw InvalidArgument("unknown option " + a + " (see --help)");
+      std::string value;
+      if (!it->placeholder.empty()) {
+        if (i + 1 >= argc) throw InvalidArgument("option " + a + " needs a value (" + it->placeholder + ")");
+        value = argv[++i];
+      }
+      it->set(value);
+      given_.insert(a);
+    }
+    return true;
+  }
+  bool given(const std::string& name) const { return given_.count(name) > 0; }
+
+  std::string help() const {
+    std::ostringstream out;
+    out << synopsis_ << "\noptions:\n";
+    for (const Option& o : options_) {
+      std::string head = "  " + o.name + (o.placeholder.empty() ? "" : " " + o.placeholder);
+      head.resize(std::max<std::size_t>(head.size() + 1, 30), ' ');
+      out << head << o.help << "\n";
+    }
+    return out.str();
+  }
+
+ private:
+  struct Option {
+    std::string name, placeholder, help;
+    std::function<void(const std::string&)> set;
+  };
+  OptionTable& add(const std::string& name, const std::string& placeholder, const std::string& help,
+                   std::function<void(const std::string&)> set) {
+    options_.push_back({name, placeholder, help, std::move(set)});
+    return *this;
+  }
+  std::string synopsis_;
+  std::vector<Option> options_;
+  std::set<std::string> given_;
+};
 
 }  // namespace poseservo::apps

@@ -30,6 +30,7 @@
 
 #include "command_line.hpp"
 #include "dataset_models.hpp"
+#include "poseservo/core/data_path.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
 #include "poseservo/perception/olt.hpp"
@@ -174,10 +175,10 @@ int main(int argc, char** argv) try {
   // The localizer's errors.
   PoseErrorSamples samples;
   if (!gaussian) {
-    if (errors_dir.empty() && fs::is_directory("../shared/data/ycbv_keyframe_poses"))
-      errors_dir = "../shared/data/ycbv_keyframe_poses";
+    if (errors_dir.empty()) errors_dir = sharedDataPath("ycbv_keyframe_poses");
     if (errors_dir.empty()) {
-      std::cout << "no --errors folder (../shared/data/ycbv_keyframe_poses is not there): Gaussian errors\n";
+      std::cout << "no --errors folder (ycbv_keyframe_poses not found; set POSESERVO_SHARED_DATA): Gaussian "
+                   "errors\n";
       gaussian = true;
     } else {
       samples = readKeyframeErrors(errors_dir);
