@@ -2,7 +2,6 @@
 #include <chrono>
 #include <iostream>
 #include <thread>
-
 #include <poseservo/core/data_path.hpp>
 #include <poseservo/geometry/mesh.hpp>
 #include <poseservo/perception/ppf_localizer.hpp>
@@ -67,7 +66,8 @@ int main(int argc, char** argv) try {
   ServoRuntimeConfig config;  // defaults: MPC at 100 Hz, w_v = 100, safe hold after 0.3 s without a pose
   config.duration = argc > 2 ? std::stod(argv[2]) : 10.0;
   const SE3d X_OC_desired = SE3d::fromTranslation({0, 0, -0.5});  // 0.5 m in front of the object
-  ServoRuntime runtime(model, q0, X_OC_desired, arm, camera, localizer,
+  LocalizerRef localizer_ref(localizer);  // PpfLocalizer as the run-time Localizer interface
+  ServoRuntime runtime(model, q0, X_OC_desired, arm, camera, localizer_ref,
                        [&](int id) { return id == 1 ? view_model : nullptr; }, config);
   const ServoRuntimeResult result = runtime.run();  // blocks for config.duration
   const ServoSummary summary = summarizeServoRun(model, config.controller.ocp.camera_frame, result, {}, {});

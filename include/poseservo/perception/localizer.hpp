@@ -56,6 +56,18 @@ class Localizer {
   virtual std::vector<Detection> localize(const LocalizerInput& input) = 0;
 };
 
+/// Any LocalizerLike (PpfLocalizer, RgbLocalizer, ReplayLocalizer, your own) behind the run-time
+/// interface, for the components that take a `Localizer&` (ServoRuntime). Holds a reference.
+template <LocalizerLike L>
+class LocalizerRef final : public Localizer {
+ public:
+  explicit LocalizerRef(L& localizer) : localizer_(localizer) {}
+  std::vector<Detection> localize(const LocalizerInput& input) override { return localizer_.localize(input); }
+
+ private:
+  L& localizer_;
+};
+
 /// Body-frame errors E = X_CO_gt^-1 X_CO_est of a real localizer, and how often it found nothing.
 struct PoseErrorSamples {
   std::vector<SE3d> errors;
