@@ -8,16 +8,9 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/stoppable_sleep.hpp"
 
 namespace poseservo {
-
-namespace {
-std::int64_t steadyNanoseconds() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-}  // namespace
 
 BopSceneCamera::BopSceneCamera(BopSceneCameraConfig config)
     : config_(std::move(config)), paths_(bop::scenePaths(config_.dataset, config_.split, config_.scene_id)) {
@@ -44,12 +37,7 @@ bool BopSceneCamera::next(CameraFrame& frame) {
   if (config_.speed > 0) {
     if (start_ns_ < 0) start_ns_ = steadyNanoseconds();
     const std::int64_t due = start_ns_ + std::int64_t(1e9 * double(i) / (config_.fps * config_.speed));
-    while (!stop_.load()) {  // in slices, so that stop() is seen within 50 ms
-      const std::int64_t left = due - steadyNanoseconds();
-      if (left <= 0) break;
-      std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(left, 50'000'000)));
-    }
-    if (stop_.load()) return false;
+    if (!sleepUntilOrStopped(due, stop_)) return false;
   }
   auto rgbd = std::make_shared<RgbdFrame>();
   rgbd->time = stamp;

@@ -7,16 +7,9 @@
 #include <opencv2/videoio.hpp>
 
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/stoppable_sleep.hpp"
 
 namespace poseservo {
-
-namespace {
-std::int64_t steadyNanoseconds() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-}  // namespace
 
 VideoCaptureCamera::VideoCaptureCamera(VideoCaptureCameraConfig config)
     : config_(std::move(config)), capture_(std::make_unique<cv::VideoCapture>()) {
@@ -58,9 +51,7 @@ bool VideoCaptureCamera::next(CameraFrame& frame) {
   } else {
     stamp = double(index_) / fps_;
     if (config_.pace_file) {
-      const std::int64_t due = start_ns_ + std::int64_t(1e9 * stamp);
-      while (!stop_.load() && steadyNanoseconds() < due)
-        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      if (!sleepUntilOrStopped(start_ns_ + std::int64_t(1e9 * stamp), stop_)) return false;
     }
   }
   ++index_;

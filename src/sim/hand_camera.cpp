@@ -5,17 +5,10 @@
 #include <thread>
 
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/stoppable_sleep.hpp"
 #include "poseservo/robot/kinematics.hpp"
 
 namespace poseservo {
-
-namespace {
-std::int64_t steadyNanoseconds() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-}  // namespace
 
 RenderedHandCamera::RenderedHandCamera(ServoScene& scene, const robot::Modeld& model,
                                        const std::string& camera_frame, LatestValue<RobotState>& truth,
@@ -33,14 +26,7 @@ RenderedHandCamera::RenderedHandCamera(ServoScene& scene, const robot::Modeld& m
 }
 
 bool RenderedHandCamera::sleepUntil(double seconds_since_start) {
-  // In slices, so that stop() is seen within 50 ms.
-  const std::int64_t due = start_ns_ + std::int64_t(seconds_since_start * 1e9);
-  while (!stop_.load()) {
-    const std::int64_t left = due - steadyNanoseconds();
-    if (left <= 0) return true;
-    std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(left, 50'000'000)));
-  }
-  return false;
+  return sleepUntilOrStopped(start_ns_ + std::int64_t(seconds_since_start * 1e9), stop_);
 }
 
 bool RenderedHandCamera::next(CameraFrame& frame) {
