@@ -127,13 +127,13 @@ struct Rig {
 
 TEST(ServoRuntime, ClosesTheLoopOnThreadsAndJoinsCleanly) {
   Rig rig;
-  const ServoRuntimeResult r = rig.run(rig.robot, rig.camera, 1.0);
+  const ServoRuntimeResult r = rig.run(rig.robot, rig.camera, 1.5);
   ASSERT_TRUE(r.error.empty()) << r.error;
   EXPECT_FALSE(r.stopped);
-  EXPECT_NEAR(r.duration, 1.0, 2e-3);
-  EXPECT_EQ(r.ticks, 1001);  // t = 0, 1 ms, ..., 1 s
-  EXPECT_EQ(r.control.size(), 101u);
-  EXPECT_GE(r.perception.size(), 3u);  // 15 Hz for 1 s, fewer when the machine is slow (sanitizers)
+  EXPECT_NEAR(r.duration, 1.5, 2e-3);
+  EXPECT_EQ(r.ticks, 1501);  // t = 0, 1 ms, ..., 1.5 s
+  EXPECT_EQ(r.control.size(), 151u);
+  EXPECT_GE(r.perception.size(), 3u);  // 15 Hz for 1.5 s, fewer when the machine is slow (sanitizers)
   EXPECT_GE(r.olt.localizer_calls, 1);
   // Once a localization has landed, the target is tracked near the truth and the MPC servos.
   int tracked = 0;
@@ -152,18 +152,19 @@ TEST(ServoRuntime, ClosesTheLoopOnThreadsAndJoinsCleanly) {
 TEST(ServoRuntime, LateDriverAndStalledCameraGoToTheSafeHoldAndBackWithoutBlocking) {
   Rig rig;
   rig.config.estimate_timeout = 0.25;
+  rig.config.controller.startup_blend = 0.2;
   LateDriver driver(rig.robot, 0.6, 0.03);
-  FaultyCamera camera(rig.camera, 1.0, 1.5, 5);
-  const ServoRuntimeResult r = rig.run(driver, camera, 2.6);
+  FaultyCamera camera(rig.camera, 1.6, 2.1, 5);
+  const ServoRuntimeResult r = rig.run(driver, camera, 3.2);
   ASSERT_TRUE(r.error.empty()) << r.error;
   EXPECT_GE(r.missed_deadlines, 5);
   EXPECT_EQ(r.frames_out_of_order, 1);
   // The stall: the estimate ages past 0.25 s, so the arm holds; after it the MPC takes over again.
   bool held_in_stall = false, mpc_before = false, mpc_after = false;
   for (const ControlSample& c : r.control) {
-    if (c.t > 1.3 && c.t < 1.5 && c.mode == TorqueLaw::Mode::safe_hold) held_in_stall = true;
-    if (c.t < 1.0 && c.mode == TorqueLaw::Mode::mpc) mpc_before = true;
-    if (c.t > 2.0 && c.mode == TorqueLaw::Mode::mpc) mpc_after = true;
+    if (c.t > 1.9 && c.t < 2.1 && c.mode == TorqueLaw::Mode::safe_hold) held_in_stall = true;
+    if (c.t < 1.6 && c.mode == TorqueLaw::Mode::mpc) mpc_before = true;
+    if (c.t > 2.6 && c.mode == TorqueLaw::Mode::mpc) mpc_after = true;
   }
   EXPECT_TRUE(mpc_before);
   EXPECT_TRUE(held_in_stall);
