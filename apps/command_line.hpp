@@ -70,6 +70,20 @@ class OptionTable {
     return add(name, "FROM,TO", help,
                [&target, name](const std::string& v) { target = parseRange(name, v); });
   }
+  /// "a,b,c" appended to `target`.
+  OptionTable& list(const std::string& name, std::vector<std::string>& target, const std::string& help) {
+    return add(name, "A,B", help, [&target](const std::string& v) {
+      for (auto& item : splitList(v)) target.push_back(item);
+    });
+  }
+  /// "1,2,3" replaces `target`.
+  template <class T>
+  OptionTable& numbers(const std::string& name, std::vector<T>& target, const std::string& help) {
+    return add(name, "N,M", help, [&target, name](const std::string& v) {
+      target.clear();
+      for (const auto& item : splitList(v)) target.push_back(parseNumber<T>(name, item));
+    });
+  }
   /// Any other value type: `set` parses the text (and throws InvalidArgument naming the option).
   OptionTable& custom(const std::string& name, const std::string& placeholder, const std::string& help,
                       std::function<void(const std::string&)> set) {

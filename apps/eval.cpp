@@ -25,8 +25,7 @@
 namespace {
 
 using namespace poseservo;
-using apps::parseNumber;
-using apps::splitList;
+using apps::OptionTable;
 
 nlohmann::json toJson(const eval::ArScores& s) {
   auto curve = [](const eval::RecallCurve& c) {
@@ -93,42 +92,23 @@ void plotCurves(const std::string& path, const std::vector<std::pair<std::string
 
 int main(int argc, char** argv) {
   try {
-    std::vector<std::string> args(argv + 1, argv + argc);
     std::string dataset, json_path, plot_path;
     std::vector<std::string> result_files;
     eval::Bop19Config config;
-    bool quiet = false;
-    for (std::size_t i = 0; i < args.size(); ++i) {
-      const std::string& a = args[i];
-      auto value = [&]() -> const std::string& {
-        if (i + 1 >= args.size()) throw InvalidArgument("option " + a + " needs a value");
-        return args[++i];
-      };
-      if (a == "--help" || a == "-h") {
-        std::puts(
-            "usage: poseservo-eval --dataset DIR --results a.csv[,b.csv] [--split test] [--threads N]\n"
-            "                      [--json scores.json] [--plot curves.png] [--no-vsd] [--quiet]");
-        return 0;
-      } else if (a == "--dataset") {
-        dataset = value();
-      } else if (a == "--results") {
-        for (const auto& f : splitList(value())) result_files.push_back(f);
-      } else if (a == "--split") {
-        config.split = value();
-      } else if (a == "--threads") {
-        config.threads = parseNumber<int>(a, value());
-      } else if (a == "--json") {
-        json_path = value();
-      } else if (a == "--plot") {
-        plot_path = value();
-      } else if (a == "--no-vsd") {
-        config.vsd = false;
-      } else if (a == "--quiet") {
-        quiet = true;
-      } else {
-        throw InvalidArgument("unknown option '" + a + "' (see --help)");
-      }
-    }
+    bool quiet = false, no_vsd = false;
+    OptionTable options(
+        "usage: poseservo-eval --dataset DIR --results a.csv[,b.csv] [options]\n"
+        "Scores pose estimates by the BOP-19 protocol (AR, AR_VSD, AR_MSSD, AR_MSPD, ADD(-S)).");
+    options.text("--dataset", dataset, "BOP dataset root", "DIR")
+        .list("--results", result_files, "results CSV files (BOP format), compared side by side")
+        .text("--split", config.split, "split folder (test)")
+        .number("--threads", config.threads, "threads scoring images")
+        .text("--json", json_path, "write the scores as JSON", "FILE")
+        .text("--plot", plot_path, "write the recall curves as PNG", "FILE")
+        .flag("--no-vsd", no_vsd, "skip VSD (no rendering)")
+        .flag("--quiet", quiet, "no progress");
+    if (!options.parse(argc, argv)) return 0;
+    if (no_vsd) config.vsd = false;
     if (dataset.empty() || result_files.empty())
       throw InvalidArgument("--dataset DIR and --results FILE are required");
     std::vector<eval::Bop19Scores> all;

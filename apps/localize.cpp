@@ -31,19 +31,6 @@ using namespace poseservo;
 
 namespace {
 
-void usage() {
-  std::cout << "usage: poseservo-localize --dataset DIR [--split test] [--scenes 1,2] [--every N] [--mode "
-               "rgbd|rgb]\n"
-               "                          [--config FILE.yaml] [--model-config FILE.yaml] [--absent DIR]\n"
-               "                          [--results est.csv] [--json summary.json] [--cache DIR] [--quiet]\n"
-               "Looks for every object of the dataset's models/ in every N-th frame (default 5).\n"
-               "  --mode    rgbd: point pair features (default); rgb: colour only, the weaker mode\n"
-               "  --config  a PpfLocalizerConfig YAML (keys = field names)\n"
-               "  --model-config  a PpfModelConfig YAML\n"
-               "  --absent  frames of another dataset, none of whose objects are ours: false positives\n"
-               "            (all its frames are used)\n";
-}
-
 RgbdFrame loadFrame(const bop::ScenePaths& paths, const bop::SceneCamera& cameras, int im_id) {
   RgbdFrame frame;
   frame.color = cv::imread(paths.rgb(im_id), cv::IMREAD_COLOR);
@@ -60,43 +47,25 @@ int main(int argc, char** argv) try {
   std::vector<int> scene_filter;
   int every = 5;
   bool quiet = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw InvalidArgument("option " + a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--dataset")
-      dataset = value();
-    else if (a == "--split")
-      split = value();
-    else if (a == "--scenes") {
-      for (const auto& s : apps::splitList(value()))
-        scene_filter.push_back(apps::parseNumber<int>("--scenes", s));
-    } else if (a == "--every")
-      every = std::max(1, apps::parseNumber<int>("--every", value()));
-    else if (a == "--mode")
-      mode = value();
-    else if (a == "--model-config")
-      model_config_path = value();
-    else if (a == "--config")
-      config_path = value();
-    else if (a == "--absent")
-      absent = value();
-    else if (a == "--results")
-      results_path = value();
-    else if (a == "--json")
-      json_path = value();
-    else if (a == "--cache")
-      cache_option = value();
-    else if (a == "--quiet")
-      quiet = true;
-    else if (a == "--help" || a == "-h")
-      return usage(), 0;
-    else
-      throw InvalidArgument("unknown option " + a + " (see --help)");
-  }
-  if (dataset.empty()) return usage(), 2;
+  apps::OptionTable options(
+      "usage: poseservo-localize --dataset DIR [options]\n"
+      "Looks for every object of the dataset's models/ in every N-th frame.");
+  options.text("--dataset", dataset, "BOP dataset root", "DIR")
+      .text("--split", split, "split folder (test)")
+      .numbers("--scenes", scene_filter, "scene ids (all)")
+      .number("--every", every, "every N-th frame (5)")
+      .text("--mode", mode, "rgbd: point pair features (default); rgb: colour only, the weaker mode")
+      .text("--config", config_path, "a PpfLocalizerConfig YAML (keys = field names)", "FILE")
+      .text("--model-config", model_config_path, "a PpfModelConfig YAML", "FILE")
+      .text("--absent", absent, "frames of another dataset, none of whose objects are ours: false positives",
+            "DIR")
+      .text("--results", results_path, "write the detections as a BOP results CSV", "FILE")
+      .text("--json", json_path, "write the summary as JSON", "FILE")
+      .text("--cache", cache_option, "view-model cache folder", "DIR")
+      .flag("--quiet", quiet, "no progress");
+  if (!options.parse(argc, argv)) return 0;
+  if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
+  require(every >= 1, "--every must be >= 1, got ", every);
   if (mode != "rgbd" && mode != "rgb")
     throw InvalidArgument("--mode must be rgbd or rgb, got '" + mode + "'");
   const bool rgb_only = mode == "rgb";

@@ -41,26 +41,6 @@ using namespace poseservo;
 
 namespace {
 
-void usage() {
-  std::cout
-      << "usage: poseservo-olt --dataset DIR [--scene 1] [--fps 120] [--rates 5,10,15,20,30,60,90,120]\n"
-         "                     [--methods localizer,tracker-init,olt,olt-always,olt-notracker] [--errors DIR "
-         "| "
-         "--gaussian]\n"
-         "                     [--latency 0.25] [--corrector-cost 0.003] [--target-period 0.2] [--warmup "
-         "0.4]\n"
-         "                     [--out DIR] [--real-time HZ [--seconds S]] [--cache DIR] [--quiet]\n"
-         "                     [--localizer replay|ppf]\n"
-         "  --localizer ppf   run the mesh-only PPF localizer on the frames instead of replaying CosyPose's "
-         "errors\n"
-         "  --errors DIR      ycbv_keyframe_poses folder (default ../shared/data/ycbv_keyframe_poses if "
-         "there)\n"
-         "  --gaussian        Gaussian localizer errors (2.9 deg, 7.1 mm medians, 1.5 % misses) instead\n"
-         "  --corrector-cost  s the corrector spends per re-tracked frame (virtual time)\n"
-         "  --warmup S        score only frames from S seconds on (every method has localized by then)\n"
-         "  --real-time HZ    stream at HZ on the wall clock through the threaded OLT and report latency\n";
-}
-
 // Per stream frame: the estimates (obj_id, pose, score).
 using Estimates = std::vector<std::vector<Detection>>;
 
@@ -113,53 +93,33 @@ int main(int argc, char** argv) try {
   double fps = 120, latency = 0.25, corrector_cost = 0.003, target_period = 0.2, warmup = 0.4, real_time = 0,
          seconds = 0;
   bool gaussian = false, quiet = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw InvalidArgument("option " + a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--dataset")
-      dataset = value();
-    else if (a == "--scene")
-      scene_id = apps::parseNumber<int>(a, value());
-    else if (a == "--fps")
-      fps = apps::parseNumber<double>(a, value());
-    else if (a == "--rates") {
-      rates.clear();
-      for (const auto& r : apps::splitList(value())) rates.push_back(apps::parseNumber<double>(a, r));
-    } else if (a == "--methods")
-      methods = apps::splitList(value());
-    else if (a == "--errors")
-      errors_dir = value();
-    else if (a == "--gaussian")
-      gaussian = true;
-    else if (a == "--localizer")
-      localizer_kind = value();
-    else if (a == "--latency")
-      latency = apps::parseNumber<double>(a, value());
-    else if (a == "--corrector-cost")
-      corrector_cost = apps::parseNumber<double>(a, value());
-    else if (a == "--target-period")
-      target_period = apps::parseNumber<double>(a, value());
-    else if (a == "--warmup")
-      warmup = apps::parseNumber<double>(a, value());
-    else if (a == "--out")
-      out_dir = value();
-    else if (a == "--real-time")
-      real_time = apps::parseNumber<double>(a, value());
-    else if (a == "--seconds")
-      seconds = apps::parseNumber<double>(a, value());
-    else if (a == "--cache")
-      cache_option = value();
-    else if (a == "--quiet")
-      quiet = true;
-    else if (a == "--help" || a == "-h")
-      return usage(), 0;
-    else
-      throw InvalidArgument("unknown option " + a + " (see --help)");
-  }
-  if (dataset.empty()) return usage(), 2;
+  apps::OptionTable options(
+      "usage: poseservo-olt --dataset DIR [options]\n"
+      "The paper's accuracy-versus-frame-rate experiment: the sequence streamed at each rate to each "
+      "method.");
+  options.text("--dataset", dataset, "BOP dataset root (a high-rate sequence)", "DIR")
+      .number("--scene", scene_id, "scene id (1)")
+      .number("--fps", fps, "the sequence's frame rate, Hz (120)")
+      .numbers("--rates", rates, "stream rates, Hz (5,10,15,20,30,60,90,120)")
+      .custom("--methods", "A,B", "localizer,tracker-init,olt,olt-always,olt-notracker (all)",
+              [&](const std::string& v) { methods = apps::splitList(v); })
+      .text("--errors", errors_dir, "ycbv_keyframe_poses folder (default: from the shared data when there)",
+            "DIR")
+      .flag("--gaussian", gaussian,
+            "Gaussian localizer errors (2.9 deg, 7.1 mm medians, 1.5 % misses) instead")
+      .text("--localizer", localizer_kind, "replay | ppf: the mesh-only PPF localizer on the frames")
+      .number("--latency", latency, "s per localization (0.25)")
+      .number("--corrector-cost", corrector_cost,
+              "s the corrector spends per re-tracked frame (virtual time)")
+      .number("--target-period", target_period, "s between localizations of OLT (0.2)")
+      .number("--warmup", warmup, "score only frames from this many seconds on (0.4)")
+      .text("--out", out_dir, "results folder (olt_results)", "DIR")
+      .number("--real-time", real_time, "stream at this rate on the wall clock through the threaded OLT, Hz")
+      .number("--seconds", seconds, "--real-time: run length, s")
+      .text("--cache", cache_option, "view-model cache folder", "DIR")
+      .flag("--quiet", quiet, "no progress");
+  if (!options.parse(argc, argv)) return 0;
+  if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
   require(localizer_kind == "replay" || localizer_kind == "ppf", "--localizer must be replay or ppf, got '",
           localizer_kind, "'");
   require(localizer_kind == "replay" || real_time == 0, "--real-time runs with the replay localizer only");

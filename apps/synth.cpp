@@ -27,23 +27,16 @@
 namespace {
 
 using namespace poseservo;
-using apps::parseNumber;
 using apps::splitList;
 
-void usage(std::FILE* out) {
-  std::fputs(
-      "usage: poseservo-synth --out DIR [--config FILE.yaml] [--objects a,b] [--distractors c,d]\n"
-      "         [--motion slow|shake|fast|occluder|leave] [--frames N] [--fps F] [--seed S] [--scene-id ID]\n"
-      "         [--width W --height H] [--distance M] [--threads T] [--mesh-unit m|mm] [--no-blur] "
-      "[--quiet]\n",
-      out);
-  std::fputs("built-in objects:", out);
+std::string builtinObjectsLine() {
+  std::string line = "built-in objects:";
   try {
-    for (const auto& name : builtinObjectNames()) std::fprintf(out, " %s", name.c_str());
+    for (const auto& name : builtinObjectNames()) line += " " + name;
   } catch (const std::exception&) {
-    std::fputs(" (data folder not found)", out);
+    line += " (data folder not found)";
   }
-  std::fputs("\n", out);
+  return line;
 }
 
 // Colour | depth (turbo colour map, black = no reading) | visible masks over a dimmed colour image.
@@ -84,61 +77,36 @@ int main(int argc, char** argv) {
     SyntheticSequenceConfig config =
         config_path.empty() ? SyntheticSequenceConfig{} : loadConfig<SyntheticSequenceConfig>(config_path);
     int width = 0, height = 0;
-    for (std::size_t i = 0; i < args.size(); ++i) {
-      const std::string& a = args[i];
-      auto value = [&]() -> const std::string& {
-        if (i + 1 >= args.size()) throw InvalidArgument("option " + a + " needs a value");
-        return args[++i];
-      };
-      if (a == "--help" || a == "-h") {
-        usage(stdout);
-        return 0;
-      } else if (a == "--out") {
-        out = value();
-      } else if (a == "--config") {
-        value();
-      } else if (a == "--objects") {
-        config.objects = splitList(value());
-      } else if (a == "--distractors") {
-        config.distractors = splitList(value());
-      } else if (a == "--motion") {
-        config.motion = value();
-        parseMotionProfile(config.motion);
-      } else if (a == "--frames") {
-        config.frames = parseNumber<int>(a, value());
-      } else if (a == "--fps") {
-        config.fps = parseNumber<double>(a, value());
-      } else if (a == "--seed") {
-        config.seed = parseNumber<int>(a, value());
-      } else if (a == "--scene-id") {
-        config.scene_id = parseNumber<int>(a, value());
-      } else if (a == "--width") {
-        width = parseNumber<int>(a, value());
-      } else if (a == "--height") {
-        height = parseNumber<int>(a, value());
-      } else if (a == "--distance") {
-        config.distance = parseNumber<double>(a, value());
-      } else if (a == "--threads") {
-        config.threads = parseNumber<int>(a, value());
-      } else if (a == "--mesh-unit") {
-        config.mesh_unit = value();
-      } else if (a == "--no-blur") {
-        config.motion_blur = false;
-      } else if (a == "--quiet") {
-        quiet = true;
-      } else if (a == "--preview") {
-        preview = value();
-      } else if (a == "--preview-frame") {
-        preview_frame = parseNumber<int>(a, value());
-      } else {
-        usage(stderr);
-        throw InvalidArgument("unknown option '" + a + "'");
-      }
-    }
-    if (out.empty()) {
-      usage(stderr);
-      throw InvalidArgument("--out DIR is required");
-    }
+    bool no_blur = false;
+    apps::OptionTable options(
+        "usage: poseservo-synth --out DIR [options]\nWrites a BOP-format synthetic RGB-D "
+        "video sequence.\n" +
+        builtinObjectsLine());
+    options.text("--out", out, "dataset root to write", "DIR")
+        .custom("--config", "FILE", "a SyntheticSequenceConfig YAML; the options below override it",
+                [](const std::string&) {})
+        .custom("--objects", "A,B", "annotated objects: built-in names or mesh paths",
+                [&](const std::string& v) { config.objects = splitList(v); })
+        .custom("--distractors", "A,B", "unannotated clutter",
+                [&](const std::string& v) { config.distractors = splitList(v); })
+        .custom("--motion", "M", "slow | shake | fast | occluder | leave",
+                [&](const std::string& v) { config.motion = v, parseMotionProfile(v); })
+        .number("--frames", config.frames, "frames to write")
+        .number("--fps", config.fps, "frame rate, Hz")
+        .number("--seed", config.seed, "the same seed gives the same files")
+        .number("--scene-id", config.scene_id, "scene folder id")
+        .number("--width", width, "image width, px (the field of view is kept)")
+        .number("--height", height, "image height, px")
+        .number("--distance", config.distance, "camera distance, m")
+        .number("--threads", config.threads, "writer threads")
+        .text("--mesh-unit", config.mesh_unit, "unit of mesh files given by path: m | mm")
+        .flag("--no-blur", no_blur, "no motion blur")
+        .flag("--quiet", quiet, "no progress")
+        .text("--preview", preview, "write a preview PNG of one frame", "FILE")
+        .number("--preview-frame", preview_frame, "the frame to preview (the middle one)");
+    if (!options.parse(argc, argv)) return 0;
+    if (no_blur) config.motion_blur = false;
+    if (out.empty()) throw InvalidArgument("--out DIR is required (see --help)");
     if (width > 0 || height > 0) {  // keep the field of view: scale the intrinsics
       const double sx =
           width > 0 ? double(width) / config.camera.width : double(height) / config.camera.height;

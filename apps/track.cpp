@@ -33,18 +33,6 @@ using namespace poseservo::eval;
 
 namespace {
 
-void usage() {
-  std::cout
-      << "usage: poseservo-track --dataset DIR [--split test] [--scenes 1,2] [--mode rgbd|rgb|depth]\n"
-         "                       [--results est.csv] [--json summary.json] [--frames-csv frames.csv]\n"
-         "                       [--reset-lost] [--basin] [--cache DIR] [--quiet]\n"
-         "Tracks every annotated object of every scene from the ground truth of its first frame.\n"
-         "  --reset-lost  re-initialise a track at the ground truth after a frame it lost (an oracle\n"
-         "                re-detection: losses then measure single-frame failures)\n"
-         "  --frames-csv  one line per object-frame: quality, supports, visible fraction, ADD-S / diameter\n"
-         "  --basin       also measure the convergence basin (offsets from the ground truth)\n";
-}
-
 // Probability that a correct frame scores above a lost one (ties count half): the ROC AUC.
 double rocAuc(const std::vector<double>& positive, const std::vector<double>& negative) {
   if (positive.empty() || negative.empty()) return std::nan("");
@@ -87,41 +75,25 @@ int main(int argc, char** argv) try {
   std::vector<int> scene_filter;
   std::string frames_path;
   bool basin = false, quiet = false, reset_lost = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw InvalidArgument("option " + a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--dataset")
-      dataset = value();
-    else if (a == "--split")
-      split = value();
-    else if (a == "--scenes") {
-      for (const auto& s : apps::splitList(value()))
-        scene_filter.push_back(apps::parseNumber<int>("--scenes", s));
-    } else if (a == "--mode")
-      mode = value();
-    else if (a == "--results")
-      results_path = value();
-    else if (a == "--json")
-      json_path = value();
-    else if (a == "--cache")
-      cache_option = value();
-    else if (a == "--frames-csv")
-      frames_path = value();
-    else if (a == "--reset-lost")
-      reset_lost = true;
-    else if (a == "--basin")
-      basin = true;
-    else if (a == "--quiet")
-      quiet = true;
-    else if (a == "--help" || a == "-h")
-      return usage(), 0;
-    else
-      throw InvalidArgument("unknown option " + a + " (see --help)");
-  }
-  if (dataset.empty()) return usage(), 2;
+  apps::OptionTable options(
+      "usage: poseservo-track --dataset DIR [options]\n"
+      "Tracks every annotated object of every scene from the ground truth of its first frame.");
+  options.text("--dataset", dataset, "BOP dataset root", "DIR")
+      .text("--split", split, "split folder (test)")
+      .numbers("--scenes", scene_filter, "scene ids (all)")
+      .text("--mode", mode, "rgbd | rgb | depth (rgbd)")
+      .text("--results", results_path, "write the estimates as a BOP results CSV", "FILE")
+      .text("--json", json_path, "write the summary as JSON", "FILE")
+      .text("--frames-csv", frames_path,
+            "one line per object-frame: quality, supports, visible fraction, ADD-S / d", "FILE")
+      .flag("--reset-lost", reset_lost,
+            "re-initialise a lost track at the ground truth (an oracle re-detection: losses then measure "
+            "single-frame failures)")
+      .flag("--basin", basin, "also measure the convergence basin (offsets from the ground truth)")
+      .text("--cache", cache_option, "view-model cache folder", "DIR")
+      .flag("--quiet", quiet, "no progress");
+  if (!options.parse(argc, argv)) return 0;
+  if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
   TrackerConfig config;
   if (mode == "rgb")
     config.depth.enabled = false;

@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <set>
+#include <string>
+
+#include "poseservo/core/error.hpp"
 
 namespace poseservo::robot {
 
@@ -62,9 +65,9 @@ struct Builder {
         if (j->kind != JointKind::fixed) {
           locked_used.insert(j->name);
           if (!(q >= j->lower && q <= j->upper))
-            throw InputError({description.source, -1, "joint '" + j->name + "'"},
-                             detail::concat("locked at ", q, ", outside its limits [", j->lower, ", ",
-                                            j->upper, "]"));
+            throw InputError(
+                {description.source, -1, "joint '" + j->name + "'"},
+                detail::concat("locked at ", q, ", outside its limits [", j->lower, ", ", j->upper, "]"));
         }
         model.frames.push_back({j->name, joint, X_joint_urdfjoint, FrameType::fixed_joint});
         visit(j->child_link, joint, X_joint_urdfjoint * jointMotion(*j, q));
@@ -74,7 +77,8 @@ struct Builder {
       const int id = model.njoints++;
       model.parents.push_back(joint);
       model.joint_placements.push_back(X_joint_urdfjoint * SE3d(R_align, Eigen::Vector3d::Zero()));
-      model.joint_types.push_back(j->kind == JointKind::prismatic ? JointType::prismatic : JointType::revolute);
+      model.joint_types.push_back(j->kind == JointKind::prismatic ? JointType::prismatic
+                                                                  : JointType::revolute);
       model.inertias.emplace_back();
       model.joint_names.push_back(j->name);
       model.subtree_last.push_back(id);
@@ -88,8 +92,9 @@ struct Builder {
       model.frames.push_back({j->name, id, X_aligned_urdf, FrameType::joint});
       visit(j->child_link, id, X_aligned_urdf);
       // The subtree of `id` ends with the last joint created below it; propagate upward.
-      for (int a = joint; ; a = model.parents[std::size_t(a)]) {
-        model.subtree_last[std::size_t(a)] = std::max(model.subtree_last[std::size_t(a)], model.subtree_last[std::size_t(id)]);
+      for (int a = joint;; a = model.parents[std::size_t(a)]) {
+        model.subtree_last[std::size_t(a)] =
+            std::max(model.subtree_last[std::size_t(a)], model.subtree_last[std::size_t(id)]);
         if (a == 0) break;
       }
     }
@@ -127,8 +132,9 @@ Modeld buildModel(const RobotDescription& description, const BuildOptions& optio
     double subtree_mass = 0;
     for (int k = i; k <= m.subtree_last[std::size_t(i)]; ++k) subtree_mass += m.inertias[std::size_t(k)].mass;
     if (!(subtree_mass > 0))
-      throw InputError({description.source, -1, "joint '" + m.joint_names[std::size_t(i)] + "'"},
-                       "moves no mass (its child links have no <inertial>): the mass matrix would be singular");
+      throw InputError(
+          {description.source, -1, "joint '" + m.joint_names[std::size_t(i)] + "'"},
+          "moves no mass (its child links have no <inertial>): the mass matrix would be singular");
   }
   return m;
 }
@@ -138,3 +144,12 @@ Modeld buildModelFromUrdf(const std::string& path, const BuildOptions& options) 
 }
 
 }  // namespace poseservo::robot
+
+namespace poseservo::robot::detail {
+
+void throwSizeMismatch(const char* function, const char* argument, long got, long expected) {
+  throw InvalidArgument(std::string(function) + ": " + argument + " has size " + std::to_string(got) +
+                        ", the model needs " + std::to_string(expected));
+}
+
+}  // namespace poseservo::robot::detail

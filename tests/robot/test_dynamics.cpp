@@ -4,8 +4,11 @@
 #include <gtest/gtest.h>
 #include <Eigen/Eigenvalues>
 
+#include "poseservo/core/error.hpp"
 #include "poseservo/robot/configuration.hpp"
+#include "poseservo/robot/derivatives.hpp"
 #include "poseservo/robot/dynamics.hpp"
+#include "poseservo/robot/kinematics.hpp"
 #include "support/robot_fixtures.hpp"
 
 namespace poseservo::robot {
@@ -146,6 +149,44 @@ TEST_F(PandaDynamics, PassiveArmConservesEnergyUnderRk4) {
   }
   EXPECT_GT(v.norm(), 1.0);           // it really moved
   EXPECT_LT(max_drift, 1e-6 * 50.0);  // ~50 J of potential energy exchanged
+}
+
+// Every algorithm checks its arguments' sizes against the model at entry, naming itself, the
+// argument and both sizes (as Pinocchio does), and a Data made for another model.
+TEST(RobotArgumentChecks, WrongSizesAreRejectedWithTheirNames) {
+  const Modeld panda = test::pandaModel();
+  Datad data(panda);
+  const Eigen::VectorXd q = Eigen::VectorXd::Zero(7), v = Eigen::VectorXd::Zero(7),
+                        short3 = Eigen::VectorXd::Zero(3);
+  auto message = [](auto&& body) -> std::string {
+    try {
+      body();
+    } catch (const InvalidArgument& e) {
+      return e.what();
+    }
+    return "no error";
+  };
+  EXPECT_EQ(message([&] { rnea(panda, data, q, v, short3); }), "rnea: a has size 3, the model needs 7");
+  EXPECT_EQ(message([&] { aba(panda, data, short3, v, v); }), "aba: q has size 3, the model needs 7");
+  EXPECT_EQ(message([&] { crba(panda, data, short3); }), "crba: q has size 3, the model needs 7");
+  EXPECT_EQ(message([&] { computeGeneralizedGravity(panda, data, short3); }),
+            "computeGeneralizedGravity: q has size 3, the model needs 7");
+  EXPECT_EQ(message([&] { computeABADerivatives(panda, data, q, short3, v); }),
+            "computeABADerivatives: v has size 3, the model needs 7");
+  EXPECT_EQ(message([&] { computeRNEADerivatives(panda, data, q, v, short3); }),
+            "computeRNEADerivatives: a has size 3, the model needs 7");
+  EXPECT_EQ(message([&] { forwardKinematics(panda, data, short3); }),
+            "forwardKinematics: q has size 3, the model needs 7");
+  EXPECT_NE(message([&] { updateFramePlacement(panda, data, 10000); }).find("frame_id"), std::string::npos);
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, 3);
+  EXPECT_NE(message([&] { frameJacobian(panda, data, 1, ReferenceFrame::local, J); }).find("J (columns)"),
+            std::string::npos);
+  const Modeld two = buildModel(parseUrdfString(test::twoLinkUrdf(), "two_link.urdf"));
+  Datad other(two);
+  EXPECT_NE(message([&] { computeGeneralizedGravity(panda, other, q); }).find("data (joints)"),
+            std::string::npos);
+  // The right sizes pass.
+  EXPECT_EQ(message([&] { aba(panda, data, q, v, v); }), "no error");
 }
 
 }  // namespace

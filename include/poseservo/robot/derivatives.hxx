@@ -1,6 +1,8 @@
 #pragma once
 // Template bodies of the dynamics derivatives. Included by derivatives.hpp.
 
+#include "poseservo/robot/argument_checks.hpp"
+
 namespace poseservo::robot {
 namespace detail {
 
@@ -25,6 +27,10 @@ inline Matrix6<S> inertiaTimesCrossMotion(const Inertia<S>& I, const Vector6<S>&
 template <class S>
 void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                             const VectorXRef<S>& v, const VectorXRef<S>& a) {
+  detail::checkData(model, data, "computeRNEADerivatives");
+  detail::checkSize(q.size(), model.nq, "computeRNEADerivatives", "q");
+  detail::checkSize(v.size(), model.nv, "computeRNEADerivatives", "v");
+  detail::checkSize(a.size(), model.nv, "computeRNEADerivatives", "a");
   const int n = model.njoints;
   // Forward: world-frame axes S_i, velocities, accelerations (gravity as base acceleration),
   // and each body's force, momentum, inertia and C_i = I_i (v_i x). The other product the
@@ -110,6 +116,10 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
 template <class S>
 void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                              const VectorXRef<S>& v, const VectorXRef<S>& ddq) {
+  detail::checkData(model, data, "computeABADerivativesAt");
+  detail::checkSize(q.size(), model.nq, "computeABADerivativesAt", "q");
+  detail::checkSize(v.size(), model.nv, "computeABADerivativesAt", "v");
+  detail::checkSize(ddq.size(), model.nv, "computeABADerivativesAt", "ddq");
   computeRNEADerivatives(model, data, q, v, ddq);  // also fills data.M
   spd::invert(data.M, data.L, data.Minv);
   // Coefficient-wise products: fewer instructions than the blocked GEMM path at this size.
@@ -120,12 +130,15 @@ void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorX
 
 template <class S>
 void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q) {
+  detail::checkData(model, data, "computeGeneralizedGravityDerivatives");
+  detail::checkSize(q.size(), model.nq, "computeGeneralizedGravityDerivatives", "q");
   forwardKinematics(model, data, q);
   computeGeneralizedGravityDerivatives(model, data);
 }
 
 template <class S>
 void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data) {
+  detail::checkData(model, data, "computeGeneralizedGravityDerivatives");
   computeGeneralizedGravity(model, data);  // composite masses and first moments
   // g = dU/dq with U = a0 . H_total. Moving q_k turns (or shifts) the subtree of k, so the
   // subtree's first moment H_k changes by dH_k = w_k x H_k + M_k v_k (S_k = (v_k, w_k)) and its
@@ -157,6 +170,10 @@ void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data) 
 template <class S>
 void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                            const VectorXRef<S>& v, const VectorXRef<S>& tau) {
+  detail::checkData(model, data, "computeABADerivatives");
+  detail::checkSize(q.size(), model.nq, "computeABADerivatives", "q");
+  detail::checkSize(v.size(), model.nv, "computeABADerivatives", "v");
+  detail::checkSize(tau.size(), model.nv, "computeABADerivatives", "tau");
   aba(model, data, q, v, tau);
   computeABADerivativesAt(model, data, q, v, data.ddq);  // nothing below writes data.ddq until the end
 }

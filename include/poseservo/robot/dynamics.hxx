@@ -2,6 +2,7 @@
 // Template bodies of the dynamics algorithms. Included by dynamics.hpp.
 
 #include "poseservo/core/small_spd.hpp"
+#include "poseservo/robot/argument_checks.hpp"
 #include "poseservo/robot/kinematics.hpp"
 
 namespace poseservo::robot {
@@ -24,6 +25,10 @@ inline Vector6<S> gravityAcceleration(const Model<S>& model) {
 template <class S>
 const typename Data<S>::VectorX& rnea(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                                       const VectorXRef<S>& v, const VectorXRef<S>& a) {
+  detail::checkData(model, data, "rnea");
+  detail::checkSize(q.size(), model.nq, "rnea", "q");
+  detail::checkSize(v.size(), model.nv, "rnea", "v");
+  detail::checkSize(a.size(), model.nv, "rnea", "a");
   const Vector6<S> a0 = detail::gravityAcceleration(model);
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
@@ -57,6 +62,9 @@ const typename Data<S>::VectorX& rnea(const Model<S>& model, Data<S>& data, cons
 template <class S>
 const typename Data<S>::VectorX& nonLinearEffects(const Model<S>& model, Data<S>& data,
                                                   const VectorXRef<S>& q, const VectorXRef<S>& v) {
+  detail::checkData(model, data, "nonLinearEffects");
+  detail::checkSize(q.size(), model.nq, "nonLinearEffects", "q");
+  detail::checkSize(v.size(), model.nv, "nonLinearEffects", "v");
   data.nle = rnea(model, data, q, v, Data<S>::VectorX::Zero(model.nv));
   return data.nle;
 }
@@ -64,12 +72,15 @@ const typename Data<S>::VectorX& nonLinearEffects(const Model<S>& model, Data<S>
 template <class S>
 const typename Data<S>::VectorX& computeGeneralizedGravity(const Model<S>& model, Data<S>& data,
                                                            const VectorXRef<S>& q) {
+  detail::checkData(model, data, "computeGeneralizedGravity");
+  detail::checkSize(q.size(), model.nq, "computeGeneralizedGravity", "q");
   forwardKinematics(model, data, q);
   return computeGeneralizedGravity(model, data);
 }
 
 template <class S>
 const typename Data<S>::VectorX& computeGeneralizedGravity(const Model<S>& model, Data<S>& data) {
+  detail::checkData(model, data, "computeGeneralizedGravity");
   // With v = a = 0 only masses and first moments enter: g_i = S_i . (M_i a0, H_i x a0) with the
   // subtree's mass M_i and first moment H_i in the world frame (a0 = -gravity).
   const Eigen::Matrix<S, 3, 1> a0 = -model.gravity;
@@ -100,6 +111,8 @@ const typename Data<S>::VectorX& computeGeneralizedGravity(const Model<S>& model
 
 template <class S>
 const typename Data<S>::MatrixX& crba(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q) {
+  detail::checkData(model, data, "crba");
+  detail::checkSize(q.size(), model.nq, "crba", "q");
   for (int i = 1; i < model.njoints; ++i) detail::updateLocalPlacement(model, data, i, q(i - 1));
   for (int i = 1; i < model.njoints; ++i) data.Ycrb[std::size_t(i)] = model.inertias[std::size_t(i)];
   for (int i = model.njoints - 1; i > 0; --i) {
@@ -144,6 +157,10 @@ inline void addTransformedInertia(const SE3<S>& X, const Matrix6<S>& Ia, Matrix6
 template <class S>
 const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                                      const VectorXRef<S>& v, const VectorXRef<S>& tau) {
+  detail::checkData(model, data, "aba");
+  detail::checkSize(q.size(), model.nq, "aba", "q");
+  detail::checkSize(v.size(), model.nv, "aba", "v");
+  detail::checkSize(tau.size(), model.nv, "aba", "tau");
   // Pass 1: velocities, bias accelerations and forces.
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
@@ -193,6 +210,8 @@ const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const
 template <class S>
 const typename Data<S>::MatrixX& computeMinverse(const Model<S>& model, Data<S>& data,
                                                  const VectorXRef<S>& q) {
+  detail::checkData(model, data, "computeMinverse");
+  detail::checkSize(q.size(), model.nq, "computeMinverse", "q");
   crba(model, data, q);
   spd::invert(data.M, data.L, data.Minv);
   return data.Minv;
@@ -200,12 +219,17 @@ const typename Data<S>::MatrixX& computeMinverse(const Model<S>& model, Data<S>&
 
 template <class S>
 S kineticEnergy(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q, const VectorXRef<S>& v) {
+  detail::checkData(model, data, "kineticEnergy");
+  detail::checkSize(q.size(), model.nq, "kineticEnergy", "q");
+  detail::checkSize(v.size(), model.nv, "kineticEnergy", "v");
   crba(model, data, q);
   return S(0.5) * v.dot(data.M * v);
 }
 
 template <class S>
 S potentialEnergy(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q) {
+  detail::checkData(model, data, "potentialEnergy");
+  detail::checkSize(q.size(), model.nq, "potentialEnergy", "q");
   forwardKinematics(model, data, q);
   S energy = S(0);
   for (int i = 1; i < model.njoints; ++i) {

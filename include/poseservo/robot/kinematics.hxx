@@ -3,6 +3,8 @@
 
 #include <cmath>
 
+#include "poseservo/robot/argument_checks.hpp"
+
 namespace poseservo::robot {
 namespace detail {
 
@@ -69,6 +71,8 @@ SE3<S> jointTransform(JointType type, S qi) {
 template <class S>
 void forwardKinematics(const Model<S>& model, Data<S>& data,
                        const Eigen::Ref<const typename Model<S>::VectorX>& q) {
+  detail::checkData(model, data, "forwardKinematics");
+  detail::checkSize(q.size(), model.nq, "forwardKinematics", "q");
   for (int i = 1; i < model.njoints; ++i) detail::updatePlacement(model, data, i, q(i - 1));
 }
 
@@ -76,6 +80,9 @@ template <class S>
 void forwardKinematics(const Model<S>& model, Data<S>& data,
                        const Eigen::Ref<const typename Model<S>::VectorX>& q,
                        const Eigen::Ref<const typename Model<S>::VectorX>& v) {
+  detail::checkData(model, data, "forwardKinematics");
+  detail::checkSize(q.size(), model.nq, "forwardKinematics", "q");
+  detail::checkSize(v.size(), model.nv, "forwardKinematics", "v");
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
     detail::updatePlacement(model, data, i, q(i - 1));
@@ -90,6 +97,10 @@ void forwardKinematics(const Model<S>& model, Data<S>& data,
                        const Eigen::Ref<const typename Model<S>::VectorX>& q,
                        const Eigen::Ref<const typename Model<S>::VectorX>& v,
                        const Eigen::Ref<const typename Model<S>::VectorX>& a) {
+  detail::checkData(model, data, "forwardKinematics");
+  detail::checkSize(q.size(), model.nq, "forwardKinematics", "q");
+  detail::checkSize(v.size(), model.nv, "forwardKinematics", "v");
+  detail::checkSize(a.size(), model.nv, "forwardKinematics", "a");
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
     detail::updatePlacement(model, data, i, q(i - 1));
@@ -107,6 +118,8 @@ void forwardKinematics(const Model<S>& model, Data<S>& data,
 
 template <class S>
 const SE3<S>& updateFramePlacement(const Model<S>& model, Data<S>& data, int frame_id) {
+  detail::checkData(model, data, "updateFramePlacement");
+  detail::checkFrame(model, frame_id, "updateFramePlacement");
   const Frame<S>& fr = model.frames[std::size_t(frame_id)];
   auto& out = data.oMf[std::size_t(frame_id)];
   out = fr.parent_joint > 0 ? data.oMi[std::size_t(fr.parent_joint)] * fr.placement : fr.placement;
@@ -115,11 +128,14 @@ const SE3<S>& updateFramePlacement(const Model<S>& model, Data<S>& data, int fra
 
 template <class S>
 void updateFramePlacements(const Model<S>& model, Data<S>& data) {
+  detail::checkData(model, data, "updateFramePlacements");
   for (std::size_t f = 0; f < model.frames.size(); ++f) updateFramePlacement(model, data, int(f));
 }
 
 template <class S>
 Vector6<S> frameVelocity(const Model<S>& model, const Data<S>& data, int frame_id, ReferenceFrame reference) {
+  detail::checkData(model, data, "frameVelocity");
+  detail::checkFrame(model, frame_id, "frameVelocity");
   const Frame<S>& fr = model.frames[std::size_t(frame_id)];
   if (fr.parent_joint == 0) return Vector6<S>::Zero();
   const Vector6<S> v_local = actInvMotion(fr.placement, data.v[std::size_t(fr.parent_joint)]);
@@ -132,12 +148,15 @@ Vector6<S> frameVelocity(const Model<S>& model, const Data<S>& data, int frame_i
 template <class S>
 void computeJointJacobians(const Model<S>& model, Data<S>& data,
                            const Eigen::Ref<const typename Model<S>::VectorX>& q) {
+  detail::checkData(model, data, "computeJointJacobians");
+  detail::checkSize(q.size(), model.nq, "computeJointJacobians", "q");
   forwardKinematics(model, data, q);
   computeJointJacobians(model, data);
 }
 
 template <class S>
 void computeJointJacobians(const Model<S>& model, Data<S>& data) {
+  detail::checkData(model, data, "computeJointJacobians");
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
     data.J.col(i - 1) = actMotion(data.oMi[k], detail::jointMotionSubspace<S>(model.joint_types[k]));
@@ -146,6 +165,7 @@ void computeJointJacobians(const Model<S>& model, Data<S>& data) {
 
 template <class S>
 void updateGlobalPlacements(const Model<S>& model, Data<S>& data) {
+  detail::checkData(model, data, "updateGlobalPlacements");
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
     const int parent = model.parents[k];
@@ -157,6 +177,9 @@ template <class S>
 void computeJointJacobiansTimeVariation(const Model<S>& model, Data<S>& data,
                                         const Eigen::Ref<const typename Model<S>::VectorX>& q,
                                         const Eigen::Ref<const typename Model<S>::VectorX>& v) {
+  detail::checkData(model, data, "computeJointJacobiansTimeVariation");
+  detail::checkSize(q.size(), model.nq, "computeJointJacobiansTimeVariation", "q");
+  detail::checkSize(v.size(), model.nv, "computeJointJacobiansTimeVariation", "v");
   forwardKinematics(model, data, q, v);
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
@@ -182,6 +205,9 @@ void supportingColumns(const Model<S>& model, int joint, const Eigen::Matrix<S, 
 template <class S>
 void frameJacobian(const Model<S>& model, Data<S>& data, int frame_id, ReferenceFrame reference,
                    JacobianRef<S> J) {
+  detail::checkData(model, data, "frameJacobian");
+  detail::checkFrame(model, frame_id, "frameJacobian");
+  detail::checkSize(J.cols(), model.nv, "frameJacobian", "J (columns)");
   const Frame<S>& fr = model.frames[std::size_t(frame_id)];
   detail::supportingColumns(model, fr.parent_joint, data.J, J);
   if (reference == ReferenceFrame::world) return;
@@ -195,6 +221,9 @@ void frameJacobian(const Model<S>& model, Data<S>& data, int frame_id, Reference
 template <class S>
 void frameJacobianTimeVariation(const Model<S>& model, Data<S>& data, int frame_id, ReferenceFrame reference,
                                 JacobianRef<S> dJ) {
+  detail::checkData(model, data, "frameJacobianTimeVariation");
+  detail::checkFrame(model, frame_id, "frameJacobianTimeVariation");
+  detail::checkSize(dJ.cols(), model.nv, "frameJacobianTimeVariation", "dJ (columns)");
   const Frame<S>& fr = model.frames[std::size_t(frame_id)];
   detail::supportingColumns(model, fr.parent_joint, data.dJ, dJ);
   if (reference == ReferenceFrame::world || fr.parent_joint == 0) return;
