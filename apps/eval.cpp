@@ -18,6 +18,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "command_line.hpp"
+#include "plot.hpp"
 #include "poseservo/core/error.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
@@ -37,55 +38,21 @@ nlohmann::json toJson(const eval::ArScores& s) {
       {"vsd", curve(s.vsd)},  {"mssd", curve(s.mssd)},  {"mspd", curve(s.mspd)}};
 }
 
-// Three panels (VSD, MSSD, MSPD): recall against threshold, one polyline per named score set.
+// Three panels (VSD, MSSD, MSPD): recall against threshold, one line per named score set.
 void plotCurves(const std::string& path, const std::vector<std::pair<std::string, eval::ArScores>>& lines) {
-  const int w = 360, h = 300, pad = 40;
-  cv::Mat image(h, 3 * w, CV_8UC3, cv::Scalar::all(255));
-  const cv::Scalar colors[] = {{0, 0, 0},      {200, 80, 30},  {30, 150, 30}, {30, 30, 200},
-                               {150, 30, 150}, {30, 150, 200}, {120, 120, 0}, {90, 90, 90}};
+  std::vector<apps::PlotPanel> panels(3);
   const char* titles[] = {"VSD", "MSSD", "MSPD"};
-  for (int panel = 0; panel < 3; ++panel) {
-    const int x0 = panel * w + pad, y0 = h - pad, pw = w - 2 * pad, ph = h - 2 * pad;
-    cv::rectangle(image, cv::Rect(x0, y0 - ph, pw, ph), cv::Scalar::all(0));
-    cv::putText(image, titles[panel], cv::Point(x0 + pw / 2 - 20, 25), cv::FONT_HERSHEY_SIMPLEX, 0.6,
-                cv::Scalar::all(0));
-    for (std::size_t k = 0; k < lines.size(); ++k) {
-      const auto& s = lines[k].second;
-      const eval::RecallCurve& c = panel == 0 ? s.vsd : panel == 1 ? s.mssd : s.mspd;
-      const cv::Scalar color = colors[k % 8];
-      if (panel == 0)
-        cv::putText(image, lines[k].first, cv::Point(x0 + 5, y0 - ph + 16 + 15 * int(k)),
-                    cv::FONT_HERSHEY_SIMPLEX, 0.42, color);
-      if (c.thresholds.empty()) continue;
-      const double lo = c.thresholds.front(), hi = c.thresholds.back();
-      std::vector<cv::Point> line;
-      for (std::size_t t = 0; t < c.thresholds.size(); ++t)
-        line.emplace_back(x0 + int(pw * (c.thresholds[t] - lo) / std::max(1e-12, hi - lo)),
-                          y0 - int(ph * c.recall[t]));
-      cv::polylines(image, line, false, color, k == 0 ? 3 : 1, cv::LINE_AA);
+  for (int k = 0; k < 3; ++k) {
+    apps::PlotPanel& panel = panels[std::size_t(k)];
+    panel.title = titles[k], panel.x_label = "threshold", panel.y_label = "recall", panel.y_min = 0,
+    panel.y_max = 1;
+    for (std::size_t i = 0; i < lines.size(); ++i) {
+      const eval::ArScores& s = lines[i].second;
+      const eval::RecallCurve& c = k == 0 ? s.vsd : k == 1 ? s.mssd : s.mspd;
+      panel.series.push_back({lines[i].first, c.thresholds, c.recall, i == 0 ? 3 : 1});
     }
-    // Axis ends: the threshold range of the first curve, recall 0 and 1.
-    const auto& first = lines.empty() ? eval::RecallCurve{}
-                                      : (panel == 0   ? lines[0].second.vsd
-                                         : panel == 1 ? lines[0].second.mssd
-                                                      : lines[0].second.mspd);
-    if (!first.thresholds.empty()) {
-      char lo[16], hi[16];
-      std::snprintf(lo, sizeof lo, "%g", first.thresholds.front());
-      std::snprintf(hi, sizeof hi, "%g", first.thresholds.back());
-      cv::putText(image, lo, cv::Point(x0 - 10, y0 + 15), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar::all(0));
-      cv::putText(image, hi, cv::Point(x0 + pw - 15, y0 + 15), cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                  cv::Scalar::all(0));
-    }
-    cv::putText(image, "0", cv::Point(x0 - 12, y0 + 4), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar::all(0));
-    cv::putText(image, "1", cv::Point(x0 - 12, y0 - ph + 4), cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                cv::Scalar::all(0));
-    cv::putText(image, "threshold", cv::Point(x0 + pw / 2 - 35, h - 10), cv::FONT_HERSHEY_SIMPLEX, 0.45,
-                cv::Scalar::all(0));
-    cv::putText(image, "recall", cv::Point(x0 - 38, y0 - ph / 2 + 4), cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                cv::Scalar::all(0));
   }
-  if (!cv::imwrite(path, image)) throw InputError({path, -1, {}}, "cannot write the plot");
+  apps::plotPanels(path, panels, 480, 320);
 }
 
 }  // namespace

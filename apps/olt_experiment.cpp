@@ -29,6 +29,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "command_line.hpp"
+#include "plot.hpp"
 #include "dataset_models.hpp"
 #include "poseservo/core/data_path.hpp"
 #include "poseservo/dataset/bop.hpp"
@@ -44,43 +45,14 @@ namespace {
 // Per stream frame: the estimates (obj_id, pose, score).
 using Estimates = std::vector<std::vector<Detection>>;
 
-// AR vs f as a PNG: one polyline per method, f on a log axis.
+// AR vs f as a PNG: one line per method, f on a log axis.
 void plot(const std::string& path, const std::vector<double>& rates,
           const std::vector<std::pair<std::string, std::vector<double>>>& series, const std::string& title) {
-  const int w = 640, h = 420, left = 60, right = 160, top = 40, bottom = 50;
-  cv::Mat image(h, w, CV_8UC3, cv::Scalar::all(255));
-  const int pw = w - left - right, ph = h - top - bottom;
-  cv::rectangle(image, cv::Rect(left, top, pw, ph), cv::Scalar::all(0));
-  const double lo = std::log(rates.front()), hi = std::log(std::max(rates.back(), rates.front() * 1.01));
-  auto x = [&](double f) { return left + int(pw * (std::log(f) - lo) / (hi - lo)); };
-  auto y = [&](double ar) { return top + ph - int(ph * std::clamp(ar, 0.0, 1.0)); };
-  for (double f : rates) {
-    cv::line(image, {x(f), top + ph}, {x(f), top + ph + 4}, cv::Scalar::all(0));
-    cv::putText(image, std::to_string(int(f)), {x(f) - 8, top + ph + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                cv::Scalar::all(0));
-  }
-  for (int k = 0; k <= 10; k += 2) {
-    char label[8];
-    std::snprintf(label, sizeof label, "%.1f", k / 10.0);
-    cv::putText(image, label, {left - 30, y(k / 10.0) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                cv::Scalar::all(0));
-    cv::line(image, {left, y(k / 10.0)}, {left + pw, y(k / 10.0)}, cv::Scalar::all(225));
-  }
-  cv::putText(image, "frame rate f (Hz)", {left + pw / 2 - 60, h - 12}, cv::FONT_HERSHEY_SIMPLEX, 0.5,
-              cv::Scalar::all(0));
-  cv::putText(image, "BOP AR", {5, top - 10}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar::all(0));
-  cv::putText(image, title, {left + 90, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar::all(0));
-  const cv::Scalar colors[] = {{200, 80, 30}, {30, 150, 30}, {30, 30, 200}, {150, 30, 150}, {0, 0, 0}};
-  for (std::size_t s = 0; s < series.size(); ++s) {
-    std::vector<cv::Point> line;
-    for (std::size_t i = 0; i < rates.size(); ++i) line.emplace_back(x(rates[i]), y(series[s].second[i]));
-    const cv::Scalar color = colors[s % 5];
-    cv::polylines(image, line, false, color, 2, cv::LINE_AA);
-    for (const auto& p : line) cv::circle(image, p, 3, color, cv::FILLED, cv::LINE_AA);
-    cv::putText(image, series[s].first, {left + pw + 10, top + 20 + 20 * int(s)}, cv::FONT_HERSHEY_SIMPLEX,
-                0.45, color);
-  }
-  if (!cv::imwrite(path, image)) throw InputError({path, -1, {}}, "cannot write the plot");
+  apps::PlotPanel panel;
+  panel.title = title, panel.x_label = "frame rate f (Hz)", panel.y_label = "BOP AR", panel.log_x = true;
+  panel.y_min = 0, panel.y_max = 1, panel.x_ticks = rates;
+  for (const auto& [name, ar] : series) panel.series.push_back({name, rates, ar, 2, true});
+  apps::plotPanels(path, {panel}, 640, 420);
 }
 
 }  // namespace

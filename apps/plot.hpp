@@ -14,6 +14,7 @@
 
 #include "poseservo/core/camera.hpp"
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/se3.hpp"
 #include "poseservo/perception/view_model.hpp"
 
 namespace poseservo::apps {

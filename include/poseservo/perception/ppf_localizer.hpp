@@ -100,6 +100,8 @@ class PpfModel {
   std::vector<std::uint8_t> cos_bins_;  // feature angle bin of a cosine, by table lookup
   int angle_bins_ = 1, distance_bins_ = 1;
   void prepareQuantizer();
+  void buildPairTable(const std::vector<Eigen::Vector3f>& points,
+                      const std::vector<Eigen::Vector3f>& normals);
 };
 
 namespace ppf_detail {

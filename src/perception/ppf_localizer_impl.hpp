@@ -1,0 +1,191 @@
+#pragma once
+// Internal to the PPF localizer's three files (ppf_model.cpp, ppf_verification.cpp,
+// ppf_localizer.cpp): the scene-side types and the localizer's workspace (Impl).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+
+#include "poseservo/core/error.hpp"
+#include "poseservo/perception/ppf_localizer.hpp"
+#include "poseservo/perception/tracker.hpp"
+
+namespace poseservo {
+namespace ppf_detail {
+
+inline constexpr float kPi = std::numbers::pi_v<float>;
+using Clock = std::chrono::steady_clock;
+inline double msSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+struct ScenePoint {
+  Eigen::Vector3f p, n;
+};
+
+struct Hypothesis {
+  SE3d X_CO;
+  float votes;
+};
+
+// A planar patch: points of similar normal and offset; centroid, unit normal, in-plane principal axes.
+struct PlanarPatch {
+  Eigen::Vector3d centroid, normal, axis1, axis2;
+  double extent1 = 0, extent2 = 0;  // standard deviations along the axes
+  int count = 0;
+};
+
+// Greedy grouping of points (positions, unit normals) into planar patches of at least `min_count`.
+template <class Points>
+std::vector<PlanarPatch> planarPatches(const Points& points, double offset_tolerance, double max_extent,
+                                       int min_count, std::size_t max_patches) {
+  const float cos_limit = std::cos(0.17f);  // 10 degrees
+  std::vector<char> used(points.size(), 0);
+  std::vector<PlanarPatch> patches;
+  for (std::size_t seed = 0; seed < points.size(); ++seed) {
+    if (used[seed]) continue;
+    const Eigen::Vector3f n0 = points[seed].n, p0 = points[seed].p;
+    std::vector<std::size_t> members;
+    for (std::size_t j = seed; j < points.size(); ++j)
+      if (!used[j] && points[j].n.dot(n0) > cos_limit &&
+          double(std::abs(n0.dot(points[j].p - p0))) < offset_tolerance &&
+          double((points[j].p - p0).norm()) < max_extent)
+        members.push_back(j);
+    if (int(members.size()) < min_count) continue;
+    PlanarPatch patch;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+    for (std::size_t j : members)
+      c += points[j].p.template cast<double>(), n += points[j].n.template cast<double>(), used[j] = 1;
+    c /= double(members.size());
+    n.normalize();
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (std::size_t j : members) {
+      Eigen::Vector3d d = points[j].p.template cast<double>() - c;
+      d -= n * n.dot(d);
+      cov += d * d.transpose();
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov / double(members.size()));
+    patch.centroid = c, patch.normal = n;
+    patch.axis1 = eig.eigenvectors().col(2);
+    patch.axis2 = n.cross(patch.axis1).normalized();
+    patch.extent1 = std::sqrt(std::max(0.0, eig.eigenvalues()(2)));
+    patch.extent2 = std::sqrt(std::max(0.0, eig.eigenvalues()(1)));
+    patch.count = int(members.size());
+    patches.push_back(patch);
+  }
+  std::sort(patches.begin(), patches.end(), [](const auto& a, const auto& b) { return a.count > b.count; });
+  if (patches.size() > max_patches) patches.resize(max_patches);
+  return patches;
+}
+
+struct Candidate {
+  SE3d X_CO;
+  double votes = 0;
+  PoseVerification check;
+};
+
+// Smallest-eigenvalue direction of the neighbourhood's covariance, facing the camera.
+inline bool pcaNormal(const Eigen::Matrix3Xf& neighbours, int count, const Eigen::Vector3f& p,
+                      Eigen::Vector3f& normal) {
+  if (count < 5) return false;
+  const Eigen::Vector3f mean = neighbours.leftCols(count).rowwise().mean();
+  const Eigen::Matrix3Xf centred = neighbours.leftCols(count).colwise() - mean;
+  const Eigen::Matrix3f cov = centred * centred.transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> eig;
+  eig.computeDirect(cov);
+  normal = eig.eigenvectors().col(0);
+  // A line-like neighbourhood (two small eigenvalues) has no reliable normal.
+  if (!(eig.eigenvalues()(1) > 4 * eig.eigenvalues()(0)) || !normal.allFinite()) return false;
+  if (normal.dot(p) > 0) normal = -normal;
+  return true;
+}
+
+}  // namespace ppf_detail
+
+using ppf_detail::Candidate;
+using ppf_detail::Hypothesis;
+using ppf_detail::PlanarPatch;
+using ppf_detail::ScenePoint;
+
+struct PpfLocalizer::Impl {
+  struct Object {
+    int obj_id;
+    std::shared_ptr<const PpfModel> model;
+    std::shared_ptr<const ViewModel> view_model;
+    std::vector<Eigen::Matrix3f> model_frames;  // alignToX of each model normal
+    int tracker_index = -1;
+    std::vector<PlanarPatch> faces;  // the model's large flat faces (for views that show one plane)
+  };
+
+  PinholeCamerad camera;
+  PpfLocalizerConfig config;
+  std::vector<Object> objects;
+  Tracker tracker;
+  PpfTiming timing;
+  std::vector<ScenePoint> scene;
+  std::vector<float> accumulator;
+
+  Impl(const PinholeCamerad& cam, const PpfLocalizerConfig& c)
+      : camera(cam), config(c), tracker(cam, c.tracker) {}
+
+  const Object& object(int obj_id) const;
+
+  static float depthAt(const cv::Mat& depth, int u, int v);
+
+  void preprocess(const cv::Mat& depth, double step);
+
+  void removeSupportPlane();
+
+  // Votes of every reference point for (model point, alpha); returns the best poses.
+  // The scene cloud at an object's own step (voxel means of the finer base cloud).
+  std::vector<ScenePoint> resample(double step) const;
+
+  std::vector<Hypothesis> vote(const Object& object, const std::vector<ScenePoint>& cloud);
+
+  // Greedy clustering in SE(3), heaviest first; each cluster's pose is its vote-weighted mean.
+  // Symmetric poses of a symmetric shape are one placement: map each hypothesis to the variant whose
+  // rotation is closest to the identity, so that their votes meet in one cluster.
+  static void canonicalize(std::vector<Hypothesis>& hypotheses, const std::vector<SE3d>& symmetries);
+
+  std::vector<Candidate> cluster(std::vector<Hypothesis>& hypotheses, double diameter) const;
+
+  const SparseView& viewFor(const Object& object, const SE3d& X_CO) const;
+
+  // Point-to-plane ICP against the measured depth, associating each visible model point with the
+  // measurement at its pixel (projective association); the window shrinks to a third.
+  SE3d icp(const Object& object, SE3d X_CO, const cv::Mat& depth) const;
+
+  double colorAgreement(const Object& object, const SE3d& X_CO, const RgbdFrame& frame,
+                        std::size_t stride = 1) const;
+
+  // The shape symmetry of X_CO whose colours agree best (a geometric match cannot tell them apart).
+  SE3d bestSymmetry(const Object& object, const SE3d& X_CO, const RgbdFrame& frame) const;
+
+  PoseVerification check(const Object& object, const SE3d& X_CO, const RgbdFrame& frame,
+                         bool with_color = true) const;
+
+  // The object's hints as a filter on scene points: near a hinted pose's centre or in a hinted box.
+  std::vector<ScenePoint> withinHints(const Object& object, const std::vector<ScenePoint>& cloud,
+                                      const std::vector<LocalizerHint>& hints) const;
+
+  double sceneStep() const;
+  std::vector<Candidate> candidatesFor(const Object& object, double step,
+                                       const std::vector<LocalizerHint>& hints, int share);
+  void addFaceCandidates(const Object& object, const std::vector<ScenePoint>& cloud,
+                         std::vector<Candidate>& candidates) const;
+  std::vector<Candidate> verifyCandidates(const Object& object, std::vector<Candidate> candidates,
+                                          const RgbdFrame& frame, ppf_detail::Clock::time_point start,
+                                          int share);
+  std::vector<Candidate> suppressDuplicates(const Object& object,
+                                            const std::vector<Candidate>& candidates) const;
+  std::vector<Detection> detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints = {});
+
+  // A few tracker iterations on the same frame; kept only if the verification does not get worse.
+  void refineWithTracker(const Object& object, const RgbdFrame& frame, Candidate& candidate);
+};
+
+}  // namespace poseservo
