@@ -5,11 +5,14 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <limits>
+#include <map>
 #include <mutex>
 #include <numeric>
 #include <set>
 #include <thread>
+#include <tuple>
 
 #include <opencv2/core.hpp>
 
@@ -138,32 +141,30 @@ ArScores toScores(const Counts& c, const std::vector<double>& taus, const std::v
   return s;
 }
 
-}  // namespace
+using TargetImages = std::map<std::pair<int, int>, std::map<int, int>>;  // (scene, im) -> obj -> inst_count
+using GroupedResults =
+    std::map<std::tuple<int, int, int>, std::vector<const bop::Result*>>;  // (scene, im, obj)
 
-Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result>& results,
-                          const Bop19Config& config_in, const EvalProgress& progress) {
-  const auto start = std::chrono::steady_clock::now();
-  Bop19Config config = config_in;
+Bop19Config withDefaultThresholds(Bop19Config config) {
   if (config.vsd_taus.empty()) config.vsd_taus = steps(0.05, 0.05, 10);
   if (config.vsd_thresholds.empty()) config.vsd_thresholds = steps(0.05, 0.05, 10);
   if (config.mssd_thresholds.empty()) config.mssd_thresholds = steps(0.05, 0.05, 10);
   if (config.mspd_thresholds.empty()) config.mspd_thresholds = steps(5.0, 5.0, 10);
-  const auto& taus = config.vsd_taus;
-  const std::size_t n_tau = taus.size(), n_vsd_th = config.vsd_thresholds.size();
+  return config;
+}
 
-  // Targets, grouped by image.
-  const std::string targets_path = config.targets_path.empty()
-                                       ? (fs::path(root) / "test_targets_bop19.json").string()
-                                       : config.targets_path;
-  const std::vector<bop::Target> targets = bop::readTargets(targets_path);
-  std::map<std::pair<int, int>, std::map<int, int>> target_images;  // (scene, im) -> obj -> inst_count
-  for (const auto& t : targets) target_images[{t.scene_id, t.im_id}][t.obj_id] += t.inst_count;
+TargetImages groupTargets(const std::vector<bop::Target>& targets) {
+  TargetImages images;
+  for (const auto& t : targets) images[{t.scene_id, t.im_id}][t.obj_id] += t.inst_count;
+  return images;
+}
 
-  // Models of the target objects.
-  const std::string info_path = (fs::path(root) / "models" / "models_info.json").string();
-  const bop::ModelsInfo models_info = bop::readModelsInfo(info_path);
+// The meshes (mm -> m), points, symmetries and ADD-S indices of the target objects; each is added
+// to `render_scene` for VSD.
+std::map<int, Model> loadModels(const std::string& root, const std::vector<bop::Target>& targets,
+                                const bop::ModelsInfo& models_info, const std::string& info_path,
+                                const Bop19Config& config, RenderScene& render_scene) {
   std::map<int, Model> models;
-  RenderScene render_scene;
   MeshLoadOptions mm;
   mm.unit = LengthUnit::millimeter;
   for (const auto& t : targets) {
@@ -185,31 +186,40 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
     models[t.obj_id] = std::move(m);
   }
   render_scene.commit();
+  return models;
+}
 
-  // Scenes of the targets.
+std::map<int, Scene> loadScenes(const std::string& root, const std::string& split,
+                                const TargetImages& images) {
   std::map<int, Scene> scenes;
-  for (const auto& [key, objects] : target_images) {
+  for (const auto& [key, objects] : images) {
     if (scenes.count(key.first)) continue;
     Scene s;
-    s.paths = bop::scenePaths(root, config.split, key.first);
+    s.paths = bop::scenePaths(root, split, key.first);
     s.camera = bop::readSceneCamera(s.paths.sceneCamera());
     s.gt = bop::readSceneGt(s.paths.sceneGt());
     s.gt_info = bop::readSceneGtInfo(s.paths.sceneGtInfo());
     scenes[key.first] = std::move(s);
   }
+  return scenes;
+}
 
-  // The image size (MSPD is rescaled to 640 px width): camera.json, else each depth image.
-  cv::Size image_size(0, 0);
-  if (const fs::path camera_json = fs::path(root) / "camera.json"; fs::exists(camera_json)) {
-    const bop::CameraInfo info = bop::readCameraInfo(camera_json.string());
-    image_size = cv::Size(info.intrinsics.width, info.intrinsics.height);
-  }
+// The image size from camera.json (MSPD is rescaled to 640 px width); 0 x 0 without it.
+cv::Size datasetImageSize(const std::string& root) {
+  const fs::path camera_json = fs::path(root) / "camera.json";
+  if (!fs::exists(camera_json)) return {0, 0};
+  const bop::CameraInfo info = bop::readCameraInfo(camera_json.string());
+  return {info.intrinsics.width, info.intrinsics.height};
+}
 
-  // Results: checked, grouped by (scene, image, object).
-  std::map<std::tuple<int, int, int>, std::vector<const bop::Result*>> grouped;
+// Checks every result and groups the targets' by (scene, image, object); estimates for images or
+// objects that are not targets are counted in `ignored` once their ids are known to exist.
+GroupedResults groupResults(const std::string& root, const std::string& split,
+                            const std::vector<bop::Result>& results, const bop::ModelsInfo& models_info,
+                            const TargetImages& target_images, int& ignored) {
+  GroupedResults grouped;
   std::map<std::pair<int, int>, double> image_time;
   std::map<int, std::set<int>> scene_images;  // image ids of scenes holding non-target estimates
-  Bop19Scores scores;
   for (std::size_t i = 0; i < results.size(); ++i) {
     const bop::Result& r = results[i];
     const std::string where = detail::concat("result ", i + 1, " (scene ", r.scene_id, ", image ", r.im_id,
@@ -228,7 +238,7 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
     if (image == target_images.end() || !image->second.count(r.obj_id)) {
       // Not a target: check that the ids exist at all, then leave it out as the protocol does.
       std::error_code ec;
-      const bop::ScenePaths paths = bop::scenePaths(root, config.split, r.scene_id);
+      const bop::ScenePaths paths = bop::scenePaths(root, split, r.scene_id);
       if (!fs::exists(paths.dir, ec)) fail("results", -1, where, "unknown scene id");
       auto known = scene_images.find(r.scene_id);
       if (known == scene_images.end()) {
@@ -238,130 +248,185 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
       }
       if (!known->second.count(r.im_id))
         fail("results", -1, where, "unknown image id (not in " + paths.sceneGt() + ")");
-      ++scores.estimates_ignored;
+      ++ignored;
       continue;
     }
     grouped[{r.scene_id, r.im_id, r.obj_id}].push_back(&r);
   }
+  return grouped;
+}
 
-  // Scoring, in parallel over images.
-  std::vector<std::pair<std::pair<int, int>, const std::map<int, int>*>> images;
-  for (const auto& [key, objects] : target_images) images.push_back({key, &objects});
-  struct ImageCounts {
-    std::map<int, Counts> per_object;
-    int used = 0;
+struct ImageCounts {
+  std::map<int, Counts> per_object;
+  int used = 0;
+};
+
+// Scores the targets of one image after another on one thread (render buffers reused: megabyte
+// images allocated afresh cost page faults).
+class ImageScorer {
+ public:
+  ImageScorer(const Bop19Config& config, const std::map<int, Model>& models,
+              const std::map<int, Scene>& scenes, const GroupedResults& grouped,
+              const RenderScene& render_scene, cv::Size image_size)
+      : config_(config),
+        models_(models),
+        scenes_(scenes),
+        grouped_(grouped),
+        render_scene_(render_scene),
+        image_size_(image_size) {}
+
+  ImageCounts score(int scene_id, int im_id, const std::map<int, int>& objects) {
+    const Scene& scene = scenes_.at(scene_id);
+    const auto cam = scene.camera.find(im_id);
+    const auto gt = scene.gt.find(im_id);
+    const auto gt_info = scene.gt_info.find(im_id);
+    if (cam == scene.camera.end() || gt == scene.gt.end() || gt_info == scene.gt_info.end())
+      fail(scene.paths.dir, -1, std::to_string(im_id), "target image missing from scene_camera/gt/gt_info");
+    cv::Mat depth;
+    int width = image_size_.width, height = image_size_.height;
+    if (config_.vsd || width <= 0) {  // the depth image also gives the size when camera.json is absent
+      depth = bop::readDepthPng(scene.paths.depth(im_id), cam->second.depth_scale);
+      width = depth.cols, height = depth.rows;
+    }
+    const Eigen::Matrix3d& K = cam->second.K;
+    const Image image{K, depth, gt->second, gt_info->second, PinholeCamera<double>::fromK(K, width, height),
+                      640.0 / width};
+    ImageCounts out;
+    for (const auto& [obj_id, inst_count] : objects) {
+      std::vector<const bop::Result*> ests;
+      if (const auto it = grouped_.find({scene_id, im_id, obj_id}); it != grouped_.end()) ests = it->second;
+      // The top inst_count estimates by score.
+      std::stable_sort(ests.begin(), ests.end(), [](auto* a, auto* b) { return a->score > b->score; });
+      if (int(ests.size()) > inst_count) ests.resize(std::size_t(inst_count));
+      out.used += int(ests.size());
+      out.per_object[obj_id] = scoreObject(models_.at(obj_id), obj_id, inst_count, ests, image);
+    }
+    return out;
+  }
+
+ private:
+  struct Image {
+    Eigen::Matrix3d K;
+    cv::Mat depth;  // the test depth image (VSD)
+    const std::vector<bop::GtEntry>& gt;
+    const std::vector<bop::GtInfoEntry>& gt_info;
+    PinholeCamera<double> camera;
+    double mspd_scale;
   };
+
+  Counts scoreObject(const Model& model, int obj_id, int inst_count,
+                     const std::vector<const bop::Result*>& ests, const Image& image) {
+    const std::size_t n_tau = config_.vsd_taus.size(), n_vsd_th = config_.vsd_thresholds.size();
+    Counts counts;
+    counts.resize(n_tau * n_vsd_th, config_.mssd_thresholds.size(), config_.mspd_thresholds.size());
+    std::vector<std::size_t> gt_ids;
+    std::vector<bool> gt_valid;
+    for (std::size_t g = 0; g < image.gt.size(); ++g)
+      if (image.gt[g].obj_id == obj_id) {
+        gt_ids.push_back(g);
+        gt_valid.push_back(image.gt_info.at(g).visib_fract >= config_.min_visib_fract);
+      }
+    counts.targets = inst_count;  // the targets file's count of instances visible enough
+    std::vector<EstimateErrors> e_vsd(ests.size()), e_mssd(ests.size()), e_mspd(ests.size());
+    poseErrors(model, ests, image, gt_ids, e_vsd, e_mssd, e_mspd);
+    for (std::size_t p = 0; config_.vsd && p < n_tau; ++p)
+      for (std::size_t t = 0; t < n_vsd_th; ++t)
+        counts.vsd[p * n_vsd_th + t] = matchGreedy(e_vsd, gt_valid, p, config_.vsd_thresholds[t]);
+    for (std::size_t t = 0; config_.mssd && t < config_.mssd_thresholds.size(); ++t)
+      counts.mssd[t] = matchGreedy(e_mssd, gt_valid, 0, config_.mssd_thresholds[t]);
+    for (std::size_t t = 0; config_.mspd && t < config_.mspd_thresholds.size(); ++t)
+      counts.mspd[t] = matchGreedy(e_mspd, gt_valid, 0, config_.mspd_thresholds[t]);
+    if (config_.add) addErrors(model, ests, image, gt_ids, gt_valid, counts);
+    return counts;
+  }
+
+  // VSD, MSSD and MSPD of every estimate against every ground-truth instance of its object.
+  void poseErrors(const Model& model, const std::vector<const bop::Result*>& ests, const Image& image,
+                  const std::vector<std::size_t>& gt_ids, std::vector<EstimateErrors>& e_vsd,
+                  std::vector<EstimateErrors>& e_mssd, std::vector<EstimateErrors>& e_mspd) {
+    std::vector<double> taus_m;  // the VSD taus of this object, in metres
+    for (double tau : config_.vsd_taus) taus_m.push_back(tau * model.diameter);
+    if (depth_gt_.size() < gt_ids.size()) depth_gt_.resize(gt_ids.size());
+    std::vector<bool> gt_rendered(gt_ids.size(), false);
+    for (std::size_t e = 0; e < ests.size(); ++e) {
+      const SE3d X_est = ests[e]->X_CO();
+      e_vsd[e].score = e_mssd[e].score = e_mspd[e].score = ests[e]->score;
+      if (config_.vsd)
+        renderer_.renderInstance(render_scene_, model.instance, image.camera, X_est.inverse(), depth_est_,
+                                 nullptr);
+      for (std::size_t g = 0; g < gt_ids.size(); ++g) {
+        const SE3d X_gt = image.gt[gt_ids[g]].X_CO();
+        if (config_.vsd) {
+          if (!gt_rendered[g]) {
+            gt_rendered[g] = true;
+            renderer_.renderInstance(render_scene_, model.instance, image.camera, X_gt.inverse(),
+                                     depth_gt_[g], nullptr);
+          }
+          e_vsd[e].errors.push_back(
+              vsd(depth_est_, depth_gt_[g], image.depth, image.K, config_.vsd_delta, taus_m));
+        }
+        if (config_.mssd)
+          e_mssd[e].errors.push_back({mssd(X_est, X_gt, model.points, model.symmetries) / model.diameter});
+        if (config_.mspd)
+          e_mspd[e].errors.push_back(
+              {mspd(X_est, X_gt, model.points, model.symmetries, image.K) * image.mspd_scale});
+      }
+    }
+  }
+
+  // Each valid ground truth takes the error of its best (lowest-ADD) remaining estimate, estimates
+  // in score order; a target without one counts as a miss (infinite error).
+  void addErrors(const Model& model, const std::vector<const bop::Result*>& ests, const Image& image,
+                 const std::vector<std::size_t>& gt_ids, const std::vector<bool>& gt_valid,
+                 Counts& counts) const {
+    std::vector<bool> used_est(ests.size(), false);
+    for (std::size_t g = 0; g < gt_ids.size(); ++g) {
+      if (!gt_valid[g]) continue;
+      const SE3d X_gt = image.gt[gt_ids[g]].X_CO();
+      double best_add = std::numeric_limits<double>::infinity(), best_adds = best_add;
+      int best = -1;
+      for (std::size_t e = 0; e < ests.size(); ++e) {
+        if (used_est[e]) continue;
+        const double a = add(ests[e]->X_CO(), X_gt, model.points);
+        if (a < best_add) best_add = a, best = int(e);
+      }
+      if (best >= 0) {
+        used_est[std::size_t(best)] = true;
+        best_adds = adds(ests[std::size_t(best)]->X_CO(), X_gt, model.points, *model.index);
+      }
+      counts.add.push_back(best_add);
+      counts.adds.push_back(best_adds);
+      counts.add_s.push_back(model.symmetric ? best_adds : best_add);
+    }
+  }
+
+  const Bop19Config& config_;
+  const std::map<int, Model>& models_;
+  const std::map<int, Scene>& scenes_;
+  const GroupedResults& grouped_;
+  const RenderScene& render_scene_;
+  cv::Size image_size_;
+  const Renderer renderer_;
+  cv::Mat depth_est_;
+  std::vector<cv::Mat> depth_gt_;
+};
+
+using TargetImageList = std::vector<std::pair<std::pair<int, int>, const std::map<int, int>*>>;
+
+// Every image on `threads` threads (the caller's included); the first exception is rethrown.
+std::vector<ImageCounts> scoreImages(const TargetImageList& images,
+                                     const std::function<ImageScorer()>& make_scorer, int threads,
+                                     const EvalProgress& progress) {
   std::vector<ImageCounts> image_counts(images.size());
   std::atomic<std::size_t> next{0};
   std::atomic<int> done{0};
   std::exception_ptr error;
   std::mutex error_mutex;
-  const Renderer renderer;
   auto work = [&]() {
-    // Render buffers reused across images: megabyte images allocated afresh cost page faults.
-    cv::Mat depth_est;
-    std::vector<cv::Mat> depth_gt;
     try {
+      ImageScorer scorer = make_scorer();
       for (std::size_t i = next++; i < images.size(); i = next++) {
-        const auto [scene_id, im_id] = images[i].first;
-        const Scene& scene = scenes.at(scene_id);
-        const auto cam = scene.camera.find(im_id);
-        const auto gt = scene.gt.find(im_id);
-        const auto gt_info = scene.gt_info.find(im_id);
-        if (cam == scene.camera.end() || gt == scene.gt.end() || gt_info == scene.gt_info.end())
-          fail(scene.paths.dir, -1, std::to_string(im_id),
-               "target image missing from scene_camera/gt/gt_info");
-        const Eigen::Matrix3d& K = cam->second.K;
-        cv::Mat depth_test;
-        int width = image_size.width, height = image_size.height;
-        if (config.vsd || width <= 0) {  // the depth image also gives the size when camera.json is absent
-          depth_test = bop::readDepthPng(scene.paths.depth(im_id), cam->second.depth_scale);
-          width = depth_test.cols, height = depth_test.rows;
-        }
-        const PinholeCamera<double> camera = PinholeCamera<double>::fromK(K, width, height);
-        const double mspd_scale = 640.0 / width;
-        ImageCounts& out = image_counts[i];
-        for (const auto& [obj_id, inst_count] : *images[i].second) {
-          const Model& model = models.at(obj_id);
-          Counts counts;
-          counts.resize(n_tau * n_vsd_th, config.mssd_thresholds.size(), config.mspd_thresholds.size());
-          std::vector<std::size_t> gt_ids;
-          std::vector<bool> gt_valid;
-          for (std::size_t g = 0; g < gt->second.size(); ++g)
-            if (gt->second[g].obj_id == obj_id) {
-              gt_ids.push_back(g);
-              gt_valid.push_back(gt_info->second.at(g).visib_fract >= config.min_visib_fract);
-            }
-          counts.targets = inst_count;  // the targets file's count of instances visible enough
-          // The top inst_count estimates by score.
-          std::vector<const bop::Result*> ests;
-          if (const auto it = grouped.find({scene_id, im_id, obj_id}); it != grouped.end()) ests = it->second;
-          std::stable_sort(ests.begin(), ests.end(), [](auto* a, auto* b) { return a->score > b->score; });
-          if (int(ests.size()) > inst_count) ests.resize(std::size_t(inst_count));
-          out.used += int(ests.size());
-          std::vector<double> taus_m;  // the VSD taus of this object, in metres
-          for (double tau : taus) taus_m.push_back(tau * model.diameter);
-          std::vector<EstimateErrors> e_vsd(ests.size()), e_mssd(ests.size()), e_mspd(ests.size());
-          if (depth_gt.size() < gt_ids.size()) depth_gt.resize(gt_ids.size());
-          std::vector<bool> gt_rendered(gt_ids.size(), false);
-          for (std::size_t e = 0; e < ests.size(); ++e) {
-            const SE3d X_est = ests[e]->X_CO();
-            e_vsd[e].score = e_mssd[e].score = e_mspd[e].score = ests[e]->score;
-            if (config.vsd)
-              renderer.renderInstance(render_scene, model.instance, camera, X_est.inverse(), depth_est,
-                                      nullptr);
-            for (std::size_t g = 0; g < gt_ids.size(); ++g) {
-              const SE3d X_gt = gt->second[gt_ids[g]].X_CO();
-              if (config.vsd) {
-                if (!gt_rendered[g]) {
-                  gt_rendered[g] = true;
-                  renderer.renderInstance(render_scene, model.instance, camera, X_gt.inverse(), depth_gt[g],
-                                          nullptr);
-                }
-                const std::vector<double> errs =
-                    vsd(depth_est, depth_gt[g], depth_test, K, config.vsd_delta, taus_m);
-                e_vsd[e].errors.push_back(errs);
-              }
-              if (config.mssd)
-                e_mssd[e].errors.push_back(
-                    {mssd(X_est, X_gt, model.points, model.symmetries) / model.diameter});
-              if (config.mspd)
-                e_mspd[e].errors.push_back(
-                    {mspd(X_est, X_gt, model.points, model.symmetries, K) * mspd_scale});
-            }
-          }
-          for (std::size_t p = 0; config.vsd && p < n_tau; ++p)
-            for (std::size_t t = 0; t < n_vsd_th; ++t)
-              counts.vsd[p * n_vsd_th + t] = matchGreedy(e_vsd, gt_valid, p, config.vsd_thresholds[t]);
-          for (std::size_t t = 0; config.mssd && t < config.mssd_thresholds.size(); ++t)
-            counts.mssd[t] = matchGreedy(e_mssd, gt_valid, 0, config.mssd_thresholds[t]);
-          for (std::size_t t = 0; config.mspd && t < config.mspd_thresholds.size(); ++t)
-            counts.mspd[t] = matchGreedy(e_mspd, gt_valid, 0, config.mspd_thresholds[t]);
-          if (config.add) {
-            // Each valid ground truth takes the error of its best (lowest-ADD) remaining estimate,
-            // estimates in score order; a target without one counts as a miss (infinite error).
-            std::vector<bool> used_est(ests.size(), false);
-            for (std::size_t g = 0; g < gt_ids.size(); ++g) {
-              if (!gt_valid[g]) continue;
-              const SE3d X_gt = gt->second[gt_ids[g]].X_CO();
-              double best_add = std::numeric_limits<double>::infinity(), best_adds = best_add;
-              int best = -1;
-              for (std::size_t e = 0; e < ests.size(); ++e) {
-                if (used_est[e]) continue;
-                const double a = add(ests[e]->X_CO(), X_gt, model.points);
-                if (a < best_add) best_add = a, best = int(e);
-              }
-              if (best >= 0) {
-                used_est[std::size_t(best)] = true;
-                best_adds = adds(ests[std::size_t(best)]->X_CO(), X_gt, model.points, *model.index);
-              }
-              counts.add.push_back(best_add);
-              counts.adds.push_back(best_adds);
-              counts.add_s.push_back(model.symmetric ? best_adds : best_add);
-            }
-          }
-          out.per_object[obj_id] = counts;
-        }
+        image_counts[i] = scorer.score(images[i].first.first, images[i].first.second, *images[i].second);
         const int finished = ++done;
         if (progress) progress(finished, int(images.size()));
       }
@@ -372,15 +437,20 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
     }
   };
   std::vector<std::thread> pool;
-  for (int t = 1; t < std::max(1, config.threads); ++t) pool.emplace_back(work);
+  for (int t = 1; t < std::max(1, threads); ++t) pool.emplace_back(work);
   work();
   for (auto& th : pool) th.join();
   if (error) std::rethrow_exception(error);
+  return image_counts;
+}
 
-  // Pool the counts.
+// Pools the counts overall, per object and per scene into `scores`.
+void poolScores(const TargetImageList& images, const std::vector<ImageCounts>& image_counts,
+                const Bop19Config& config, Bop19Scores& scores) {
   auto empty = [&]() {
     Counts c;
-    c.resize(n_tau * n_vsd_th, config.mssd_thresholds.size(), config.mspd_thresholds.size());
+    c.resize(config.vsd_taus.size() * config.vsd_thresholds.size(), config.mssd_thresholds.size(),
+             config.mspd_thresholds.size());
     return c;
   };
   Counts all = empty();
@@ -394,11 +464,40 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
     }
   }
   const auto score = [&](const Counts& c) {
-    return toScores(c, taus, config.vsd_thresholds, config.mssd_thresholds, config.mspd_thresholds, config);
+    return toScores(c, config.vsd_taus, config.vsd_thresholds, config.mssd_thresholds, config.mspd_thresholds,
+                    config);
   };
   scores.overall = score(all);
   for (const auto& [id, c] : per_object) scores.per_object[id] = score(c);
   for (const auto& [id, c] : per_scene) scores.per_scene[id] = score(c);
+}
+
+}  // namespace
+
+Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result>& results,
+                          const Bop19Config& config_in, const EvalProgress& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  const Bop19Config config = withDefaultThresholds(config_in);
+  const std::string targets_path = config.targets_path.empty()
+                                       ? (fs::path(root) / "test_targets_bop19.json").string()
+                                       : config.targets_path;
+  const std::vector<bop::Target> targets = bop::readTargets(targets_path);
+  const TargetImages target_images = groupTargets(targets);
+  const std::string info_path = (fs::path(root) / "models" / "models_info.json").string();
+  const bop::ModelsInfo models_info = bop::readModelsInfo(info_path);
+  RenderScene render_scene;
+  const std::map<int, Model> models = loadModels(root, targets, models_info, info_path, config, render_scene);
+  const std::map<int, Scene> scenes = loadScenes(root, config.split, target_images);
+  const cv::Size image_size = datasetImageSize(root);
+  Bop19Scores scores;
+  const GroupedResults grouped =
+      groupResults(root, config.split, results, models_info, target_images, scores.estimates_ignored);
+  TargetImageList images;
+  for (const auto& [key, objects] : target_images) images.push_back({key, &objects});
+  const auto make_scorer = [&] {
+    return ImageScorer(config, models, scenes, grouped, render_scene, image_size);
+  };
+  poolScores(images, scoreImages(images, make_scorer, config.threads, progress), config, scores);
   scores.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return scores;
 }
