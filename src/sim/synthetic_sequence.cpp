@@ -184,32 +184,29 @@ struct FrameJob {
   std::vector<SE3d> X_CO;
 };
 
-}  // namespace
-
-SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticSequenceConfig& c,
-                                       const ProgressCallback& progress) {
+void validateSequenceConfig(const SyntheticSequenceConfig& c) {
   require(!c.objects.empty(), "synthetic sequence: at least one object is needed");
   require(c.frames >= 1, "synthetic sequence: frames must be >= 1, got ", c.frames);
   require(c.fps > 0.0, "synthetic sequence: fps must be positive, got ", c.fps);
   require(c.distance > 0.05, "synthetic sequence: distance must be > 0.05 m, got ", c.distance);
   require(c.camera.width > 0 && c.camera.height > 0, "synthetic sequence: bad image size");
-  const auto start = std::chrono::steady_clock::now();
-  const MotionProfile profile = parseMotionProfile(c.motion);
-  const PinholeCamera<double> camera(c.camera);
-  require(!camera.hasDistortion(),
-          "synthetic sequence: BOP cameras have no distortion; set camera.distortion to 0");
+}
+
+struct SequenceScene {
+  RenderScene scene;
+  std::vector<int> annotated;  // instance ids of the objects, in obj_id order
+  int occluder = -1;
+};
+
+// A textured table, the objects in a ring (their models written to <root>/models in mm),
+// distractors around them, and the bar of the occluder motion.
+SequenceScene buildSequenceScene(const std::string& root, const SyntheticSequenceConfig& c,
+                                 const SequenceMotion& motion) {
   MeshLoadOptions mesh_options;
   mesh_options.unit = parseLengthUnit(c.mesh_unit);
   mesh_options.max_texture_size = 2048;
-
-  // Folders.
-  const bop::ScenePaths paths = bop::scenePaths(root, c.split, c.scene_id);
-  for (const char* sub : {"rgb", "depth", "mask", "mask_visib"})
-    fs::create_directories(fs::path(paths.dir) / sub);
-  fs::create_directories(fs::path(root) / "models");
-
-  // Scene: a textured table, the objects in a ring, distractors around them.
-  RenderScene scene;
+  SequenceScene out;
+  RenderScene& scene = out.scene;
   BackgroundPlane table;
   TextureConfig wood;
   wood.pattern = "wood";
@@ -231,13 +228,12 @@ SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticS
     return SE3d(SO3d::rotZ(yaw), Vec3d(x, y, -double(box.min.z())));
   };
   bop::ModelsInfo models_info;
-  std::vector<int> annotated;  // instance ids of the objects, in obj_id order
   const int n = int(c.objects.size());
   for (int k = 0; k < n; ++k) {
     auto mesh = std::make_shared<TriangleMesh>(loadObject(c.objects[std::size_t(k)], mesh_options));
     const double angle = 2 * std::numbers::pi * k / n + uniform(-0.3, 0.3);
     const double ring = n > 1 ? 0.12 : 0.0;
-    annotated.push_back(scene.addInstance(
+    out.annotated.push_back(scene.addInstance(
         scene.addMesh(mesh),
         restOnTable(*mesh, ring * std::cos(angle), ring * std::sin(angle), uniform(-3.1, 3.1))));
     char name[32];
@@ -258,18 +254,125 @@ SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticS
     scene.addInstance(scene.addMesh(mesh), restOnTable(*mesh, radius * std::cos(angle),
                                                        radius * std::sin(angle), uniform(-3.1, 3.1)));
   }
-  int occluder = -1;
-  SequenceMotion motion{profile, Vec3d::Zero(), c.distance, c.seed};
-  if (profile == MotionProfile::occluder) {
+  if (motion.profile == MotionProfile::occluder) {
     auto bar = std::make_shared<TriangleMesh>(makeBox(Eigen::Vector3f(0.035f, 0.5f, 0.035f)));
     TextureConfig bar_texture;
     bar_texture.pattern = "checker";
     bar_texture.base_color = {0.9, 0.9, 0.9};
     bar_texture.size = 128;
     bar->material.texture = makeTexture(bar_texture);
-    occluder = scene.addInstance(scene.addMesh(bar), motion.occluderPose(0.0));
+    out.occluder = scene.addInstance(scene.addMesh(bar), motion.occluderPose(0.0));
+  }
+  return out;
+}
+
+// Renders frame i: clean images, each object's full silhouette on the enlarged canvas `wide`, the
+// poses, and the camera-frame motion of each surface during the exposure (for the blur).
+std::shared_ptr<FrameJob> renderFrame(int i, const SyntheticSequenceConfig& c, const SequenceMotion& motion,
+                                      SequenceScene& s, const Renderer& renderer,
+                                      const PinholeCamera<double>& camera,
+                                      const PinholeCamera<double>& wide) {
+  const double t = i / c.fps, shutter = c.color_sensor.shutter_fraction / c.fps;
+  auto shared_job = std::make_shared<FrameJob>();
+  FrameJob& job = *shared_job;
+  job.index = i;
+  job.X_WC = motion.cameraPose(t);
+  if (s.occluder >= 0) s.scene.setPose(s.occluder, motion.occluderPose(t));
+  s.scene.commit();
+  RenderImages images;
+  renderer.render(s.scene, camera, job.X_WC, {true, true, true, true}, images);
+  job.color = images.color, job.depth = images.depth, job.normals = images.normals,
+  job.instances = images.instances;
+  const SE3d X_CW = job.X_WC.inverse();
+  for (int id : s.annotated) {
+    cv::Mat depth_all, mask_all;
+    renderer.renderInstance(s.scene, id, wide, job.X_WC, depth_all, &mask_all);
+    job.masks_all.push_back(mask_all);
+    job.X_CO.push_back(X_CW * s.scene.pose(id));
+  }
+  // Where each surface was when the shutter opened: the world is static, the occluder moves.
+  const SE3d X_C0W = motion.cameraPose(t - shutter).inverse();  // camera when the shutter opened
+  const SE3d X_C0C = X_C0W * job.X_WC;
+  job.X_C0C.assign(std::size_t(s.scene.instanceCount()) + 1, X_C0C);
+  if (s.occluder >= 0)
+    job.X_C0C[std::size_t(s.occluder) + 1] =
+        X_C0W * motion.occluderPose(t - shutter) * motion.occluderPose(t).inverse() * job.X_WC;
+  return shared_job;
+}
+
+// The writer thread's side: sensor models, PNGs, and the scene's JSON tables (owned until the end).
+struct FrameWriter {
+  const SyntheticSequenceConfig& c;
+  const bop::ScenePaths& paths;
+  const PinholeCamera<double>& camera;
+  const std::vector<int>& annotated;
+  int margin;
+  bop::SceneCamera scene_camera;
+  bop::SceneGt scene_gt;
+  bop::SceneGtInfo scene_gt_info;
+  double visib_sum = 0.0;
+  int written = 0;
+
+  void write(const FrameJob& job) {
+    static const std::vector<int> png_fast{cv::IMWRITE_PNG_COMPRESSION, 1};
+    const std::uint64_t s = std::uint64_t(c.seed);
+    cv::Mat color = job.color;
+    if (c.motion_blur && c.color_sensor.blur_samples > 1)
+      color = motionBlur(job.color, imageMotion(job.depth, job.instances, camera, job.X_C0C),
+                         c.color_sensor.blur_samples);
+    applyColorSensor(color, c.color_sensor, mixSeed(s, std::uint64_t(job.index), 1));
+    cv::Mat depth = job.depth.clone();
+    applyDepthSensor(depth, job.normals, camera, c.depth_sensor, mixSeed(s, std::uint64_t(job.index), 2));
+    if (!cv::imwrite(paths.rgb(job.index), color, png_fast))
+      throw InputError({paths.rgb(job.index), -1, {}}, "cannot write image");
+    bop::writeDepthPng(paths.depth(job.index), depth, c.depth_scale);
+    bop::CameraEntry cam;
+    cam.K = camera.K();
+    cam.depth_scale = c.depth_scale;
+    const SE3d X_CW = job.X_WC.inverse();
+    cam.R_w2c = X_CW.rotationMatrix();
+    cam.t_w2c = 1000.0 * X_CW.translation();
+    scene_camera[job.index] = cam;
+    for (std::size_t k = 0; k < annotated.size(); ++k) {
+      const cv::Mat visib = job.instances == (annotated[k] + 1);
+      const bop::GtInfoEntry info = bop::computeGtInfo(job.masks_all[k], margin, visib, depth);
+      scene_gt[job.index].push_back(bop::GtEntry::fromPose(int(k) + 1, job.X_CO[k]));
+      scene_gt_info[job.index].push_back(info);
+      visib_sum += info.visib_fract;
+      const cv::Mat mask = job.masks_all[k](cv::Rect(margin, margin, c.camera.width, c.camera.height));
+      if (!cv::imwrite(paths.mask(job.index, int(k)), mask, png_fast) ||
+          !cv::imwrite(paths.maskVisib(job.index, int(k)), visib, png_fast))
+        throw InputError({paths.mask(job.index, int(k)), -1, {}}, "cannot write mask");
+    }
+    ++written;
   }
 
+  void writeTables(const std::string& root) const {
+    bop::writeSceneCamera(paths.sceneCamera(), scene_camera);
+    bop::writeSceneGt(paths.sceneGt(), scene_gt);
+    bop::writeSceneGtInfo(paths.sceneGtInfo(), scene_gt_info);
+    bop::writeTargets((fs::path(root) / "test_targets_bop19.json").string(),
+                      bop::targetsFromGt(c.scene_id, scene_gt, scene_gt_info));
+    bop::writeCameraInfo((fs::path(root) / "camera.json").string(), bop::CameraInfo{c.camera, c.depth_scale});
+  }
+};
+
+}  // namespace
+
+SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticSequenceConfig& c,
+                                       const ProgressCallback& progress) {
+  validateSequenceConfig(c);
+  const auto start = std::chrono::steady_clock::now();
+  const MotionProfile profile = parseMotionProfile(c.motion);
+  const PinholeCamera<double> camera(c.camera);
+  require(!camera.hasDistortion(),
+          "synthetic sequence: BOP cameras have no distortion; set camera.distortion to 0");
+  const bop::ScenePaths paths = bop::scenePaths(root, c.split, c.scene_id);
+  for (const char* sub : {"rgb", "depth", "mask", "mask_visib"})
+    fs::create_directories(fs::path(paths.dir) / sub);
+  fs::create_directories(fs::path(root) / "models");
+  const SequenceMotion motion{profile, Vec3d::Zero(), c.distance, c.seed};
+  SequenceScene scene = buildSequenceScene(root, c, motion);
   RenderSettings settings = c.render;
   settings.threads = std::max(1, c.threads);
   const Renderer renderer(settings);
@@ -288,12 +391,7 @@ SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticS
   std::atomic<bool> rendering_done{false};
   std::exception_ptr writer_error;
   std::atomic<bool> writer_failed{false};  // set after writer_error, read by this thread
-  bop::SceneCamera scene_camera;
-  bop::SceneGt scene_gt;
-  bop::SceneGtInfo scene_gt_info;
-  double visib_sum = 0.0;
-  int written = 0;
-  const std::vector<int> png_fast{cv::IMWRITE_PNG_COMPRESSION, 1};
+  FrameWriter out{c, paths, camera, scene.annotated, margin, {}, {}, {}, 0.0, 0};
   std::thread writer([&]() {
     try {
       std::shared_ptr<const FrameJob> next;
@@ -303,75 +401,18 @@ SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticS
           std::this_thread::sleep_for(std::chrono::microseconds(200));
           continue;
         }
-        const FrameJob& job = *next;
-        const std::uint64_t s = std::uint64_t(c.seed);
-        cv::Mat color = job.color;
-        if (c.motion_blur && c.color_sensor.blur_samples > 1)
-          color = motionBlur(job.color, imageMotion(job.depth, job.instances, camera, job.X_C0C),
-                             c.color_sensor.blur_samples);
-        applyColorSensor(color, c.color_sensor, mixSeed(s, std::uint64_t(job.index), 1));
-        cv::Mat depth = job.depth.clone();
-        applyDepthSensor(depth, job.normals, camera, c.depth_sensor, mixSeed(s, std::uint64_t(job.index), 2));
-        if (!cv::imwrite(paths.rgb(job.index), color, png_fast))
-          throw InputError({paths.rgb(job.index), -1, {}}, "cannot write image");
-        bop::writeDepthPng(paths.depth(job.index), depth, c.depth_scale);
-
-        bop::CameraEntry cam;
-        cam.K = camera.K();
-        cam.depth_scale = c.depth_scale;
-        const SE3d X_CW = job.X_WC.inverse();
-        cam.R_w2c = X_CW.rotationMatrix();
-        cam.t_w2c = 1000.0 * X_CW.translation();
-        scene_camera[job.index] = cam;
-        for (std::size_t k = 0; k < annotated.size(); ++k) {
-          const cv::Mat visib = job.instances == (annotated[k] + 1);
-          const bop::GtInfoEntry info = bop::computeGtInfo(job.masks_all[k], margin, visib, depth);
-          scene_gt[job.index].push_back(bop::GtEntry::fromPose(int(k) + 1, job.X_CO[k]));
-          scene_gt_info[job.index].push_back(info);
-          visib_sum += info.visib_fract;
-          const cv::Mat mask = job.masks_all[k](cv::Rect(margin, margin, c.camera.width, c.camera.height));
-          if (!cv::imwrite(paths.mask(job.index, int(k)), mask, png_fast) ||
-              !cv::imwrite(paths.maskVisib(job.index, int(k)), visib, png_fast))
-            throw InputError({paths.mask(job.index, int(k)), -1, {}}, "cannot write mask");
-        }
-        ++written;
-        if (progress) progress(written, c.frames);
+        out.write(*next);
+        if (progress) progress(out.written, c.frames);
       }
     } catch (...) {
       writer_error = std::current_exception();
       writer_failed.store(true, std::memory_order_release);
     }
   });
-
   try {
-    const double shutter = c.color_sensor.shutter_fraction / c.fps;
     for (int i = 0; i < c.frames && !writer_failed.load(std::memory_order_acquire); ++i) {
-      const double t = i / c.fps;
-      auto shared_job = std::make_shared<FrameJob>();
-      FrameJob& job = *shared_job;
-      job.index = i;
-      job.X_WC = motion.cameraPose(t);
-      if (occluder >= 0) scene.setPose(occluder, motion.occluderPose(t));
-      scene.commit();
-      RenderImages images;
-      renderer.render(scene, camera, job.X_WC, {true, true, true, true}, images);
-      job.color = images.color, job.depth = images.depth, job.normals = images.normals,
-      job.instances = images.instances;
-      const SE3d X_CW = job.X_WC.inverse();
-      for (int id : annotated) {
-        cv::Mat depth_all, mask_all;
-        renderer.renderInstance(scene, id, wide, job.X_WC, depth_all, &mask_all);
-        job.masks_all.push_back(mask_all);
-        job.X_CO.push_back(X_CW * scene.pose(id));
-      }
-      // Where each surface was when the shutter opened: the world is static, the occluder moves.
-      const SE3d X_C0W = motion.cameraPose(t - shutter).inverse();  // camera when the shutter opened
-      const SE3d X_C0C = X_C0W * job.X_WC;
-      job.X_C0C.assign(std::size_t(scene.instanceCount()) + 1, X_C0C);
-      if (occluder >= 0)
-        job.X_C0C[std::size_t(occluder) + 1] =
-            X_C0W * motion.occluderPose(t - shutter) * motion.occluderPose(t).inverse() * job.X_WC;
-      while (queue.push(shared_job) == PushResult::full && !writer_failed.load(std::memory_order_acquire))
+      std::shared_ptr<const FrameJob> job = renderFrame(i, c, motion, scene, renderer, camera, wide);
+      while (queue.push(job) == PushResult::full && !writer_failed.load(std::memory_order_acquire))
         std::this_thread::sleep_for(std::chrono::microseconds(200));
     }
   } catch (...) {
@@ -382,20 +423,14 @@ SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticS
   rendering_done.store(true, std::memory_order_release);
   writer.join();
   if (writer_error) std::rethrow_exception(writer_error);
-
-  bop::writeSceneCamera(paths.sceneCamera(), scene_camera);
-  bop::writeSceneGt(paths.sceneGt(), scene_gt);
-  bop::writeSceneGtInfo(paths.sceneGtInfo(), scene_gt_info);
-  bop::writeTargets((fs::path(root) / "test_targets_bop19.json").string(),
-                    bop::targetsFromGt(c.scene_id, scene_gt, scene_gt_info));
-  bop::writeCameraInfo((fs::path(root) / "camera.json").string(), bop::CameraInfo{c.camera, c.depth_scale});
+  out.writeTables(root);
 
   SequenceSummary summary;
   summary.scene_dir = paths.dir;
-  summary.frames = written;
+  summary.frames = out.written;
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   summary.mean_visib_fract =
-      visib_sum / double(std::max<std::size_t>(1, std::size_t(written) * annotated.size()));
+      out.visib_sum / double(std::max<std::size_t>(1, std::size_t(out.written) * scene.annotated.size()));
   return summary;
 }
 
