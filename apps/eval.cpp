@@ -73,6 +73,17 @@ int main(int argc, char** argv) {
         .text("--json", json_path, "write the scores as JSON", "FILE")
         .text("--plot", plot_path, "write the recall curves as PNG", "FILE")
         .flag("--no-vsd", no_vsd, "skip VSD (no rendering)")
+        .text("--targets", config.targets_path, "targets file (<dataset>/test_targets_bop19.json)", "FILE")
+        .number("--vsd-delta", config.vsd_delta, "VSD misalignment tolerance delta, m (0.015; ITODD: 0.005)")
+        .numbers("--vsd-taus", config.vsd_taus, "VSD taus, fractions of the diameter (0.05,0.10,...,0.50)")
+        .numbers("--vsd-thresholds", config.vsd_thresholds, "VSD correctness thresholds (0.05,...,0.50)")
+        .numbers("--mssd-thresholds", config.mssd_thresholds, "MSSD thresholds, fractions of the diameter")
+        .numbers("--mspd-thresholds", config.mspd_thresholds,
+                 "MSPD thresholds, px at 640 px width (5,...,50)")
+        .number("--max-sym-disc-step", config.max_symmetry_step,
+                "continuous symmetries: largest step, fraction of the diameter (0.01)")
+        .number("--visib-gt-min", config.visib_gt_min,
+                "< 0 (BOP-19): the inst_count most visible instances are targets; >= 0: those this visible")
         .flag("--quiet", quiet, "no progress");
     if (!options.parse(argc, argv)) return 0;
     if (no_vsd) config.vsd = false;

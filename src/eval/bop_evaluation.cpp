@@ -48,6 +48,12 @@ int matchGreedy(const std::vector<EstimateErrors>& estimates, const std::vector<
   return matched_valid;
 }
 
+PinholeCamera<double> vsdRenderCamera(const Eigen::Matrix3d& K, int width, int height) {
+  Eigen::Matrix3d shifted = K;
+  shifted(0, 2) -= 0.5, shifted(1, 2) -= 0.5;
+  return PinholeCamera<double>::fromK(shifted, width, height);
+}
+
 double areaUnderCurve(const std::vector<double>& errors, double max_error) {
   require(max_error > 0.0, "areaUnderCurve: max_error must be positive");
   if (errors.empty()) return 0.0;
@@ -289,8 +295,8 @@ class ImageScorer {
       width = depth.cols, height = depth.rows;
     }
     const Eigen::Matrix3d& K = cam->second.K;
-    const Image image{K, depth, gt->second, gt_info->second, PinholeCamera<double>::fromK(K, width, height),
-                      640.0 / width};
+    const Image image{
+        K, depth, gt->second, gt_info->second, vsdRenderCamera(K, width, height), 640.0 / width};
     ImageCounts out;
     for (const auto& [obj_id, inst_count] : objects) {
       std::vector<const bop::Result*> ests;
@@ -310,7 +316,7 @@ class ImageScorer {
     cv::Mat depth;  // the test depth image (VSD)
     const std::vector<bop::GtEntry>& gt;
     const std::vector<bop::GtInfoEntry>& gt_info;
-    PinholeCamera<double> camera;
+    PinholeCamera<double> camera;  // for the VSD renders: the toolkit's pixel convention
     double mspd_scale;
   };
 
@@ -320,13 +326,10 @@ class ImageScorer {
     Counts counts;
     counts.resize(n_tau * n_vsd_th, config_.mssd_thresholds.size(), config_.mspd_thresholds.size());
     std::vector<std::size_t> gt_ids;
-    std::vector<bool> gt_valid;
     for (std::size_t g = 0; g < image.gt.size(); ++g)
-      if (image.gt[g].obj_id == obj_id) {
-        gt_ids.push_back(g);
-        gt_valid.push_back(image.gt_info.at(g).visib_fract >= config_.min_visib_fract);
-      }
-    counts.targets = inst_count;  // the targets file's count of instances visible enough
+      if (image.gt[g].obj_id == obj_id) gt_ids.push_back(g);
+    const std::vector<bool> gt_valid = validInstances(gt_ids, inst_count, image);
+    counts.targets = long(std::count(gt_valid.begin(), gt_valid.end(), true));
     std::vector<EstimateErrors> e_vsd(ests.size()), e_mssd(ests.size()), e_mspd(ests.size());
     poseErrors(model, ests, image, gt_ids, e_vsd, e_mssd, e_mspd);
     for (std::size_t p = 0; config_.vsd && p < n_tau; ++p)
@@ -338,6 +341,26 @@ class ImageScorer {
       counts.mspd[t] = matchGreedy(e_mspd, gt_valid, 0, config_.mspd_thresholds[t]);
     if (config_.add) addErrors(model, ests, image, gt_ids, gt_valid, counts);
     return counts;
+  }
+
+  // Which of the object's instances are targets (Bop19Config::visib_gt_min; the toolkit's
+  // eval_calc_scores.py): the inst_count most visible (stable order among equals), or those
+  // visible enough.
+  std::vector<bool> validInstances(const std::vector<std::size_t>& gt_ids, int inst_count,
+                                   const Image& image) const {
+    std::vector<bool> valid(gt_ids.size(), false);
+    if (config_.visib_gt_min >= 0) {
+      for (std::size_t g = 0; g < gt_ids.size(); ++g)
+        valid[g] = image.gt_info.at(gt_ids[g]).visib_fract >= config_.visib_gt_min;
+      return valid;
+    }
+    std::vector<std::size_t> order(gt_ids.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+      return image.gt_info.at(gt_ids[a]).visib_fract > image.gt_info.at(gt_ids[b]).visib_fract;
+    });
+    for (std::size_t k = 0; k < order.size() && int(k) < inst_count; ++k) valid[order[k]] = true;
+    return valid;
   }
 
   // VSD, MSSD and MSPD of every estimate against every ground-truth instance of its object.

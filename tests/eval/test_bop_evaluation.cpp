@@ -7,6 +7,9 @@
 
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
+#include "poseservo/eval/pose_error.hpp"
+#include "poseservo/geometry/primitives.hpp"
+#include "poseservo/render/renderer.hpp"
 #include "poseservo/sim/synthetic_sequence.hpp"
 #include "support/data_fixtures.hpp"
 #include "support/expect_error.hpp"
@@ -169,6 +172,71 @@ TEST(Bop19, BadResultsAreRejected) {
   EXPECT_NE(test::inputErrorOf([&] { evaluateBop19(dataset(), scene); }).find("unknown scene"),
             std::string::npos);
   EXPECT_THROW(evaluateBop19((test::scratchDir() / "nothing").string(), results), InputError);
+}
+
+// The toolkit samples rendered pixel i at u = i + 0.5 of u = fx X / Z + cx. A 20.8 px wide square
+// at 1 m (edges at u = 39.6 and 60.4) covers columns 40..59 there, 40..60 at u = i; shifted by
+// 0.3 px (edges 39.9, 60.7) it covers 40..60 in both. So the toolkit's VSD is 1 column in 21
+// (every tau: the depths agree), the unshifted one 0.
+TEST(Bop19, VsdRendersFollowTheToolkitsPixelCentres) {
+  RenderScene scene;
+  const int box = scene.addInstance(
+      scene.addMesh(std::make_shared<const TriangleMesh>(makeBox(Eigen::Vector3f(0.208f, 0.104f, 0.001f)))),
+      SE3d());
+  scene.commit();
+  Eigen::Matrix3d K;
+  K << 100, 0, 50, 0, 100, 30, 0, 0, 1;
+  const SE3d X_CO_gt = SE3d::fromTranslation({0, 0, 1.0005}),
+             X_CO_est = SE3d::fromTranslation({0.003, 0, 1.0005});
+  const cv::Mat test_depth(60, 100, CV_32F, cv::Scalar(2.0f));
+  const Renderer renderer;
+  auto vsdWith = [&](const PinholeCamera<double>& camera) {
+    cv::Mat gt, est;
+    renderer.renderInstance(scene, box, camera, X_CO_gt.inverse(), gt, nullptr);
+    renderer.renderInstance(scene, box, camera, X_CO_est.inverse(), est, nullptr);
+    return vsd(est, gt, test_depth, K, 0.015, {0.01, 0.05});
+  };
+  const std::vector<double> toolkit = vsdWith(vsdRenderCamera(K, 100, 60));
+  for (double e : toolkit) EXPECT_NEAR(e, 1.0 / 21.0, 1e-12);
+  for (double e : vsdWith(PinholeCamera<double>::fromK(K, 100, 60))) EXPECT_NEAR(e, 0.0, 1e-12);
+}
+
+// BOP-19 (visib_gt_min = -1): of two instances of one object with inst_count 1, only the more
+// visible is a target, and an estimate of the other is no hit; the threshold rule counts both.
+TEST(Bop19, InstCountMostVisibleInstancesAreTheTargets) {
+  const fs::path dir = test::scratchDir() / "two_instances";
+  fs::copy(dataset(), dir, fs::copy_options::recursive);
+  const bop::ScenePaths paths = bop::scenePaths(dir.string(), "test", 3);
+  bop::SceneGt gt = bop::readSceneGt(paths.sceneGt());
+  const bop::SceneGtInfo info = bop::readSceneGtInfo(paths.sceneGtInfo());
+  std::vector<bop::Target> targets;
+  std::vector<bop::Result> of_more_visible, of_less_visible;
+  int both_visible = 0;
+  for (auto& [im, entries] : gt) {
+    ASSERT_EQ(entries.size(), 2u);
+    entries[1].obj_id = 1;  // the can becomes a second instance of object 1
+    targets.push_back({3, im, 1, 1});
+    const std::size_t more = info.at(im)[1].visib_fract > info.at(im)[0].visib_fract ? 1 : 0;
+    const bop::GtEntry &a = entries[more], &b = entries[1 - more];
+    of_more_visible.push_back({3, im, 1, 1.0, a.R_m2c, a.t_m2c, -1.0});
+    of_less_visible.push_back({3, im, 1, 1.0, b.R_m2c, b.t_m2c, -1.0});
+    both_visible += info.at(im)[0].visib_fract >= 0.1 && info.at(im)[1].visib_fract >= 0.1;
+  }
+  ASSERT_EQ(both_visible, 4);
+  bop::writeSceneGt(paths.sceneGt(), gt);
+  bop::writeTargets((dir / "test_targets_bop19.json").string(), targets);
+  Bop19Config config;
+  config.vsd = false, config.add = false;
+  const Bop19Scores hit = evaluateBop19(dir.string(), of_more_visible, config);
+  EXPECT_EQ(hit.overall.targets, 4);
+  EXPECT_DOUBLE_EQ(hit.overall.ar_mssd, 1.0);
+  const Bop19Scores miss = evaluateBop19(dir.string(), of_less_visible, config);
+  EXPECT_EQ(miss.overall.targets, 4);
+  EXPECT_DOUBLE_EQ(miss.overall.ar_mssd, 0.0);
+  config.visib_gt_min = 0.1;  // the threshold rule: both instances are targets
+  const Bop19Scores threshold = evaluateBop19(dir.string(), of_less_visible, config);
+  EXPECT_EQ(threshold.overall.targets, 8);
+  EXPECT_DOUBLE_EQ(threshold.overall.ar_mssd, 0.5);
 }
 
 }  // namespace

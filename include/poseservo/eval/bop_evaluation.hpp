@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "poseservo/core/camera.hpp"
 #include "poseservo/dataset/bop.hpp"
 
 namespace poseservo::eval {
@@ -15,19 +16,34 @@ namespace poseservo::eval {
 /// Protocol parameters; the defaults are BOP-19's. Lengths in metres.
 struct Bop19Config {
   std::string split = "test";
-  std::string targets_path{};                 ///< empty: <root>/test_targets_bop19.json
-  double vsd_delta = 0.015;                   ///< m (YCB-V, T-LESS... use 15 mm)
-  std::vector<double> vsd_taus{};             ///< fractions of the diameter; empty: 0.05, 0.10, ..., 0.50
-  std::vector<double> vsd_thresholds{};       ///< VSD error thresholds; empty: 0.05, ..., 0.50
-  std::vector<double> mssd_thresholds{};      ///< fractions of the diameter; empty: 0.05, ..., 0.50
-  std::vector<double> mspd_thresholds{};      ///< pixels at 640 px image width; empty: 5, 10, ..., 50
-  double max_symmetry_step = 0.01;            ///< rad, discretisation of continuous symmetries
-  double min_visib_fract = 0.1;               ///< ground truth below counts as no target
+  std::string targets_path{};             ///< empty: <root>/test_targets_bop19.json
+  double vsd_delta = 0.015;               ///< m: 15 mm for every BOP dataset but ITODD (5 mm)
+  std::vector<double> vsd_taus{};         ///< fractions of the diameter; empty: 0.05, 0.10, ..., 0.50
+  std::vector<double> vsd_thresholds{};   ///< VSD error thresholds; empty: 0.05, ..., 0.50
+  std::vector<double> mssd_thresholds{};  ///< fractions of the diameter; empty: 0.05, ..., 0.50
+  std::vector<double> mspd_thresholds{};  ///< pixels at 640 px image width; empty: 5, 10, ..., 50
+  double max_symmetry_step = 0.01;        ///< the toolkit's max_sym_disc_step: the largest distance a
+                                          ///< surface point moves between two discretised symmetries,
+                                          ///< as a fraction of the diameter
+  /// Which ground-truth instances are targets (the toolkit's `visib_gt_min`). < 0, BOP-19: per
+  /// image and object, the `inst_count` most visible instances of the targets file; >= 0: every
+  /// instance of a target object with visib_fract >= this. Either way the count of targets is
+  /// the count of valid instances, and an estimate matched to another instance is no hit.
+  double visib_gt_min = -1.0;
   bool vsd = true, mssd = true, mspd = true;  ///< which errors to compute
   bool add = true;                            ///< ADD / ADD-S areas under the curve
   double add_max_error = 0.1;                 ///< m, end of the ADD(-S) accuracy curve
   int threads = 2;                            ///< images are scored in parallel
 };
+
+/// The camera the VSD depth maps are rendered with: K with its principal point moved by -0.5 px.
+/// The official toolkit renders with OpenGL, which samples pixel (i, j) at u = i + 0.5, v = j + 0.5
+/// of the projection u = fx X / Z + cx; this project's renderer samples it at u = i, v = j (pixel
+/// (0, 0) is the centre of the top-left pixel, docs/ARCHITECTURE.md). Rendering with cx - 0.5,
+/// cy - 0.5 samples the toolkit's points, so VSD matches it (a silhouette edge can move by one
+/// pixel otherwise: ~1e-3 of AR_VSD). Depth along the optical axis does not depend on K; VSD
+/// still turns it into distances along the rays with the true K.
+PinholeCamera<double> vsdRenderCamera(const Eigen::Matrix3d& K, int width, int height);
 
 /// Recall at each threshold of one error type (VSD: averaged over its taus).
 struct RecallCurve {
