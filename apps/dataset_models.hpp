@@ -43,6 +43,15 @@ inline std::vector<int> sceneIds(const std::string& dataset, const std::string& 
   return scenes;
 }
 
+/// The cache file of a mesh's view model in `view_model_cache_dir` (created).
+inline std::string viewModelCacheFile(const std::string& view_model_cache_dir, const TriangleMesh& mesh,
+                                      const ViewModelConfig& config = {}) {
+  std::filesystem::create_directories(view_model_cache_dir);
+  return (std::filesystem::path(view_model_cache_dir) /
+          (std::to_string(ViewModel::cacheKey(mesh, config)) + ".psvm"))
+      .string();
+}
+
 /// The cache file of a mesh's PPF model: ppf_models/ next to the view-model cache folder (created).
 inline std::string ppfModelCacheFile(const std::string& view_model_cache_dir, const TriangleMesh& mesh,
                                      const PpfModelConfig& config = {}) {
@@ -108,8 +117,7 @@ class DatasetModels {
     const TriangleMesh& mesh = *m.mesh;
     std::string why;
     const auto start = std::chrono::steady_clock::now();
-    const std::string cache_file =
-        (std::filesystem::path(cache_) / (std::to_string(ViewModel::cacheKey(mesh, {})) + ".psvm")).string();
+    const std::string cache_file = viewModelCacheFile(cache_, mesh);
     m.view_model = std::make_shared<const ViewModel>(ViewModel::loadOrBuild(mesh, {}, cache_file, &why));
     if (!quiet_ && !why.empty())
       std::cout << "built the view model of object " << obj_id << " in "

@@ -91,4 +91,12 @@ class MjpegAviWriter {
   std::vector<std::uint8_t> out_;
 };
 
+/// Writes `frames` (8-bit BGR, one size) as an MJPEG AVI at `fps`; nothing for no frames.
+inline void writeMjpegAvi(const std::string& path, const std::vector<cv::Mat>& frames, double fps) {
+  if (frames.empty()) return;
+  MjpegAviWriter video(path, frames.front().cols, frames.front().rows, fps);
+  for (const cv::Mat& frame : frames) video.add(frame);
+  video.close();
+}
+
 }  // namespace poseservo::apps

@@ -14,9 +14,9 @@
 #include "dataset_models.hpp"
 #include "mjpeg_avi.hpp"
 #include "plot.hpp"
-#include "poseservo/core/data_path.hpp"
 #include "poseservo/geometry/primitives.hpp"
 #include "poseservo/runtime/servo_log.hpp"
+#include "poseservo/runtime/stop_signal.hpp"
 #include "poseservo/sim/hand_camera.hpp"
 #include "poseservo/sim/simulated_robot.hpp"
 
@@ -68,10 +68,8 @@ ServoSceneConfig sceneConfig(const Options& o, const std::string& cache_dir) {
   c.localizer = o.localizer, c.localizer_latency = o.latency, c.outage_from = o.outage.first,
   c.outage_to = o.outage.second;
   if (c.perception) {
-    fs::create_directories(cache_dir);
     const TriangleMesh mesh = loadObject(o.object);
-    c.view_model_cache =
-        (fs::path(cache_dir) / (std::to_string(ViewModel::cacheKey(mesh, {})) + ".psvm")).string();
+    c.view_model_cache = apps::viewModelCacheFile(cache_dir, mesh),
     c.ppf_model_cache = apps::ppfModelCacheFile(cache_dir, mesh);
   }
   return c;
@@ -117,20 +115,21 @@ int main(int argc, char** argv) try {
           o.localizer, "'");
   require(o.seconds > 0 && o.camera_rate > 0 && o.mpc_rate > 0 && o.latency >= 0 && o.camera_latency >= 0,
           "--seconds, --camera-rate and --mpc-rate must be > 0, --latency and --camera-latency >= 0");
-  robot::BuildOptions build;
-  build.locked_joints = {{"panda_finger_joint1", 0.02}, {"panda_finger_joint2", 0.02}};
-  const robot::Modeld model = robot::buildModelFromUrdf(dataPath("panda.urdf"), build);
+  const robot::Modeld model = loadPanda();
   if (o.virtual_time) return runVirtual(model, o, table.given("--seconds"));
 
+  // The results folder must be writable before ten seconds are spent; Ctrl-C / SIGTERM stop the
+  // run and keep what it computed.
+  requireWritableFolder(o.out);
+  installStopSignalHandler();
   // The simulated arm, its hand camera and the scene; the runtime between them.
   const Eigen::VectorXd q0 = pandaReadyPose();
   ServoRuntimeConfig config;
   config.controller.ocp.placement_weight = o.wv, config.controller.mpc_rate = o.mpc_rate;
   config.duration = o.seconds, config.perception = !o.no_perception;
   const std::string camera_frame = config.controller.ocp.camera_frame;
-  const std::string cache = apps::viewModelCacheDir(o.cache);
   if (config.perception && !o.quiet) std::cout << "loading (or building once) the object's models...\n";
-  ServoScene scene(model, camera_frame, q0, sceneConfig(o, cache));
+  ServoScene scene(model, camera_frame, q0, sceneConfig(o, apps::viewModelCacheDir(o.cache)));
   PlantConfig plant;
   plant.mass_scale = o.mass_scale;
   SimulatedRobot robot(model, plant, q0);
@@ -152,6 +151,7 @@ int main(int argc, char** argv) try {
     });
   runtime.start();
   for (double last = -1; !runtime.finished(); std::this_thread::sleep_for(std::chrono::milliseconds(50))) {
+    if (stopRequested()) runtime.stop();
     const double done = runtime.robotTime() / o.seconds;
     if (!o.quiet && done - last >= 0.02)
       last = done,
@@ -173,33 +173,27 @@ int main(int argc, char** argv) try {
                           {"localizer_outage_s", {o.outage.first, o.outage.second}},
                           {"occlusion_s", {o.occlusion.first, o.occlusion.second}},
                           {"robot_thread_realtime_priority", robot.realtimePriority()},
-                          {"render_ms_median", 1000 * apps::percentile(camera.renderSeconds(), 0.5)}};
+                          {"render_ms_median", 1000 * apps::percentile(camera.renderSeconds(), 0.5)},
+                          {"interrupted_by_signal", stopSignal()}};
   writeServoLogs(o.out, r, summary, extra.dump());
   const ServoSeries series = servoSeries(summary);
   apps::plotTimeSeries((fs::path(o.out) / "error.png").string(), "camera pose error vs its reference",
                        "mm / deg", series.t,
                        {{"position mm", series.position_mm}, {"rotation deg", series.rotation_deg}});
-  std::vector<std::pair<std::string, std::vector<double>>> taus;
-  for (std::size_t j = 0; j < series.tau.size(); ++j)
-    taus.push_back({"tau" + std::to_string(j + 1), series.tau[j]});
-  apps::plotTimeSeries((fs::path(o.out) / "torques.png").string(), "joint torques", "N m", series.t, taus);
+  apps::plotTimeSeries((fs::path(o.out) / "torques.png").string(), "joint torques", "N m", series.t,
+                       series.tau);
   if (config.perception)
     apps::plotTimeSeries((fs::path(o.out) / "perception_error.png").string(),
                          "estimated object position error", "mm", series.perception_t,
                          {{"OLT", series.estimate_mm}});
-  if (!overlays.empty()) {
-    apps::MjpegAviWriter video((fs::path(o.out) / "camera.avi").string(), overlays.front().cols,
-                               overlays.front().rows, o.camera_rate);
-    for (const cv::Mat& frame : overlays) video.add(frame);
-    video.close();
-  }
+  apps::writeMjpegAvi((fs::path(o.out) / "camera.avi").string(), overlays, o.camera_rate);
   std::printf("panda_servo: %.1f s of a simulated Panda following a %s %s%s\n", r.duration, o.motion.c_str(),
               o.object.c_str(), config.perception ? " seen through OLT" : " (object pose known)");
   std::cout << summary.text();
   std::printf("results in %s: log.csv, perception.csv, error.png, torques.png%s, summary.json%s\n",
               o.out.c_str(), config.perception ? ", perception_error.png" : "",
               overlays.empty() ? "" : ", camera.avi (camera view: estimate green, target blue)");
-  return 0;
+  return stopSignal() ? 128 + stopSignal() : 0;
 } catch (const std::exception& e) {
   std::cerr << "panda_servo: " << e.what() << "\n";
   return 1;

@@ -63,7 +63,7 @@ poseservo_add_layer(eval SOURCES eval/bop_evaluation.cpp eval/pose_error.cpp
   BELOW dataset render geometry core)
 poseservo_add_layer(runtime
   SOURCES runtime/estimate_gate.cpp runtime/recorded_camera.cpp runtime/servo_log.cpp runtime/servo_runtime.cpp
-          runtime/torque_law.cpp runtime/video_camera.cpp
+          runtime/stop_signal.cpp runtime/torque_law.cpp runtime/video_camera.cpp
   BELOW perception control robot dataset render geometry core PRIVATE opencv_videoio nlohmann_json::nlohmann_json)
 poseservo_add_layer(sim
   SOURCES sim/hand_camera.cpp sim/panda_servo.cpp sim/servo_scene.cpp sim/simulated_robot.cpp

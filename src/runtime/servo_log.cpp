@@ -38,6 +38,15 @@ void writeFileAtomically(const std::string& path, const std::string& text) {
   if (ec) throw InputError({path, -1, {}}, "cannot be written: " + ec.message());
 }
 
+void requireWritableFolder(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw InputError({dir, -1, {}}, "cannot create the results folder: " + ec.message());
+  const std::string probe = (std::filesystem::path(dir) / ".poseservo_write_test").string();
+  writeFileAtomically(probe, "probe\n");
+  std::filesystem::remove(probe, ec);
+}
+
 ServoSummary summarizeServoRun(const robot::Modeld& model, const std::string& camera_frame,
                                const ServoRuntimeResult& run,
                                const std::function<SE3d(double)>& X_BC_reference,
@@ -196,9 +205,9 @@ ServoSeries servoSeries(const ServoSummary& s) {
   for (double r : s.rotation_error) out.rotation_deg.push_back(r * 180 / M_PI);
   const ServoRuntimeResult& r = *s.run;
   const std::size_t n = r.control.empty() ? 0 : std::size_t(r.control.front().tau.size());
-  out.tau.assign(n, {});
+  for (std::size_t j = 0; j < n; ++j) out.tau.push_back({"tau" + std::to_string(j + 1), {}});
   for (const ControlSample& c : r.control)
-    for (std::size_t j = 0; j < n; ++j) out.tau[j].push_back(c.tau[Eigen::Index(j)]);
+    for (std::size_t j = 0; j < n; ++j) out.tau[j].second.push_back(c.tau[Eigen::Index(j)]);
   out.perception_t = s.perception_t;
   for (double e : s.estimate_error) out.estimate_mm.push_back(1000 * e);
   return out;

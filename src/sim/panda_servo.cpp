@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "poseservo/core/config.hpp"
+#include "poseservo/core/data_path.hpp"
 #include "poseservo/core/error.hpp"
 #include "poseservo/geometry/primitives.hpp"
 #include "poseservo/perception/olt.hpp"
@@ -96,6 +97,12 @@ Eigen::VectorXd pandaReadyPose() {
   Eigen::VectorXd q(7);
   q << 0, -0.785, 0, -2.356, 0, 1.571, 0.785;
   return q;
+}
+
+robot::Modeld loadPanda() {
+  robot::BuildOptions options;
+  options.locked_joints = {{"panda_finger_joint1", 0.02}, {"panda_finger_joint2", 0.02}};
+  return robot::buildModelFromUrdf(dataPath("panda.urdf"), options);
 }
 
 ServoSceneConfig ServoRunConfig::scene() const {

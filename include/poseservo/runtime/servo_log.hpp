@@ -6,6 +6,7 @@
 /// summary.json — each written to a temporary name and renamed, so no half-written file remains.
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "poseservo/robot/model.hpp"
@@ -46,13 +47,17 @@ void writeServoLogs(const std::string& dir, const ServoRuntimeResult& run, const
 /// The summary's series in plotting units (mm, deg, N m).
 struct ServoSeries {
   std::vector<double> t, position_mm, rotation_deg;
-  std::vector<std::vector<double>> tau;  ///< per joint
+  std::vector<std::pair<std::string, std::vector<double>>> tau;  ///< per joint: "tau1", ...
   std::vector<double> perception_t, estimate_mm;
 };
 ServoSeries servoSeries(const ServoSummary& summary);
 
 /// The q-quantile (nearest rank) of the finite values; NaN if none.
 double quantile(std::vector<double> values, double q);
+
+/// Creates `dir` if needed and writes and removes a probe file in it: a results folder that cannot
+/// be written fails before the run, not after it (InputError naming the folder).
+void requireWritableFolder(const std::string& dir);
 
 /// Writes `text` to `path` through a temporary file and a rename; throws InputError naming the
 /// path when it cannot be written completely.

@@ -108,8 +108,10 @@ struct ServoRunResult {
   long gate_held = 0;                ///< estimates the gate held off
 };
 
-/// The Panda ready pose (q) and the camera frame's pose X_BC there.
+/// The Panda ready pose (q).
 Eigen::VectorXd pandaReadyPose();
+/// The Panda of data/panda.urdf (with its eye-in-hand camera frame), fingers locked at 0.02 m: 7 DoF.
+robot::Modeld loadPanda();
 ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig& config);
 /// virtual_log.csv and virtual_summary.json in `dir` (created; written atomically).
 void writeVirtualServoLog(const std::string& dir, const ServoRunConfig& config, const ServoRunResult& result);
