@@ -18,7 +18,8 @@ VideoCaptureCamera::VideoCaptureCamera(VideoCaptureCameraConfig config)
   require(config_.intrinsics.width > 0 && config_.intrinsics.height > 0 && config_.intrinsics.fx > 0 &&
               config_.intrinsics.fy > 0,
           "VideoCaptureCamera: the intrinsics need a positive size and focal lengths");
-  const bool opened = config_.device >= 0 ? capture_->open(config_.device) : capture_->open(config_.file);
+  const bool opened = config_.device >= 0 ? capture_->open(config_.device, config_.backend)
+                                          : capture_->open(config_.file, config_.backend);
   if (!opened) throw InputError({name_, -1, {}}, "cannot be opened by OpenCV's VideoCapture");
   if (config_.device >= 0) {
     capture_->set(cv::CAP_PROP_FRAME_WIDTH, config_.intrinsics.width);

@@ -64,6 +64,7 @@ TEST(VideoCaptureCamera, ReadsAVideoFileWithItsStampsAndChecksTheSize) {
   }
   VideoCaptureCameraConfig config;
   config.file = path, config.pace_file = false, config.clock_offset = 1.0;
+  config.backend = cv::CAP_OPENCV_MJPEG;  // OpenCV's own reader: no GStreamer state left at exit
   config.intrinsics.width = 64, config.intrinsics.height = 48,
   config.intrinsics.fx = config.intrinsics.fy = 60;
   VideoCaptureCamera camera(config);

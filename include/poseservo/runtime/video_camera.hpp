@@ -24,6 +24,7 @@ struct VideoCaptureCameraConfig {
   double clock_offset = 0.0;      ///< s added to each stamp (device clock → robot clock)
   double file_fps = 0.0;          ///< > 0: pace a file at this rate (a file's own rate when 0 and pace_file)
   bool pace_file = true;          ///< play a file in real time (else as fast as asked)
+  int backend = 0;  ///< OpenCV apiPreference: 0 = any (V4L2, GStreamer, FFmpeg...); e.g. cv::CAP_V4L2
 };
 
 class VideoCaptureCamera final : public CameraSource {
