@@ -19,6 +19,7 @@
 
 #include "command_line.hpp"
 #include "plot.hpp"
+#include "poseservo/core/atomic_file.hpp"
 #include "poseservo/core/error.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
@@ -87,6 +88,9 @@ int main(int argc, char** argv) {
         .flag("--quiet", quiet, "no progress");
     if (!options.parse(argc, argv)) return 0;
     if (no_vsd) config.vsd = false;
+    // Outputs that cannot be written fail now, not after the scoring.
+    for (const std::string& out : {json_path, plot_path})
+      if (!out.empty()) requireWritableParent(out);
     if (dataset.empty() || result_files.empty())
       throw InvalidArgument("--dataset DIR and --results FILE are required");
     std::vector<eval::Bop19Scores> all;
@@ -121,7 +125,7 @@ int main(int argc, char** argv) {
                     o.ar_mspd, o.auc_add_s, o.targets);
     }
     if (!json_path.empty()) {
-      std::ofstream(json_path) << json.dump(1) << '\n';
+      writeFileAtomically(json_path, json.dump(1) + "\n");
       std::printf("scores: %s\n", json_path.c_str());
     }
     if (!plot_path.empty()) {

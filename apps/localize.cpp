@@ -19,6 +19,7 @@
 
 #include "command_line.hpp"
 #include "dataset_models.hpp"
+#include "poseservo/core/atomic_file.hpp"
 #include "poseservo/core/config.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
@@ -66,6 +67,8 @@ int main(int argc, char** argv) try {
   if (!options.parse(argc, argv)) return 0;
   if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
   require(every >= 1, "--every must be >= 1, got ", every);
+  for (const std::string& out : {results_path, json_path})
+    if (!out.empty()) requireWritableParent(out);
   if (mode != "rgbd" && mode != "rgb")
     throw InvalidArgument("--mode must be rgbd or rgb, got '" + mode + "'");
   const bool rgb_only = mode == "rgb";
@@ -215,7 +218,7 @@ int main(int argc, char** argv) try {
   quantiles("wrong", wrong_scores);
   quantiles("on frames without the object", absent_scores);
   summary["correct_detections"] = correct_scores.size(), summary["wrong_detections"] = wrong_scores.size();
-  if (!json_path.empty()) std::ofstream(json_path) << summary.dump(2) << "\n";
+  if (!json_path.empty()) writeFileAtomically(json_path, summary.dump(2) + "\n");
   return 0;
 } catch (const std::exception& e) {
   std::fprintf(stderr, "poseservo-localize: %s\n", e.what());

@@ -29,8 +29,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "command_line.hpp"
-#include "plot.hpp"
 #include "dataset_models.hpp"
+#include "plot.hpp"
+#include "poseservo/core/atomic_file.hpp"
 #include "poseservo/core/data_path.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
@@ -92,6 +93,7 @@ int main(int argc, char** argv) try {
       .flag("--quiet", quiet, "no progress");
   if (!options.parse(argc, argv)) return 0;
   if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
+  requireWritableFolder(out_dir);
   require(localizer_kind == "replay" || localizer_kind == "ppf", "--localizer must be replay or ppf, got '",
           localizer_kind, "'");
   require(localizer_kind == "replay" || real_time == 0, "--real-time runs with the replay localizer only");
@@ -236,7 +238,7 @@ int main(int argc, char** argv) try {
                         {"handover_ms_max", apps::percentile(overhead_corrected_ms, 1.0)},
                         {"corrections_applied", s.corrections_applied},
                         {"corrector_gave_up", s.corrector_gave_up}};
-    std::ofstream(fs::path(out_dir) / "real_time.json") << j.dump(2) << "\n";
+    writeFileAtomically((fs::path(out_dir) / "real_time.json").string(), j.dump(2) + "\n");
     return 0;
   }
 
@@ -336,7 +338,7 @@ int main(int argc, char** argv) try {
                     scores.overall.auc_adds);
     }
   }
-  std::ofstream(fs::path(out_dir) / "summary.json") << summary.dump(2) << "\n";
+  writeFileAtomically((fs::path(out_dir) / "summary.json").string(), summary.dump(2) + "\n");
   // The table.
   std::string table = "| method |";
   for (double f : rates) table += " " + std::to_string(int(f)) + " Hz |";
@@ -354,7 +356,7 @@ int main(int argc, char** argv) try {
     table += "\n";
     series.push_back({method, ar[method]});
   }
-  std::ofstream(fs::path(out_dir) / "table.md") << table;
+  writeFileAtomically((fs::path(out_dir) / "table.md").string(), table);
   plot((fs::path(out_dir) / "ar_vs_rate.png").string(), rates, series,
        "BOP AR vs frame rate (" + fs::path(dataset).filename().string() + ")");
   std::cout << "BOP AR on " << target_gt.size() << " target frames (every " << target_period << " s from "

@@ -22,6 +22,7 @@
 
 #include "command_line.hpp"
 #include "dataset_models.hpp"
+#include "poseservo/core/atomic_file.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
 #include "poseservo/eval/pose_error.hpp"
@@ -94,6 +95,8 @@ int main(int argc, char** argv) try {
       .flag("--quiet", quiet, "no progress");
   if (!options.parse(argc, argv)) return 0;
   if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
+  for (const std::string& out : {results_path, json_path, frames_path})
+    if (!out.empty()) requireWritableParent(out);
   TrackerConfig config;
   if (mode == "rgb")
     config.depth.enabled = false;
@@ -279,7 +282,7 @@ int main(int argc, char** argv) try {
   }
 
   if (!results_path.empty()) bop::writeResults(results_path, results);
-  if (!json_path.empty()) std::ofstream(json_path) << summary.dump(2) << "\n";
+  if (!json_path.empty()) writeFileAtomically(json_path, summary.dump(2) + "\n");
   std::printf("poseservo-track (%s): %ld object-frames\n", mode.c_str(), object_frames);
   std::printf(
       "  time per object-frame: median %.3f ms, p90 %.3f, p99 %.3f, max %.3f (region %.3f, depth %.3f, rest "

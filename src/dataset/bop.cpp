@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "poseservo/core/atomic_file.hpp"
 #include "poseservo/core/error.hpp"
 
 namespace poseservo::bop {
@@ -33,10 +34,7 @@ json readJson(const std::string& path) {
 }
 
 void writeJson(const std::string& path, const json& value) {
-  std::ofstream out(path);
-  if (!out) fail(path, {}, "cannot open for writing");
-  out << value.dump(1) << '\n';
-  if (!out) fail(path, {}, "write failed");
+  writeFileAtomically(path, value.dump(1) + "\n");
 }
 
 // Typed access that names the file and the dotted key on failure.
@@ -456,8 +454,7 @@ std::vector<Result> readResults(const std::string& path) {
 }
 
 void writeResults(const std::string& path, const std::vector<Result>& results) {
-  std::ofstream out(path);
-  if (!out) fail(path, {}, "cannot open for writing");
+  std::ostringstream out;
   out << "scene_id,im_id,obj_id,score,R,t,time\n";
   char buffer[32];
   auto put = [&](double x) {
@@ -481,7 +478,7 @@ void writeResults(const std::string& path, const std::vector<Result>& results) {
     put(r.time);
     out << '\n';
   }
-  if (!out) fail(path, {}, "write failed");
+  writeFileAtomically(path, out.str());
 }
 
 // ---------------------------------------------------------------- camera.json

@@ -21,32 +21,6 @@ double quantile(std::vector<double> values, double q) {
   return values[std::min(values.size() - 1, std::size_t(q * double(values.size() - 1) + 0.5))];
 }
 
-void writeFileAtomically(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".part";
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    out << text;
-    out.flush();
-    if (!out) {
-      std::error_code ec;
-      std::filesystem::remove(tmp, ec);
-      throw InputError({path, -1, {}}, "cannot be written (disk full, read-only or no such folder?)");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw InputError({path, -1, {}}, "cannot be written: " + ec.message());
-}
-
-void requireWritableFolder(const std::string& dir) {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec) throw InputError({dir, -1, {}}, "cannot create the results folder: " + ec.message());
-  const std::string probe = (std::filesystem::path(dir) / ".poseservo_write_test").string();
-  writeFileAtomically(probe, "probe\n");
-  std::filesystem::remove(probe, ec);
-}
-
 ServoSummary summarizeServoRun(const robot::Modeld& model, const std::string& camera_frame,
                                const ServoRuntimeResult& run,
                                const std::function<SE3d(double)>& X_BC_reference,

@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "poseservo/core/atomic_file.hpp"
 #include "poseservo/robot/model.hpp"
 #include "poseservo/runtime/servo_runtime.hpp"
 
@@ -54,13 +55,5 @@ ServoSeries servoSeries(const ServoSummary& summary);
 
 /// The q-quantile (nearest rank) of the finite values; NaN if none.
 double quantile(std::vector<double> values, double q);
-
-/// Creates `dir` if needed and writes and removes a probe file in it: a results folder that cannot
-/// be written fails before the run, not after it (InputError naming the folder).
-void requireWritableFolder(const std::string& dir);
-
-/// Writes `text` to `path` through a temporary file and a rename; throws InputError naming the
-/// path when it cannot be written completely.
-void writeFileAtomically(const std::string& path, const std::string& text);
 
 }  // namespace poseservo

@@ -1,0 +1,20 @@
+#pragma once
+/// Files that are complete or absent: written to `<path>.part`, flushed, checked and renamed, so a
+/// full disk, a read-only folder or a run stopped midway never leaves a truncated file that looks
+/// finished.
+#include <string>
+
+namespace poseservo {
+
+/// Writes `text` to `path` through a temporary file and a rename; throws InputError naming the
+/// path when it cannot be written completely (the temporary file is removed).
+void writeFileAtomically(const std::string& path, const std::string& text);
+
+/// Creates `dir` if needed and writes and removes a probe file in it: a results folder that cannot
+/// be written fails before a long run, not after it (InputError naming the folder).
+void requireWritableFolder(const std::string& dir);
+
+/// requireWritableFolder for the folder `path` will be written in ('.' for a bare file name).
+void requireWritableParent(const std::string& path);
+
+}  // namespace poseservo

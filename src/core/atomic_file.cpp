@@ -1,0 +1,44 @@
+#include "poseservo/core/atomic_file.hpp"
+
+#include <filesystem>
+#include <fstream>
+
+#include "poseservo/core/error.hpp"
+
+namespace poseservo {
+
+void writeFileAtomically(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".part";
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    out << text;
+    out.flush();
+    if (!out) {
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);
+      throw InputError({path, -1, {}}, "cannot be written (no such folder, read-only or full disk?)");
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw InputError({path, -1, {}}, "cannot be written: " + ec.message());
+  }
+}
+
+void requireWritableFolder(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw InputError({dir, -1, {}}, "cannot create the output folder: " + ec.message());
+  const std::string probe = (std::filesystem::path(dir) / ".poseservo_write_test").string();
+  writeFileAtomically(probe, "probe\n");
+  std::filesystem::remove(probe, ec);
+}
+
+void requireWritableParent(const std::string& path) {
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  requireWritableFolder(parent.empty() ? "." : parent.string());
+}
+
+}  // namespace poseservo
