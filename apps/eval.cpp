@@ -63,7 +63,7 @@ int main(int argc, char** argv) {
     std::string dataset, json_path, plot_path;
     std::vector<std::string> result_files;
     eval::Bop19Config config;
-    bool quiet = false, no_vsd = false;
+    bool quiet = false, no_vsd = false, no_add = false;
     OptionTable options(
         "usage: poseservo-eval --dataset DIR --results a.csv[,b.csv] [options]\n"
         "Scores pose estimates by the BOP-19 protocol (AR, AR_VSD, AR_MSSD, AR_MSPD, ADD(-S)).");
@@ -74,6 +74,8 @@ int main(int argc, char** argv) {
         .text("--json", json_path, "write the scores as JSON", "FILE")
         .text("--plot", plot_path, "write the recall curves as PNG", "FILE")
         .flag("--no-vsd", no_vsd, "skip VSD (no rendering)")
+        .flag("--no-add", no_add,
+              "skip ADD / ADD-S (not part of BOP-19; the costliest metric on dense meshes)")
         .text("--targets", config.targets_path, "targets file (<dataset>/test_targets_bop19.json)", "FILE")
         .number("--vsd-delta", config.vsd_delta, "VSD misalignment tolerance delta, m (0.015; ITODD: 0.005)")
         .numbers("--vsd-taus", config.vsd_taus, "VSD taus, fractions of the diameter (0.05,0.10,...,0.50)")
@@ -88,6 +90,7 @@ int main(int argc, char** argv) {
         .flag("--quiet", quiet, "no progress");
     if (!options.parse(argc, argv)) return 0;
     if (no_vsd) config.vsd = false;
+    if (no_add) config.add = false;
     // Outputs that cannot be written fail now, not after the scoring.
     for (const std::string& out : {json_path, plot_path})
       if (!out.empty()) requireWritableParent(out);
