@@ -19,6 +19,12 @@ function(poseservo_add_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE poseservo_test_support ${ARG_LIBS})
   target_precompile_headers(${name} REUSE_FROM poseservo_test_support)
+  # One label per test: gtest_discover_tests (CMake 3.25) writes PROPERTIES unquoted, so a second
+  # label would arrive as a stray property name and be lost.
+  list(LENGTH ARG_LABELS label_count)
+  if(label_count GREATER 1)
+    message(FATAL_ERROR "poseservo_add_test(${name}): one label only, got '${ARG_LABELS}'")
+  endif()
   gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -47,7 +53,7 @@ poseservo_add_test(test_sensor SOURCES render/test_sensor.cpp LABELS render)
 poseservo_add_test(test_bop SOURCES dataset/test_bop.cpp LABELS dataset)
 poseservo_add_test(test_synthetic_sequence SOURCES sim/test_synthetic_sequence.cpp LABELS sim)
 poseservo_add_test(test_panda_servo SOURCES sim/test_panda_servo.cpp LABELS sim)
-poseservo_add_test(test_servo_runtime SOURCES runtime/test_servo_runtime.cpp LABELS runtime concurrency)
+poseservo_add_test(test_servo_runtime SOURCES runtime/test_servo_runtime.cpp LABELS concurrency)
 poseservo_add_test(test_cameras SOURCES runtime/test_cameras.cpp LABELS runtime LIBS opencv_videoio)
 poseservo_add_test(test_mjpeg_avi SOURCES apps/test_mjpeg_avi.cpp LABELS apps)
 if(POSESERVO_BUILD_APPS)
@@ -64,7 +70,7 @@ poseservo_add_test(test_olt_threads SOURCES perception/test_olt_threads.cpp LABE
 poseservo_add_test(test_olt SOURCES perception/test_olt.cpp LABELS perception)
 poseservo_add_test(test_localizer SOURCES perception/test_localizer.cpp LABELS perception)
 poseservo_add_test(test_ppf_localizer SOURCES perception/test_ppf_localizer.cpp LABELS perception)
-poseservo_add_test(test_socket_localizer SOURCES perception/test_socket_localizer.cpp LABELS perception concurrency LIBS nlohmann_json::nlohmann_json)
+poseservo_add_test(test_socket_localizer SOURCES perception/test_socket_localizer.cpp LABELS concurrency LIBS nlohmann_json::nlohmann_json)
 
 # The camera test checks projection against OpenCV's cv::projectPoints when OpenCV is there.
 poseservo_find_opencv(OPTIONAL calib3d)
