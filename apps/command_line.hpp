@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/quantile.hpp"
 
 namespace poseservo::apps {
 
@@ -31,14 +32,6 @@ T parseNumber(const std::string& option, const std::string& text) {
   if (!(in >> value) || !in.eof())
     throw InvalidArgument("option " + option + ": expected a number, got '" + text + "'");
   return value;
-}
-
-/// The q-quantile (0 = min, 0.5 = median, 1 = max, nearest rank) of the finite values; NaN if none.
-inline double percentile(std::vector<double> values, double q) {
-  std::erase_if(values, [](double x) { return !std::isfinite(x); });
-  if (values.empty()) return std::nan("");
-  std::sort(values.begin(), values.end());
-  return values[std::min(values.size() - 1, std::size_t(q * double(values.size() - 1) + 0.5))];
 }
 
 /// "FROM,TO" as two numbers, or InvalidArgument naming the option.

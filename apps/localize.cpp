@@ -181,9 +181,8 @@ int main(int argc, char** argv) try {
   summary["ar_by_visibility"] = by_visibility;
   fs::remove_all(work);
   std::printf("time per frame (%zu objects): median %.1f ms, p90 %.1f ms (voting median %.1f ms)\n",
-              models.ids().size(), apps::percentile(frame_ms, 0.5), apps::percentile(frame_ms, 0.9),
-              apps::percentile(vote_ms, 0.5));
-  summary["ms_median"] = apps::percentile(frame_ms, 0.5), summary["ms_p90"] = apps::percentile(frame_ms, 0.9);
+              models.ids().size(), quantile(frame_ms, 0.5), quantile(frame_ms, 0.9), quantile(vote_ms, 0.5));
+  summary["ms_median"] = quantile(frame_ms, 0.5), summary["ms_p90"] = quantile(frame_ms, 0.9);
 
   if (!absent.empty()) {
     // None of our objects is in these frames: every detection is a false positive.
@@ -210,8 +209,8 @@ int main(int argc, char** argv) try {
   // How well the score separates right from wrong: quantiles, and the rates at other thresholds.
   auto quantiles = [](const char* what, const std::vector<double>& v) {
     if (v.empty()) return std::printf("  %s: none\n", what), void();
-    std::printf("  %s: %zu, score p5 %.2f, median %.2f, p95 %.2f\n", what, v.size(),
-                apps::percentile(v, 0.05), apps::percentile(v, 0.5), apps::percentile(v, 0.95));
+    std::printf("  %s: %zu, score p5 %.2f, median %.2f, p95 %.2f\n", what, v.size(), quantile(v, 0.05),
+                quantile(v, 0.5), quantile(v, 0.95));
   };
   std::printf("detection scores (min_score %.2f):\n", config.min_score);
   quantiles("correct (ADD-S < 0.1 d)", correct_scores);

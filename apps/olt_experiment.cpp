@@ -212,14 +212,14 @@ int main(int argc, char** argv) try {
                 real_time, double(count) / real_time, count, processed, dropped,
                 100.0 * double(dropped) / double(count));
     std::printf("  processFrame (main tracker + handover): median %.3f ms, p90 %.3f, p99 %.3f, max %.3f\n",
-                apps::percentile(process_ms, 0.5), apps::percentile(process_ms, 0.9),
-                apps::percentile(process_ms, 0.99), apps::percentile(process_ms, 1.0));
+                quantile(process_ms, 0.5), quantile(process_ms, 0.9), quantile(process_ms, 0.99),
+                quantile(process_ms, 1.0));
     std::printf(
         "  beyond the tracker: median %.4f ms, p99 %.4f, max %.4f; on the %zu frames with a handover "
         "(re-initialising tracks): median %.3f ms, max %.3f\n",
-        apps::percentile(overhead_ms, 0.5), apps::percentile(overhead_ms, 0.99),
-        apps::percentile(overhead_ms, 1.0), overhead_corrected_ms.size(),
-        apps::percentile(overhead_corrected_ms, 0.5), apps::percentile(overhead_corrected_ms, 1.0));
+        quantile(overhead_ms, 0.5), quantile(overhead_ms, 0.99), quantile(overhead_ms, 1.0),
+        overhead_corrected_ms.size(), quantile(overhead_corrected_ms, 0.5),
+        quantile(overhead_corrected_ms, 1.0));
     std::printf(
         "  localizer calls %ld, corrections applied %ld, stale %ld, corrector gave up %ld, frames the worker "
         "lost %ld\n",
@@ -230,12 +230,12 @@ int main(int argc, char** argv) try {
                         {"frames", count},
                         {"processed", processed},
                         {"dropped", dropped},
-                        {"process_ms_median", apps::percentile(process_ms, 0.5)},
-                        {"process_ms_p99", apps::percentile(process_ms, 0.99)},
-                        {"process_ms_max", apps::percentile(process_ms, 1.0)},
-                        {"overhead_ms_median", apps::percentile(overhead_ms, 0.5)},
-                        {"overhead_ms_p99", apps::percentile(overhead_ms, 0.99)},
-                        {"handover_ms_max", apps::percentile(overhead_corrected_ms, 1.0)},
+                        {"process_ms_median", quantile(process_ms, 0.5)},
+                        {"process_ms_p99", quantile(process_ms, 0.99)},
+                        {"process_ms_max", quantile(process_ms, 1.0)},
+                        {"overhead_ms_median", quantile(overhead_ms, 0.5)},
+                        {"overhead_ms_p99", quantile(overhead_ms, 0.99)},
+                        {"handover_ms_max", quantile(overhead_corrected_ms, 1.0)},
                         {"corrections_applied", s.corrections_applied},
                         {"corrector_gave_up", s.corrector_gave_up}};
     writeFileAtomically((fs::path(out_dir) / "real_time.json").string(), j.dump(2) + "\n");
@@ -364,7 +364,7 @@ int main(int argc, char** argv) try {
             << table;
   if (!ppf_ms.empty())
     std::printf("PPF localizer: %zu frames, median %.1f ms, p90 %.1f ms per frame\n", ppf_ms.size(),
-                apps::percentile(ppf_ms, 0.5), apps::percentile(ppf_ms, 0.9));
+                quantile(ppf_ms, 0.5), quantile(ppf_ms, 0.9));
   std::cout << "results, table.md, summary.json and ar_vs_rate.png in " << out_dir << "\n";
   return 0;
 } catch (const std::exception& e) {

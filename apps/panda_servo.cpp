@@ -79,15 +79,13 @@ int runVirtual(const robot::Modeld& model, const Options& o, bool seconds_given)
   ServoRunConfig vc;
   vc.duration = seconds_given ? o.seconds : 3.0;
   vc.target_step_deg = o.step_deg;
-  vc.perception = !o.no_perception;
-  if (vc.perception) vc.target_step_time = 0.5;  // after the first localization has landed
+  vc.scene = sceneConfig(o, apps::viewModelCacheDir(o.cache));
+  if (vc.scene.perception) vc.target_step_time = 0.5;  // after the first localization has landed
+  vc.scene.object.motion =
+      o.motion == "drift" && !vc.scene.perception ? "still" : o.motion;  // the step response
   vc.controller.ocp.placement_weight = o.wv, vc.controller.mpc_rate = o.mpc_rate;
   vc.plant.mass_scale = o.mass_scale;
-  vc.object.motion = o.motion == "drift" && !vc.perception ? "still" : o.motion;  // the step response
-  vc.object_name = o.object, vc.camera_rate = o.camera_rate, vc.localizer_latency = o.latency;
-  vc.localizer = o.localizer;
-  const ServoSceneConfig scene = sceneConfig(o, apps::viewModelCacheDir(o.cache));
-  vc.view_model_cache = scene.view_model_cache, vc.ppf_model_cache = scene.ppf_model_cache;
+  vc.camera_rate = o.camera_rate;
   const ServoRunResult r = runServoVirtual(model, vc);
   writeVirtualServoLog(o.out, vc, r);
   std::vector<double> t, pos, rot;
@@ -173,7 +171,7 @@ int main(int argc, char** argv) try {
                           {"localizer_outage_s", {o.outage.first, o.outage.second}},
                           {"occlusion_s", {o.occlusion.first, o.occlusion.second}},
                           {"robot_thread_realtime_priority", robot.realtimePriority()},
-                          {"render_ms_median", 1000 * apps::percentile(camera.renderSeconds(), 0.5)},
+                          {"render_ms_median", 1000 * quantile(camera.renderSeconds(), 0.5)},
                           {"interrupted_by_signal", stopSignal()}};
   writeServoLogs(o.out, r, summary, extra.dump());
   const ServoSeries series = servoSeries(summary);

@@ -207,10 +207,10 @@ int main(int argc, char** argv) try {
   nlohmann::json summary;
   summary["mode"] = mode;
   summary["object_frames"] = object_frames;
-  summary["time_ms"] = {{"median", apps::percentile(times, 0.5)},
-                        {"p90", apps::percentile(times, 0.9)},
-                        {"p99", apps::percentile(times, 0.99)},
-                        {"max", apps::percentile(times, 1.0)},
+  summary["time_ms"] = {{"median", quantile(times, 0.5)},
+                        {"p90", quantile(times, 0.9)},
+                        {"p99", quantile(times, 0.99)},
+                        {"max", quantile(times, 1.0)},
                         {"region_mean", region_ms / double(std::max(1L, object_frames))},
                         {"depth_mean", depth_ms / double(std::max(1L, object_frames))},
                         {"other_mean", other_ms / double(std::max(1L, object_frames))}};
@@ -287,9 +287,9 @@ int main(int argc, char** argv) try {
   std::printf(
       "  time per object-frame: median %.3f ms, p90 %.3f, p99 %.3f, max %.3f (region %.3f, depth %.3f, rest "
       "%.3f mean)\n",
-      apps::percentile(times, 0.5), apps::percentile(times, 0.9), apps::percentile(times, 0.99),
-      apps::percentile(times, 1.0), region_ms / double(std::max(1L, object_frames)),
-      depth_ms / double(std::max(1L, object_frames)), other_ms / double(std::max(1L, object_frames)));
+      quantile(times, 0.5), quantile(times, 0.9), quantile(times, 0.99), quantile(times, 1.0),
+      region_ms / double(std::max(1L, object_frames)), depth_ms / double(std::max(1L, object_frames)),
+      other_ms / double(std::max(1L, object_frames)));
   std::printf("  ADD AUC %.3f, ADD-S AUC %.3f (to 10 cm)\n", double(summary["auc_add"]),
               double(summary["auc_adds"]));
   std::printf("  lost (ADD-S > 0.1 d): %.1f %% of frames; lost flag raised on %.1f %%, agreeing on %.1f %%\n",

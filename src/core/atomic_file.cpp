@@ -27,10 +27,15 @@ void writeFileAtomically(const std::string& path, const std::string& text) {
   }
 }
 
-void requireWritableFolder(const std::string& dir) {
+void createFolder(const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throw InputError({dir, -1, {}}, "cannot create the output folder: " + ec.message());
+}
+
+void requireWritableFolder(const std::string& dir) {
+  createFolder(dir);
+  std::error_code ec;
   const std::string probe = (std::filesystem::path(dir) / ".poseservo_write_test").string();
   writeFileAtomically(probe, "probe\n");
   std::filesystem::remove(probe, ec);

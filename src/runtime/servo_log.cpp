@@ -14,13 +14,6 @@
 
 namespace poseservo {
 
-double quantile(std::vector<double> values, double q) {
-  std::erase_if(values, [](double x) { return !std::isfinite(x); });
-  if (values.empty()) return NAN;
-  std::sort(values.begin(), values.end());
-  return values[std::min(values.size() - 1, std::size_t(q * double(values.size() - 1) + 0.5))];
-}
-
 ServoSummary summarizeServoRun(const robot::Modeld& model, const std::string& camera_frame,
                                const ServoRuntimeResult& run,
                                const std::function<SE3d(double)>& X_BC_reference,
@@ -109,9 +102,7 @@ std::string ServoSummary::text() const {
 
 void writeServoLogs(const std::string& dir, const ServoRuntimeResult& r, const ServoSummary& s,
                     const std::string& extra_json) {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec) throw InputError({dir, -1, {}}, "cannot create the results folder: " + ec.message());
+  createFolder(dir);
   const std::filesystem::path root(dir);
   std::ostringstream log;
   log.precision(9);

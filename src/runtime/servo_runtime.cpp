@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <mutex>
 
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
@@ -16,8 +15,6 @@ using WallClock = std::chrono::steady_clock;
 double secondsSince(WallClock::time_point t0) {
   return std::chrono::duration<double>(WallClock::now() - t0).count();
 }
-std::mutex
-    error_mutex;  // guards ServoRuntime::error_ (exceptions are rare; never on the robot thread's path)
 }  // namespace
 
 void readConfig(ConfigMap& map, ServoRuntimeConfig& c) {
@@ -44,7 +41,6 @@ ServoRuntime::ServoRuntime(const robot::Modeld& model, const Eigen::VectorXd& q_
              (Eigen::VectorXd(2 * model.nv) << q_rest, Eigen::VectorXd::Zero(model.nv)).finished()),
       X_OC_desired_(X_OC_desired),
       q_rest_(q_rest),
-      pinhole_(camera.intrinsics()),
       law_(servo_.model(), config.controller, q_rest),
       state_history_(1024, OverflowPolicy::overwrite_oldest),
       frames_(std::size_t(std::max(1, config.frame_queue)), OverflowPolicy::overwrite_oldest) {
@@ -62,17 +58,17 @@ ServoRuntime::ServoRuntime(const robot::Modeld& model, const Eigen::VectorXd& q_
   require(X_OC_desired.translation().allFinite(), "ServoRuntime: X_OC_desired is not finite");
   const double period = robot.period();
   log_every_ = std::max<std::size_t>(1, std::size_t(std::lround(1.0 / (config.log_rate * period))));
-  log_capacity_ = std::size_t(config.max_log_seconds / period) + 1;
+  const std::size_t log_capacity = std::size_t(config.max_log_seconds / period) + 1;
   const int n = model.nv;
-  result_.control.resize(log_capacity_ / log_every_ + 1,
+  result_.control.resize(log_capacity / log_every_ + 1,
                          ControlSample{0, Eigen::VectorXd::Zero(n), Eigen::VectorXd::Zero(n),
                                        Eigen::VectorXd::Zero(n), TorqueLaw::Mode::startup, 0});
-  result_.callback_seconds.resize(log_capacity_, 0.0f);
+  result_.callback_seconds.resize(log_capacity, 0.0f);
   x_ = Eigen::VectorXd::Zero(2 * n);
   RobotState initial{0.0, q_rest, Eigen::VectorXd::Zero(n), 0};
   state_to_mpc_.write(initial);
   if (config.perception) {
-    const PinholeCamerad pinhole = pinhole_;
+    const PinholeCamerad pinhole(camera.intrinsics());
     olt_ = std::make_unique<OltScheduler<Localizer, Tracker>>(
         localizer, [pinhole] { return Tracker(pinhole); }, std::move(view_models), config.olt);
   }
@@ -97,10 +93,9 @@ void ServoRuntime::guarded(const char* thread, const std::function<void()>& body
     body();
   } catch (const std::exception& e) {
     {
-      std::lock_guard<std::mutex> lock(error_mutex);
+      std::lock_guard<std::mutex> lock(error_mutex_);
       if (error_.empty()) error_ = std::string(thread) + " thread: " + e.what();
     }
-    has_error_.store(true);
     endRun();
   }
 }
@@ -230,7 +225,6 @@ void ServoRuntime::cameraLoop() {
     camera_frames_.fetch_add(1, std::memory_order_relaxed);
     frames_.push(std::move(frame));
   }
-  camera_done_.store(true);
   if (config_.stop_when_camera_ends) endRun();
 }
 
@@ -345,7 +339,7 @@ ServoRuntimeResult ServoRuntime::wait() {
   r.frames_dropped = long(frames_.droppedCount());
   r.stopped = stop_requested_.load();
   {
-    std::lock_guard<std::mutex> lock(error_mutex);
+    std::lock_guard<std::mutex> lock(error_mutex_);
     r.error = error_;
   }
   return r;

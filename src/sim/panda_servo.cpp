@@ -105,22 +105,6 @@ robot::Modeld loadPanda() {
   return robot::buildModelFromUrdf(dataPath("panda.urdf"), options);
 }
 
-ServoSceneConfig ServoRunConfig::scene() const {
-  ServoSceneConfig c;
-  c.object_name = object_name;
-  c.object = object;
-  c.object_distance = object_distance;
-  c.camera = camera;
-  c.perception = perception;
-  c.localizer = localizer;
-  c.localizer_latency = localizer_latency;
-  c.localizer_errors = localizer_errors;
-  c.view_model = view_model;
-  c.view_model_cache = view_model_cache;
-  c.ppf_model_cache = ppf_model_cache;
-  return c;
-}
-
 ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig& config) {
   const Eigen::VectorXd q0 = config.q0.size() ? config.q0 : pandaReadyPose();
   Eigen::VectorXd x_rest = Eigen::VectorXd::Zero(2 * model.nv);
@@ -135,8 +119,7 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     return robot::updateFramePlacement(servo.model(), data, servo.cameraFrame());
   };
   // Perception: the hand camera's frames, tracked by OLT over the scene's localizer.
-  const ServoSceneConfig scene_config = config.scene();
-  ServoScene scene(model, config.controller.ocp.camera_frame, q0, scene_config);
+  ServoScene scene(model, config.controller.ocp.camera_frame, q0, config.scene);
   // The desired view is the starting one, or after the step that view orbited about the object
   // around the camera's vertical axis.
   const SE3d& X_OC_start = scene.X_OC0();
@@ -146,7 +129,7 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
   std::map<std::uint64_t, std::shared_ptr<const RgbdFrame>>
       recent;  // frames a PPF localizer may be asked about
   std::unique_ptr<OltVirtual<Tracker>> olt;
-  if (config.perception) {
+  if (config.scene.perception) {
     const PinholeCamerad camera = scene.camera();
     olt = std::make_unique<OltVirtual<Tracker>>(
         [&](std::uint64_t k) {
@@ -154,7 +137,7 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
           return scene.answer(k, it == recent.end() ? nullptr : it->second.get());
         },
         [camera] { return Tracker(camera); }, scene.viewModels(), OltConfig{},
-        VirtualTimeCosts{config.localizer_latency, 0.003, 0.001});
+        VirtualTimeCosts{config.scene.localizer_latency, 0.003, 0.001});
   }
   EstimateGate gate(config.gate);
   SE3d X_BO_estimate;
@@ -177,7 +160,7 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     const SE3d X_BO = scene.objectPose(t);
     const SE3d& X_OC_desired = t >= config.target_step_time ? X_OC_step : X_OC_start;
     const SE3d X_BC_ref = X_BO * X_OC_desired;
-    if (config.perception && t >= next_frame - 1e-9) {
+    if (config.scene.perception && t >= next_frame - 1e-9) {
       next_frame += 1.0 / config.camera_rate;
       const SE3d X_BC = cameraPose(x.head(model.nq));
       scene.render(t, X_BC, frame_index + 1, false, 0.0, images);
@@ -197,11 +180,11 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
       }
     }
     const bool stalled = t >= config.mpc_stall_from && t < config.mpc_stall_to;
-    const bool lost =
-        (t >= config.track_lost_from && t < config.track_lost_to) || (config.perception && estimate_lost);
-    const bool can_servo = !config.perception || have_estimate;
+    const bool lost = (t >= config.track_lost_from && t < config.track_lost_to) ||
+                      (config.scene.perception && estimate_lost);
+    const bool can_servo = !config.scene.perception || have_estimate;
     if (k % mpc_every == 0 && !stalled && !lost && can_servo) {
-      const SE3d target = config.perception ? X_BO_estimate * X_OC_desired : X_BC_ref;
+      const SE3d target = config.scene.perception ? X_BO_estimate * X_OC_desired : X_BC_ref;
       const control::MpcStatus status = mpc.step(Timestamp::fromSeconds(t), x, target);
       ++result.mpc_steps;
       if (status == control::MpcStatus::ok)
@@ -229,9 +212,7 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
 }
 
 void writeVirtualServoLog(const std::string& dir, const ServoRunConfig& config, const ServoRunResult& r) {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec) throw InputError({dir, -1, {}}, "cannot create the results folder: " + ec.message());
+  createFolder(dir);
   std::ostringstream csv;
   csv.precision(9);
   csv << "t,position_error_m,rotation_error_rad,estimate_error_m,max_torque_ratio,mode\n";
@@ -249,8 +230,8 @@ void writeVirtualServoLog(const std::string& dir, const ServoRunConfig& config, 
       {"final_rotation_error_deg", r.final_rotation_error * 180 / M_PI},
       {"max_torque_ratio", r.max_torque_ratio},
       {"watchdog_trips", r.watchdog_trips},
-      {"perception", config.perception},
-      {"motion", config.object.motion},
+      {"perception", config.scene.perception},
+      {"motion", config.scene.object.motion},
       {"frames", r.frames},
       {"lost_frames", r.lost_frames},
       {"rejected_estimate_jumps", r.gate_held},

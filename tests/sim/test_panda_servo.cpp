@@ -64,7 +64,7 @@ TEST(ServoVirtual, WatchdogHoldsTheArmWhenTheMpcStallsOrTheTrackIsLost) {
   const robot::Modeld model = test::pandaModel();
   ServoRunConfig clean_config;
   clean_config.duration = 3.0;
-  clean_config.object.motion = "drift";
+  clean_config.scene.object.motion = "drift";
   const ServoRunResult clean = runServoVirtual(model, clean_config);
   EXPECT_EQ(clean.watchdog_trips, 0);
   for (int fault = 0; fault < 2; ++fault) {
@@ -96,9 +96,9 @@ TEST(ServoVirtual, WatchdogHoldsTheArmWhenTheMpcStallsOrTheTrackIsLost) {
 TEST(ServoVirtual, ClosesTheLoopThroughTheCameraAndOltDeterministically) {
   const robot::Modeld model = test::pandaModel();
   ServoRunConfig config;
-  config.perception = true;
-  config.view_model.sphere_subdivisions = 2;  // 162 views: quick to build
-  config.view_model.image_size = 240;
+  config.scene.perception = true;
+  config.scene.view_model.sphere_subdivisions = 2;  // 162 views: quick to build
+  config.scene.view_model.image_size = 240;
   config.duration = 2.5;
   config.target_step_deg = 10.0;
   config.target_step_time = 0.5;  // after the first localization (0.25 s) has landed

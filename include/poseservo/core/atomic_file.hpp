@@ -10,6 +10,9 @@ namespace poseservo {
 /// path when it cannot be written completely (the temporary file is removed).
 void writeFileAtomically(const std::string& path, const std::string& text);
 
+/// Creates `dir` and its parents if needed; InputError naming it when that fails.
+void createFolder(const std::string& dir);
+
 /// Creates `dir` if needed and writes and removes a probe file in it: a results folder that cannot
 /// be written fails before a long run, not after it (InputError naming the folder).
 void requireWritableFolder(const std::string& dir);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "poseservo/core/atomic_file.hpp"
+#include "poseservo/core/quantile.hpp"
 #include "poseservo/robot/model.hpp"
 #include "poseservo/runtime/servo_runtime.hpp"
 
@@ -52,8 +53,5 @@ struct ServoSeries {
   std::vector<double> perception_t, estimate_mm;
 };
 ServoSeries servoSeries(const ServoSummary& summary);
-
-/// The q-quantile (nearest rank) of the finite values; NaN if none.
-double quantile(std::vector<double> values, double q);
 
 }  // namespace poseservo

@@ -25,6 +25,7 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -160,7 +161,6 @@ class ServoRuntime {
   control::ServoProblem servo_;
   SE3d X_OC_desired_;
   Eigen::VectorXd q_rest_;
-  PinholeCamerad pinhole_;
   std::unique_ptr<OltScheduler<Localizer, Tracker>> olt_;
   FrameObserver observer_;
   FrameHook before_tracking_;
@@ -176,18 +176,18 @@ class ServoRuntime {
   LatestValue<control::RiccatiCommand<double>> command_;
   std::atomic<bool> track_lost_{true};
   std::atomic<double> estimate_time_{-1.0};
-  std::atomic<bool> running_{false}, robot_done_{false}, camera_done_{false}, stop_requested_{false};
+  std::atomic<bool> running_{false}, robot_done_{false}, stop_requested_{false};
   std::atomic<double> robot_time_{0.0};
   std::atomic<long> out_of_order_{0}, camera_frames_{0};
 
   // Robot-thread state and logs (read after the join).
-  std::size_t log_every_ = 10, log_capacity_ = 0;
+  std::size_t log_every_ = 10;
   Eigen::VectorXd x_;
   ServoRuntimeResult result_;
   std::vector<double> mpc_seconds_;
   std::vector<PerceptionSample> perception_log_;
-  std::string error_;  // first exception of a thread; guarded by a mutex in the .cpp
-  std::atomic<bool> has_error_{false};
+  std::mutex error_mutex_;  // guards error_ (exceptions are rare; never on the robot thread's path)
+  std::string error_;       // the first exception of a thread
   std::thread robot_thread_, mpc_thread_, camera_thread_, perception_thread_;
   bool started_ = false;
 };

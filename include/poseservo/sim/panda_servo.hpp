@@ -1,9 +1,9 @@
 #pragma once
 /// Closed-loop visual servoing of a simulated Panda: the plant (its own parameters, RK4 at 1 kHz,
-/// damping, friction, torque and joint limits), scripted object motions, and the 1 kHz torque law
-/// that wraps the Riccati feedback with a start-up blend and a watchdog. `runServoVirtual` closes
-/// the loop in deterministic virtual time with the object pose known (no perception); the
-/// `panda_servo` app adds the camera and OLT on threads.
+/// damping, friction, torque and joint limits) and `runServoVirtual`, the loop on one thread in
+/// deterministic virtual time (the object pose known, or seen through the rendered camera and
+/// OLT) with the runtime's TorqueLaw and EstimateGate. The threaded loop is `ServoRuntime`
+/// (runtime/) over `SimulatedRobot` and `RenderedHandCamera`.
 #include <cmath>
 #include <string>
 #include <vector>
@@ -11,9 +11,7 @@
 #include <Eigen/Core>
 
 #include "poseservo/control/servo.hpp"
-#include "poseservo/core/camera.hpp"
 #include "poseservo/core/se3.hpp"
-#include "poseservo/perception/view_model.hpp"
 #include "poseservo/robot/model.hpp"
 #include "poseservo/runtime/estimate_gate.hpp"
 #include "poseservo/runtime/torque_law.hpp"
@@ -59,31 +57,21 @@ struct ServoRunConfig {
   double duration = 3.0;
   ServoControllerConfig controller{};
   PlantConfig plant{};
-  ObjectMotionConfig object{"still"};
   Eigen::VectorXd q0{};                             ///< empty: the Panda's ready pose
-  double object_distance = 0.5;                     ///< m in front of the camera at start
   double target_step_deg = 0.0;                     ///< the desired camera pose orbits the object by this ...
   double target_step_time = 0.2;                    ///< ... at this time (the paper's step response)
   double mpc_stall_from = -1, mpc_stall_to = -1;    ///< fault injection: no MPC solution in [from, to)
   double track_lost_from = -1, track_lost_to = -1;  ///< fault injection: perception says lost
-  // Perception in the loop (virtual time: rendering and tracking are real, their durations modelled).
-  bool perception = false;                   ///< render the hand camera and track the object with OLT
-  std::string object_name = "textured_box";  ///< built-in object or mesh path (metres)
-  CameraIntrinsics camera = smallCamera();
+  /// The object, its motion, the camera and the localizer. `scene.perception`: render the hand
+  /// camera and track the object with OLT (rendering and tracking are real, their durations
+  /// modelled; `scene.localizer_latency` is the modelled time of one localization); off by default
+  /// here: the object pose is known.
+  ServoSceneConfig scene = knownObjectScene();
   double camera_rate = 30.0;  ///< Hz
-  std::string localizer =
-      "replay";  ///< "replay": ground truth + recorded errors; "ppf": the mesh-only localizer
-  double localizer_latency = 0.25;  ///< s, modelled time of one localization (virtual time)
-  std::string localizer_errors{};   ///< ycbv_keyframe_poses folder; empty: Gaussian, CosyPose-sized
-  ViewModelConfig view_model{};
-  std::string view_model_cache{};  ///< file; empty: build every run
-  std::string ppf_model_cache{};   ///< file for the PPF model; empty: build every run
-  EstimateGateConfig gate{};       ///< between OLT's estimates and the MPC
-  /// The scene these fields describe (object, camera, localizer, caches).
-  ServoSceneConfig scene() const;
-  static CameraIntrinsics smallCamera() {
-    CameraIntrinsics c;
-    c.width = 320, c.height = 240, c.fx = c.fy = 300, c.cx = 159.5, c.cy = 119.5;
+  EstimateGateConfig gate{};  ///< between OLT's estimates and the MPC
+  static ServoSceneConfig knownObjectScene() {
+    ServoSceneConfig c;
+    c.perception = false;
     return c;
   }
 };
