@@ -51,7 +51,7 @@ poseservo_add_layer(dataset SOURCES dataset/bop.cpp
   BELOW core PUBLIC ${POSESERVO_OPENCV} PRIVATE nlohmann_json::nlohmann_json)
 poseservo_add_layer(robot SOURCES robot/algorithms.cpp robot/model.cpp robot/urdf.cpp
   BELOW core PRIVATE urdfdom::urdfdom_model)
-poseservo_add_layer(control SOURCES control/instantiate.cpp control/kkt.cpp control/servo.cpp
+poseservo_add_layer(control SOURCES control/instantiate.cpp control/kkt.cpp control/pose_integrator.cpp control/servo.cpp
   BELOW robot core)
 poseservo_add_layer(perception
   SOURCES perception/localizer.cpp perception/olt.cpp perception/ppf_localizer.cpp perception/ppf_model.cpp
@@ -62,7 +62,8 @@ poseservo_add_layer(perception
 poseservo_add_layer(eval SOURCES eval/bop_evaluation.cpp eval/pose_error.cpp
   BELOW dataset render geometry core)
 poseservo_add_layer(runtime
-  SOURCES runtime/estimate_gate.cpp runtime/recorded_camera.cpp runtime/servo_log.cpp runtime/servo_runtime.cpp
+  SOURCES runtime/estimate_gate.cpp runtime/object_motion_filter.cpp runtime/recorded_camera.cpp
+          runtime/servo_log.cpp runtime/servo_runtime.cpp runtime/servo_target.cpp
           runtime/stop_signal.cpp runtime/torque_law.cpp runtime/video_camera.cpp
   BELOW perception control robot dataset render geometry core PRIVATE opencv_videoio nlohmann_json::nlohmann_json)
 poseservo_add_layer(sim

@@ -46,6 +46,8 @@ poseservo_add_test(test_derivatives SOURCES robot/test_derivatives.cpp LABELS ro
 
 poseservo_add_test(test_costs_actions SOURCES control/test_costs_actions.cpp LABELS control)
 poseservo_add_test(test_fddp SOURCES control/test_fddp.cpp LABELS control)
+poseservo_add_test(test_pose_integrator SOURCES control/test_pose_integrator.cpp LABELS control)
+poseservo_add_test(test_servo_reference SOURCES control/test_servo_reference.cpp LABELS control)
 
 poseservo_add_test(test_mesh SOURCES geometry/test_mesh.cpp LABELS geometry)
 poseservo_add_test(test_renderer SOURCES render/test_renderer.cpp LABELS render)

@@ -1,6 +1,9 @@
 #include "poseservo/control/servo.hpp"
 
+#include <Eigen/Cholesky>
+
 #include "poseservo/core/config.hpp"
+#include "poseservo/robot/kinematics.hpp"
 
 namespace poseservo::control {
 
@@ -22,6 +25,7 @@ void readConfig(ConfigMap& map, ServoConfig& c) {
   map.field("knots", c.knots)
       .field("dt", c.dt)
       .field("placement_weight", c.placement_weight)
+      .field("velocity_weight", c.velocity_weight)
       .field("q_weight", c.q_weight)
       .field("v_weight", c.v_weight)
       .field("control_weight", c.control_weight)
@@ -44,6 +48,12 @@ std::unique_ptr<DifferentialActionModelFreeFwdDynamics<double>> knotModel(
             std::make_unique<FramePlacementCost<double>>(
                 *model, nv, camera_frame, SE3d(), Eigen::VectorXd::Constant(6, config.placement_weight)),
             kUnhalved);
+  if (config.velocity_weight > 0)
+    costs.add("camera_velocity",
+              std::make_unique<FrameVelocityCost<double>>(*model, nv, camera_frame,
+                                                          robot::Vector6<double>::Zero(),
+                                                          Eigen::VectorXd::Constant(6, config.velocity_weight)),
+              kUnhalved);
   Eigen::VectorXd state_weights(2 * nv);
   state_weights << Eigen::VectorXd::Constant(nv, config.q_weight),
       Eigen::VectorXd::Constant(nv, config.v_weight);
@@ -61,9 +71,12 @@ std::unique_ptr<DifferentialActionModelFreeFwdDynamics<double>> knotModel(
 
 ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config,
                            const Eigen::VectorXd& x_rest)
-    : config_(config) {
+    : config_(config), x_rest_(x_rest) {
   require(config.knots >= 1, "ServoProblem: knots must be >= 1, got ", config.knots);
   require(config.dt > 0, "ServoProblem: dt must be > 0, got ", config.dt);
+  require(config.placement_weight >= 0 && config.velocity_weight >= 0,
+          "ServoProblem: placement_weight and velocity_weight must be >= 0, got ", config.placement_weight,
+          " and ", config.velocity_weight);
   require(x_rest.size() == model.nq + model.nv && x_rest.allFinite(), "ServoProblem: x_rest must have ",
           model.nq + model.nv, " finite entries");
   auto with_armature = std::make_shared<robot::Modeld>(model);
@@ -83,18 +96,50 @@ ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config
   setCameraTarget(robot::updateFramePlacement(*model_, data, camera_frame_));
 }
 
-void ServoProblem::setCameraTarget(const SE3d& X_BC_ref) {
-  X_BC_ref.requireFinite("ServoProblem camera target");
-  target_ = X_BC_ref;
-  auto update = [&](ActionModel<double>& m) {
-    static_cast<IntegratedActionModelEuler<double>&>(m)
-        .differential()
-        .costs()
-        .get<FramePlacementCost<double>>("camera_placement")
-        .setReference(X_BC_ref);
+namespace {
+/// Joint velocities that move `frame` with the twist V (its own axes): J⁺ V, damped least squares.
+std::vector<Eigen::VectorXd> jointVelocities(const robot::Modeld& model, int frame, const Eigen::VectorXd& q,
+                                             const std::vector<robot::Vector6<double>>& V) {
+  robot::Datad data(model);
+  robot::computeJointJacobians(model, data, q);
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, model.nv);
+  J.setZero();
+  robot::frameJacobian(model, data, frame, robot::ReferenceFrame::local, J);
+  const Eigen::Matrix<double, 6, 6> JJt = J * J.transpose() + 1e-4 * Eigen::Matrix<double, 6, 6>::Identity();
+  const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> solver(JJt);
+  std::vector<Eigen::VectorXd> v;
+  for (const auto& twist : V) v.push_back(J.transpose() * solver.solve(twist));
+  return v;
+}
+}  // namespace
+
+void ServoProblem::setCameraReference(const CameraReference& reference, const Eigen::VectorXd* q) {
+  const std::size_t knots = std::size_t(problem_->T() + 1);
+  const std::size_t np = reference.X_BC.size(), nv = reference.V_C.size();
+  require((np == 1 || np == knots) && (nv == 1 || nv == knots), "ServoProblem::setCameraReference: ",
+          knots, " (or 1) poses and twists expected, got ", np, " and ", nv);
+  for (std::size_t k = 0; k < np; ++k) reference.X_BC[k].requireFinite("ServoProblem camera target");
+  for (std::size_t k = 0; k < nv; ++k)
+    require(reference.V_C[k].allFinite(), "ServoProblem: camera twist reference ", k, " is not finite");
+  if (q) require(q->size() == model_->nq && q->allFinite(), "ServoProblem::setCameraReference: q must have ",
+                 model_->nq, " finite entries");
+  target_ = reference.X_BC.front();
+  const bool with_velocity = config_.velocity_weight > 0;
+  const std::vector<Eigen::VectorXd> v_ref =
+      q ? jointVelocities(*model_, camera_frame_, *q, reference.V_C) : std::vector<Eigen::VectorXd>{};
+  Eigen::VectorXd x_ref = x_rest_;
+  auto update = [&](ActionModel<double>& m, std::size_t k) {
+    CostSum<double>& costs = static_cast<IntegratedActionModelEuler<double>&>(m).differential().costs();
+    if (q) {
+      x_ref.tail(model_->nv) = v_ref[nv == 1 ? 0 : k];
+      costs.get<StateCost<double>>("state_regularization").setReference(x_ref);
+    }
+    costs.get<FramePlacementCost<double>>("camera_placement").setReference(reference.X_BC[np == 1 ? 0 : k]);
+    if (with_velocity)
+      costs.get<FrameVelocityCost<double>>("camera_velocity").setReference(reference.V_C[nv == 1 ? 0 : k]);
   };
-  for (int t = 0; t < problem_->T(); ++t) update(problem_->running(t));
-  update(problem_->terminal());
+  for (int t = 0; t < problem_->T(); ++t) update(problem_->running(t), std::size_t(t));
+  update(problem_->terminal(), knots - 1);
 }
 
 namespace {
@@ -120,12 +165,16 @@ MpcController::MpcController(ServoProblem& servo, FddpConfig solver_config, int 
   require(iterations_per_step >= 1, "MpcController: iterations_per_step must be >= 1");
 }
 
-MpcStatus MpcController::step(Timestamp stamp, const Eigen::VectorXd& x, const SE3d& X_BC_ref) {
+MpcStatus MpcController::step(Timestamp stamp, const Eigen::VectorXd& x, const CameraReference& reference) {
   ShootingProblem<double>& problem = servo_.problem();
-  if (x.size() != problem.x0().size() || !x.allFinite() || !X_BC_ref.allFinite())
-    return MpcStatus::invalid_input;
+  if (x.size() != problem.x0().size() || !x.allFinite()) return MpcStatus::invalid_input;
+  for (const SE3d& X : reference.X_BC)
+    if (!X.allFinite()) return MpcStatus::invalid_input;
+  for (const auto& V : reference.V_C)
+    if (!V.allFinite()) return MpcStatus::invalid_input;
   problem.setX0(x);
-  servo_.setCameraTarget(X_BC_ref);
+  const Eigen::VectorXd q = x.head(servo_.model().nq);
+  servo_.setCameraReference(reference, &q);
   const int T = problem.T();
   if (!warm_) {
     // Cold start: hold the state, gravity-compensating torques.

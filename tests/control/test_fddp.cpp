@@ -79,26 +79,7 @@ TEST(Fddp, RejectsBadWarmStartsWithAStatus) {
   EXPECT_THROW(problem->setX0(VectorXd::Constant(lqr.n, std::nan(""))), InvalidArgument);
 }
 
-class PandaServo : public ::testing::Test {
- protected:
-  robot::Modeld model = test::pandaModel();
-  VectorXd x_rest = [] {
-    VectorXd x = VectorXd::Zero(14);
-    x.head(7) << 0, -0.785, 0, -2.356, 0, 1.571, 0.785;
-    return x;
-  }();
-  ServoConfig config{};
-  SE3d cameraAt(const ServoProblem& servo, const VectorXd& x) {
-    robot::Datad data(servo.model());
-    robot::forwardKinematics(servo.model(), data, x.head(7));
-    return robot::updateFramePlacement(servo.model(), data, servo.cameraFrame());
-  }
-  /// The rest camera pose moved 5 cm and turned 10 degrees in its own frame.
-  SE3d target(const ServoProblem& servo) {
-    return cameraAt(servo, x_rest) *
-           SE3d(SO3d::rotY(10.0 * 3.14159265358979 / 180), Eigen::Vector3d(0.05, 0.0, 0.03));
-  }
-};
+using PandaServo = test::PandaServoFixture;
 
 TEST_F(PandaServo, ColdStartConvergesTowardTheCameraTargetWithinTorqueLimits) {
   ServoProblem servo(model, config, x_rest);

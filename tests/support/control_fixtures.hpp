@@ -3,7 +3,11 @@
 
 #include <functional>
 
+#include <gtest/gtest.h>
+
 #include "poseservo/control/action.hpp"
+#include "poseservo/control/servo.hpp"
+#include "poseservo/robot/kinematics.hpp"
 #include "support/robot_fixtures.hpp"
 
 namespace poseservo::test {
@@ -23,5 +27,27 @@ inline Eigen::MatrixXd tangentDifference(const std::function<Eigen::VectorXd(con
 }
 
 inline Eigen::VectorXd plus(const Eigen::VectorXd& x, const Eigen::VectorXd& dx) { return x + dx; }
+
+/// The servo OCP on the Panda at its ready pose.
+class PandaServoFixture : public ::testing::Test {
+ protected:
+  robot::Modeld model = test::pandaModel();
+  Eigen::VectorXd x_rest = [] {
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(14);
+    x.head(7) << 0, -0.785, 0, -2.356, 0, 1.571, 0.785;
+    return x;
+  }();
+  control::ServoConfig config{};
+  SE3d cameraAt(const control::ServoProblem& servo, const Eigen::VectorXd& x) {
+    robot::Datad data(servo.model());
+    robot::forwardKinematics(servo.model(), data, x.head(7));
+    return robot::updateFramePlacement(servo.model(), data, servo.cameraFrame());
+  }
+  /// The rest camera pose moved 5 cm and turned 10 degrees in its own frame.
+  SE3d target(const control::ServoProblem& servo) {
+    return cameraAt(servo, x_rest) *
+           SE3d(SO3d::rotY(10.0 * 3.14159265358979 / 180), Eigen::Vector3d(0.05, 0.0, 0.03));
+  }
+};
 
 }  // namespace poseservo::test

@@ -113,6 +113,7 @@ class FrameVelocityCost final : public CostModel<S> {
   FrameVelocityCost(const robot::Model<S>& model, int nu, int frame_id, const robot::Vector6<S>& v_ref,
                     VectorX<S> weights);
   void setReference(const robot::Vector6<S>& v_ref);
+  const robot::Vector6<S>& reference() const { return v_ref_; }
 
  protected:
   void residual(CostData<S>&, robot::Data<S>&, const VectorX<S>& x, const VectorX<S>& u) const override;
@@ -129,6 +130,7 @@ class StateCost final : public CostModel<S> {
  public:
   StateCost(const robot::Model<S>& model, int nu, VectorX<S> x_ref, VectorX<S> weights);
   void setReference(const VectorX<S>& x_ref);
+  const VectorX<S>& reference() const { return x_ref_; }
 
  protected:
   void residual(CostData<S>&, robot::Data<S>&, const VectorX<S>& x, const VectorX<S>& u) const override;

@@ -1,15 +1,23 @@
 #pragma once
 /// The servoing paper's optimal control problem and the MPC loop around it.
 ///
-/// Running cost  w_v l_v + l_x + l_u, terminal cost w_v l_v + l_x, where
-///   l_v = |log6(X_BC_ref^-1 X_BC(q))|^2          camera frame C on the hand, B = robot base,
-///   l_x = (x - x_rest)^T Qx (x - x_rest),         Qx = diag(q_weight, v_weight),
+/// Running cost  w_v l_v + w_c l_c + l_x + l_u, terminal cost w_v l_v + w_c l_c + l_x, where
+///   l_v = |log6(X_BC_ref(t_k)^-1 X_BC(q))|^2      camera frame C on the hand, B = robot base,
+///   l_c = |V_C(q, v) - V_C_ref(t_k)|^2            V_C: the camera's twist in its own axes,
+///   l_x = (x - x_ref,k)^T Qx (x - x_ref,k),       Qx = diag(q_weight, v_weight), x_ref,k = (q_rest, v_ref,k),
 ///   l_u = (u - g(q))^T Qu (u - g(q)),             Qu = diag(control_weight),
 /// on torque-controlled dynamics (ABA with armature and joint damping), semi-implicit Euler.
-/// X_BC_ref = X_BO X_OC_desired: where the camera should be, given the object pose in the base.
+/// X_BC_ref(t_k) = X_BO(t_k) X_OC_desired: where the camera should be at knot k (time t_k = t0 + k dt),
+/// given the object's pose predicted for that time; V_C_ref(t_k) the camera's twist that follows
+/// the object's (runtime/object_motion_filter.hpp), and v_ref,k = J_C(q0)⁺ V_C_ref(t_k) the joint
+/// velocity that gives it (damped least squares on the camera Jacobian at the current state), so
+/// the velocity regulariser damps motion relative to the object instead of holding the arm back.
+/// A still target has the same X_BC_ref on every knot and V_C_ref = 0, v_ref = 0; then l_c damps
+/// the camera's motion (w_c = 0 leaves the term out).
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "poseservo/control/fddp.hpp"
 #include "poseservo/control/free_fwd_dynamics.hpp"
@@ -25,6 +33,7 @@ struct ServoConfig {
   int knots = 30;
   double dt = 0.01;
   double placement_weight = 20.0;  ///< w_v
+  double velocity_weight = 0.0;    ///< w_c (0: no camera-velocity term)
   double q_weight = 0.3;
   double v_weight = 3.0;
   double control_weight = 0.1;
@@ -35,6 +44,15 @@ struct ServoConfig {
   int threads = 1;
 };
 void readConfig(ConfigMap& map, ServoConfig& config);
+
+/// Per-knot camera references: pose X_BC (base frame) and twist V_C (camera axes, linear first,
+/// m/s and rad/s) for knots 0..T. One entry of each: the same on every knot.
+struct CameraReference {
+  std::vector<SE3d> X_BC;
+  std::vector<robot::Vector6<double>> V_C;
+  /// A still target: X_BC_ref on every knot, zero twist.
+  static CameraReference still(const SE3d& X_BC_ref) { return {{X_BC_ref}, {robot::Vector6<double>::Zero()}}; }
+};
 
 class ServoProblem {
  public:
@@ -47,8 +65,13 @@ class ServoProblem {
   const ServoConfig& config() const { return config_; }
   int cameraFrame() const { return camera_frame_; }
 
-  /// Sets the desired camera pose in the base frame on every knot. Throws on NaN.
-  void setCameraTarget(const SE3d& X_BC_ref);
+  /// Sets the desired camera pose in the base frame on every knot (zero twist). Throws on NaN.
+  void setCameraTarget(const SE3d& X_BC_ref) { setCameraReference(CameraReference::still(X_BC_ref)); }
+  /// Sets knot k's pose and twist references (k = 0..T; one entry: every knot) and, with `q`
+  /// (nq, the current configuration), the joint-velocity references J_C(q)⁺ V_C_ref. Throws
+  /// InvalidArgument on another count or a non-finite entry.
+  void setCameraReference(const CameraReference& reference, const Eigen::VectorXd* q = nullptr);
+  /// Knot 0's pose reference.
   const SE3d& cameraTarget() const { return target_; }
 
  private:
@@ -56,6 +79,7 @@ class ServoProblem {
   ServoConfig config_;
   int camera_frame_;
   SE3d target_;
+  Eigen::VectorXd x_rest_;
   std::unique_ptr<ShootingProblem<double>> problem_;
 };
 
@@ -75,7 +99,11 @@ class MpcController {
   MpcController(ServoProblem& servo, FddpConfig solver_config = {}, int iterations_per_step = 1,
                 Duration time_budget = Duration::zero(), Clock* clock = nullptr);
 
-  MpcStatus step(Timestamp stamp, const Eigen::VectorXd& x, const SE3d& X_BC_ref);
+  MpcStatus step(Timestamp stamp, const Eigen::VectorXd& x, const SE3d& X_BC_ref) {
+    return step(stamp, x, CameraReference::still(X_BC_ref));
+  }
+  /// As above with per-knot references (a moving target, ServoProblem::setCameraReference).
+  MpcStatus step(Timestamp stamp, const Eigen::VectorXd& x, const CameraReference& reference);
   /// The command of the last successful step (invalid before the first).
   const RiccatiCommand<double>& command() const { return command_; }
   SolverFDDP<double>& solver() { return solver_; }
