@@ -19,7 +19,7 @@ double secondsSince(WallClock::time_point t0) {
 
 void readConfig(ConfigMap& map, ServoRuntimeConfig& c) {
   map.field("controller", c.controller)
-      .field("gate", c.gate)
+      .field("target", c.target)
       .field("olt", c.olt)
       .field("target_object", c.target_object)
       .field("duration", c.duration)
@@ -154,6 +154,7 @@ bool ServoRuntime::controlTick(const RobotState& state, Eigen::VectorXd& tau) {
   const control::RiccatiCommand<double>* command = command_.hasValue() ? &command_.current() : nullptr;
   const TorqueLaw::Mode mode = law_.evaluate(state.time, x_, command, lost, tau);
   result_.safe_hold_ticks += mode == TorqueLaw::Mode::safe_hold;
+  safe_hold_.store(mode == TorqueLaw::Mode::safe_hold, std::memory_order_relaxed);
   const double ratio = (tau.cwiseAbs().array() / servo_.model().effort_limit.array()).maxCoeff();
   result_.max_torque_ratio = std::max(result_.max_torque_ratio, ratio);
   if (std::size_t(k) % log_every_ == 0 && std::size_t(k) / log_every_ < result_.control.size()) {
@@ -179,33 +180,43 @@ bool ServoRuntime::controlTick(const RobotState& state, Eigen::VectorXd& tau) {
 
 void ServoRuntime::mpcLoop() {
   control::MpcController mpc(servo_, {}, config_.controller.mpc_iterations);
-  EstimateGate gate(config_.gate);
+  ServoTarget target(config_.target, X_OC_desired_);
+  robot::Datad data(servo_.model());
   const auto start = WallClock::now();
   const double period = 1.0 / config_.controller.mpc_rate;
-  double last_state_time = -1;
+  double last_state_time = -1, last_estimate_time = -1;
   for (std::size_t k = 0; running_.load(); ++k) {
     std::this_thread::sleep_until(start + std::chrono::duration<double>(double(k) * period));
     const RobotState& s = state_to_mpc_.latest();
     if (s.time == last_state_time && k > 0) continue;  // the robot has not moved on (a stalled driver)
     last_state_time = s.time;
-    SE3d X_BO;
     if (config_.perception) {
       const ObjectEstimate& object = estimate_.latest();
       if (object.t < 0 || object.lost || s.time - object.t > config_.estimate_timeout) {
         ++result_.mpc_waiting;
-        if (object.lost) gate.reset();
+        if (object.lost) target.observe(object.t, object.X_BO, true);
         continue;
       }
-      bool held = false;
-      X_BO = gate.filter(object.t, object.X_BO, &held);
-      result_.gate_held += held;
+      if (object.t > last_estimate_time) {  // each estimate once (the MPC runs faster than the camera)
+        last_estimate_time = object.t;
+        result_.gate_held += target.observe(object.t, object.X_BO);
+      }
+      if (!target.ready()) {
+        ++result_.mpc_waiting;
+        continue;
+      }
     } else {
-      X_BO = known_X_BO_(s.time);
+      target.observe(s.time, known_X_BO_(s.time));
     }
     Eigen::VectorXd x(s.q.size() + s.dq.size());
     x << s.q, s.dq;
+    robot::forwardKinematics(servo_.model(), data, s.q);
+    const SE3d X_BC = robot::updateFramePlacement(servo_.model(), data, servo_.cameraFrame());
     const auto t0 = WallClock::now();
-    const control::MpcStatus status = mpc.step(Timestamp::fromSeconds(s.time), x, X_BO * X_OC_desired_);
+    const control::CameraReference& reference =
+        target.reference(s.time, servo_.problem().T(), config_.controller.ocp.dt, X_BC,
+                         safe_hold_.load(std::memory_order_relaxed));
+    const control::MpcStatus status = mpc.step(Timestamp::fromSeconds(s.time), x, reference);
     ++result_.mpc_steps;
     if (status == control::MpcStatus::ok)
       command_.write(mpc.command());

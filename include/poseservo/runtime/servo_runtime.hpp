@@ -13,7 +13,8 @@
 ///   perception thread: OLT main tracker (+ OLT's localizer/corrector worker thread); X_BO = X_BC(t_c) X_CO
 ///      with X_BC at the capture time t_c from the robot-state history
 ///      ──LatestValue<estimate>──> MPC thread       ──atomics (lost, t_c)──> robot thread's watchdog
-///   MPC thread (mpc_rate): EstimateGate, FDDP step toward X_BC_ref = X_BO X_OC_desired
+///   MPC thread (mpc_rate): ServoTarget (EstimateGate, ObjectMotionFilter, PoseIntegrator), FDDP
+///      step toward the per-knot X_BC_ref(t_k) = X_BO(t_k) X_OC_desired (+ learnt offset)
 ///      ──LatestValue<RiccatiCommand>──> robot thread
 ///
 /// The robot callback never waits: it reads the newest command and the estimate's age. The arm
@@ -37,8 +38,8 @@
 #include "poseservo/perception/olt.hpp"
 #include "poseservo/robot/model.hpp"
 #include "poseservo/runtime/camera_source.hpp"
-#include "poseservo/runtime/estimate_gate.hpp"
 #include "poseservo/runtime/robot_interface.hpp"
+#include "poseservo/runtime/servo_target.hpp"
 #include "poseservo/runtime/torque_law.hpp"
 
 namespace poseservo {
@@ -47,7 +48,7 @@ class ConfigMap;
 
 struct ServoRuntimeConfig {
   ServoControllerConfig controller{};
-  EstimateGateConfig gate{};
+  ServoTargetConfig target{};  ///< gate, object-motion filter and integral action
   OltConfig olt{};
   int target_object = 1;          ///< obj_id of the object the camera keeps its view of
   double duration = 0.0;          ///< s of robot time; 0: until stop() or the end of the camera stream
@@ -89,7 +90,7 @@ struct ServoRuntimeResult {
   double duration = 0;                  ///< s of robot time run
   long ticks = 0, missed_deadlines = 0, watchdog_trips = 0, safe_hold_ticks = 0, stale_estimate_ticks = 0;
   long mpc_steps = 0, mpc_failures = 0, mpc_waiting = 0;  ///< waiting: no usable estimate yet
-  long gate_held = 0;                                     ///< MPC steps that servoed on a held-off estimate
+  long gate_held = 0;                                     ///< estimates the gate held off
   long camera_frames = 0, frames_out_of_order = 0, frames_dropped = 0;
   double max_torque_ratio = 0;
   OltStats olt{};
@@ -175,6 +176,7 @@ class ServoRuntime {
   LatestValue<ObjectEstimate> estimate_;
   LatestValue<control::RiccatiCommand<double>> command_;
   std::atomic<bool> track_lost_{true};
+  std::atomic<bool> safe_hold_{false};  // robot thread → MPC thread: freeze the integral
   std::atomic<double> estimate_time_{-1.0};
   std::atomic<bool> running_{false}, robot_done_{false}, stop_requested_{false};
   std::atomic<double> robot_time_{0.0};
