@@ -27,11 +27,12 @@ namespace {
 
 struct Options {
   double seconds = 10, camera_rate = 30, mpc_rate = 100, wv = 100, latency = 0.25, step_deg = 30,
-         mass_scale = 1.02, camera_latency = 0;
+         mass_scale = 1.02, camera_latency = 0, wc = -1, integral_gain = -1;
+  int mpc_iterations = 1;
   std::pair<double, double> outage{-1, -1}, occlusion{-1, -1};
   std::string object = "textured_box", motion = "drift", out = "panda_servo_results", cache,
               localizer = "replay";
-  bool virtual_time = false, no_perception = false, no_frames = false, quiet = false;
+  bool virtual_time = false, no_perception = false, no_frames = false, quiet = false, no_prediction = false;
 };
 
 apps::OptionTable optionTable(Options& o) {
@@ -46,7 +47,11 @@ apps::OptionTable optionTable(Options& o) {
       .text("--out", o.out, "results folder (panda_servo_results)", "DIR")
       .number("--camera-rate", o.camera_rate, "Hz (30)")
       .number("--mpc-rate", o.mpc_rate, "Hz (100)")
+      .number("--mpc-iterations", o.mpc_iterations, "FDDP iterations per MPC step (1)")
       .number("--wv", o.wv, "camera placement weight w_v (100)")
+      .number("--wc", o.wc, "camera velocity weight w_c (library default)")
+      .number("--integral-gain", o.integral_gain, "1/s, integral action on the camera pose; 0: off (library default)")
+      .flag("--no-prediction", o.no_prediction, "servo on the newest estimate, no object-motion prediction")
       .number("--latency", o.latency, "s per replayed localization (0.25)")
       .number("--step", o.step_deg, "--virtual: step of the desired view, deg (30)")
       .number("--mass-scale", o.mass_scale, "plant link masses x this (1.02)")
@@ -62,6 +67,15 @@ apps::OptionTable optionTable(Options& o) {
   return t;
 }
 
+/// The controller and target options shared by both modes.
+void applyControlOptions(const Options& o, ServoControllerConfig& controller, ServoTargetConfig& target) {
+  controller.ocp.placement_weight = o.wv, controller.mpc_rate = o.mpc_rate;
+  controller.mpc_iterations = o.mpc_iterations;
+  if (o.wc >= 0) controller.ocp.velocity_weight = o.wc;
+  if (o.integral_gain >= 0) target.integral.gain = o.integral_gain;
+  target.motion.predict = !o.no_prediction;
+}
+
 ServoSceneConfig sceneConfig(const Options& o, const std::string& cache_dir) {
   ServoSceneConfig c;
   c.object_name = o.object, c.object.motion = o.motion, c.perception = !o.no_perception;
@@ -75,15 +89,16 @@ ServoSceneConfig sceneConfig(const Options& o, const std::string& cache_dir) {
   return c;
 }
 
-int runVirtual(const robot::Modeld& model, const Options& o, bool seconds_given) {
+int runVirtual(const robot::Modeld& model, const Options& o, const apps::OptionTable& given) {
+  const bool seconds_given = given.given("--seconds");
   ServoRunConfig vc;
   vc.duration = seconds_given ? o.seconds : 3.0;
   vc.target_step_deg = o.step_deg;
   vc.scene = sceneConfig(o, apps::viewModelCacheDir(o.cache));
   if (vc.scene.perception) vc.target_step_time = 0.5;  // after the first localization has landed
-  vc.scene.object.motion =
-      o.motion == "drift" && !vc.scene.perception ? "still" : o.motion;  // the step response
-  vc.controller.ocp.placement_weight = o.wv, vc.controller.mpc_rate = o.mpc_rate;
+  vc.scene.object.motion =  // the step response unless a motion is asked for
+      !given.given("--motion") && !vc.scene.perception ? "still" : o.motion;
+  applyControlOptions(o, vc.controller, vc.target);
   vc.plant.mass_scale = o.mass_scale;
   vc.camera_rate = o.camera_rate;
   const ServoRunResult r = runServoVirtual(model, vc);
@@ -114,7 +129,7 @@ int main(int argc, char** argv) try {
   require(o.seconds > 0 && o.camera_rate > 0 && o.mpc_rate > 0 && o.latency >= 0 && o.camera_latency >= 0,
           "--seconds, --camera-rate and --mpc-rate must be > 0, --latency and --camera-latency >= 0");
   const robot::Modeld model = loadPanda();
-  if (o.virtual_time) return runVirtual(model, o, table.given("--seconds"));
+  if (o.virtual_time) return runVirtual(model, o, table);
 
   // The results folder must be writable before ten seconds are spent; Ctrl-C / SIGTERM stop the
   // run and keep what it computed.
@@ -123,7 +138,7 @@ int main(int argc, char** argv) try {
   // The simulated arm, its hand camera and the scene; the runtime between them.
   const Eigen::VectorXd q0 = pandaReadyPose();
   ServoRuntimeConfig config;
-  config.controller.ocp.placement_weight = o.wv, config.controller.mpc_rate = o.mpc_rate;
+  applyControlOptions(o, config.controller, config.target);
   config.duration = o.seconds, config.perception = !o.no_perception;
   const std::string camera_frame = config.controller.ocp.camera_frame;
   if (config.perception && !o.quiet) std::cout << "loading (or building once) the object's models...\n";

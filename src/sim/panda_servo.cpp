@@ -12,6 +12,7 @@
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/data_path.hpp"
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/quantile.hpp"
 #include "poseservo/geometry/primitives.hpp"
 #include "poseservo/perception/olt.hpp"
 #include "poseservo/perception/ppf_localizer.hpp"
@@ -27,7 +28,8 @@ void readConfig(ConfigMap& map, PlantConfig& c) {
   map.field("mass_scale", c.mass_scale)
       .field("damping", c.damping)
       .field("coulomb_friction", c.coulomb_friction)
-      .field("dt", c.dt);
+      .field("dt", c.dt)
+      .field("disturbance", c.disturbance);
 }
 
 // ---- SimulatedPanda ----------------------------------------------------------------------------
@@ -50,6 +52,11 @@ SimulatedPanda::SimulatedPanda(const robot::Modeld& nominal, const PlantConfig& 
           "PlantConfig: mass_scale > 0, damping >= 0, coulomb_friction >= 0 and dt > 0 are required");
   require(q0.size() == plant_.nq && q0.allFinite(), "SimulatedPanda: q0 must have ", plant_.nq,
           " finite entries");
+  require(config.disturbance.size() == 0 ||
+              (config.disturbance.size() == plant_.nv && config.disturbance.allFinite()),
+          "PlantConfig: disturbance must be empty or have ", plant_.nv, " finite entries, got ",
+          config.disturbance.size());
+  if (config_.disturbance.size() == 0) config_.disturbance = Eigen::VectorXd::Zero(plant_.nv);
   q_ = q0, v_ = Eigen::VectorXd::Zero(plant_.nv), applied_ = Eigen::VectorXd::Zero(plant_.nv);
 }
 
@@ -57,7 +64,7 @@ Eigen::VectorXd SimulatedPanda::acceleration(const Eigen::VectorXd& q, const Eig
                                              const Eigen::VectorXd& tau) {
   // Joint torque minus viscous damping and a smoothed Coulomb friction.
   const Eigen::VectorXd net =
-      tau - config_.damping * v - config_.coulomb_friction * (v.array() / 0.01).tanh().matrix();
+      tau + config_.disturbance - config_.damping * v - config_.coulomb_friction * (v.array() / 0.01).tanh().matrix();
   return robot::aba(plant_, data_, q, v, net);
 }
 
@@ -139,9 +146,8 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
         [camera] { return Tracker(camera); }, scene.viewModels(), OltConfig{},
         VirtualTimeCosts{config.scene.localizer_latency, 0.003, 0.001});
   }
-  EstimateGate gate(config.gate);
-  SE3d X_BO_estimate;
-  bool have_estimate = false, estimate_lost = true;
+  ServoTarget target(config.target, X_OC_start);
+  bool estimate_lost = true;
   double next_frame = 0.0, estimate_error = std::nan("");
   std::uint64_t frame_index = 0;
   RenderImages images;
@@ -152,6 +158,7 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
   control::RiccatiCommand<double> command;
   bool have_command = false;
   Eigen::VectorXd tau(model.nv);
+  TorqueLaw::Mode law_mode = TorqueLaw::Mode::startup;
   double last_above = -1.0;
   const double step_angle = std::abs(config.target_step_deg) * M_PI / 180.0;
   for (int k = 0; k <= steps; ++k) {
@@ -174,18 +181,21 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
       result.lost_frames += estimate_lost;
       if (!out.poses.empty()) {
         const OltPose& pose = out.poses.front();
-        if (pose.lost) gate.reset();
-        X_BO_estimate = gate.filter(t, X_BC * pose.X_CO), have_estimate = true;
+        const SE3d X_BO_estimate = X_BC * pose.X_CO;
+        result.gate_held += target.observe(t, X_BO_estimate, pose.lost);
         estimate_error = (X_BO_estimate.translation() - X_BO.translation()).norm();
       }
     }
     const bool stalled = t >= config.mpc_stall_from && t < config.mpc_stall_to;
     const bool lost = (t >= config.track_lost_from && t < config.track_lost_to) ||
                       (config.scene.perception && estimate_lost);
-    const bool can_servo = !config.scene.perception || have_estimate;
-    if (k % mpc_every == 0 && !stalled && !lost && can_servo) {
-      const SE3d target = config.scene.perception ? X_BO_estimate * X_OC_desired : X_BC_ref;
-      const control::MpcStatus status = mpc.step(Timestamp::fromSeconds(t), x, target);
+    if (k % mpc_every == 0 && !config.scene.perception) target.observe(t, X_BO);  // known: exact
+    if (k % mpc_every == 0 && !stalled && !lost && target.ready()) {
+      target.setDesiredView(X_OC_desired);
+      const control::CameraReference& reference =
+          target.reference(t, servo.problem().T(), config.controller.ocp.dt, cameraPose(x.head(model.nq)),
+                           law_mode == TorqueLaw::Mode::safe_hold);
+      const control::MpcStatus status = mpc.step(Timestamp::fromSeconds(t), x, reference);
       ++result.mpc_steps;
       if (status == control::MpcStatus::ok)
         command = mpc.command(), have_command = true;
@@ -193,6 +203,7 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
         ++result.mpc_failures;
     }
     const TorqueLaw::Mode mode = law.evaluate(t, x, have_command ? &command : nullptr, lost, tau);
+    law_mode = mode;
     const double ratio = (tau.cwiseAbs().array() / servo.model().effort_limit.array()).maxCoeff();
     result.max_torque_ratio = std::max(result.max_torque_ratio, ratio);
     const SE3d error = X_BC_ref.inverse() * cameraPose(x.head(model.nq));
@@ -205,7 +216,18 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     if (k < steps) plant.step(tau);
   }
   result.watchdog_trips = law.watchdogTrips();
-  result.gate_held = gate.heldCount();
+  std::vector<double> second_half;
+  for (const ServoSample& sample : result.samples)
+    if (sample.t >= 0.5 * config.duration) second_half.push_back(sample.position_error);
+  result.position_error_median = quantile(second_half, 0.5);
+  result.position_error_p90 = quantile(second_half, 0.9);
+  // As summarizeServoRun: the 100 Hz samples' torque differences.
+  double rate_sq = 0;
+  for (std::size_t i = 1; i < result.samples.size(); ++i)
+    rate_sq += ((result.samples[i].tau - result.samples[i - 1].tau) /
+                (result.samples[i].t - result.samples[i - 1].t)).squaredNorm();
+  if (result.samples.size() > 1)
+    result.torque_rate_rms = std::sqrt(rate_sq / double((result.samples.size() - 1) * std::size_t(model.nv)));
   if (step_angle > 0 && last_above < config.duration - 0.2)
     result.settling_time = std::max(0.0, last_above - config.target_step_time);
   return result;
@@ -228,7 +250,10 @@ void writeVirtualServoLog(const std::string& dir, const ServoRunConfig& config, 
       {"settling_time_s", r.settling_time},
       {"final_position_error_m", r.final_position_error},
       {"final_rotation_error_deg", r.final_rotation_error * 180 / M_PI},
+      {"camera_error_mm_second_half",
+       {{"median", 1000 * r.position_error_median}, {"p90", 1000 * r.position_error_p90}}},
       {"max_torque_ratio", r.max_torque_ratio},
+      {"torque_rate_rms_Nm_per_s", r.torque_rate_rms},
       {"watchdog_trips", r.watchdog_trips},
       {"perception", config.scene.perception},
       {"motion", config.scene.object.motion},

@@ -27,11 +27,13 @@ SE3d objectPose(const ObjectMotionConfig& c, const SE3d& X_BO_start, double t) {
     if (c.motion == "handheld")  // tremor: a few millimetres at 2-5 Hz
       offset += 0.003 * Eigen::Vector3d(std::sin(2 * M_PI * 2.3 * t), std::sin(2 * M_PI * 3.1 * t + 1.0),
                                         std::sin(2 * M_PI * 4.7 * t + 2.0));
+  } else if (c.motion == "linear") {  // constant velocity: amplitude per period along base x
+    offset = c.amplitude / std::max(1e-6, c.period) * t * Eigen::Vector3d::UnitX();
   } else if (c.motion == "steps") {
     const int k = int(std::floor(t / c.period));
     offset = c.amplitude * Eigen::Vector3d(k % 2, (k / 2) % 2, 0.0);
   } else {
-    throw InvalidArgument("ObjectMotionConfig.motion must be still, drift, handheld or steps, got '" +
+    throw InvalidArgument("ObjectMotionConfig.motion must be still, drift, handheld, linear or steps, got '" +
                           c.motion + "'");
   }
   return SE3d::fromTranslation(offset) * X_BO_start * SE3d(SO3d::rotZ(yaw), Eigen::Vector3d::Zero());

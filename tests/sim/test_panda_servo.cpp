@@ -118,5 +118,46 @@ TEST(ServoVirtual, ClosesTheLoopThroughTheCameraAndOltDeterministically) {
   EXPECT_EQ(a.samples.back().estimate_error, b.samples.back().estimate_error);
 }
 
+/// The camera error's maximum over [from, duration] of a run.
+double maxPositionError(const ServoRunResult& r, double from) {
+  double worst = 0;
+  for (const ServoSample& s : r.samples)
+    if (s.t >= from) worst = std::max(worst, s.position_error);
+  return worst;
+}
+
+TEST(ServoVirtual, FollowsAnObjectAtConstantVelocityWithoutLag) {
+  const robot::Modeld model = test::pandaModel();
+  ServoRunConfig config;
+  config.duration = 5.0;
+  config.scene.object.motion = "linear", config.scene.object.amplitude = 0.1;
+  config.scene.object.period = 5.0;  // 2 cm/s along base x
+  const ServoRunResult r = runServoVirtual(model, config);
+  EXPECT_LT(maxPositionError(r, 3.0), 0.002) << r.position_error_median;
+  EXPECT_EQ(r.watchdog_trips, 0);
+  // Without the prediction and the integral the arm trails the object by centimetres.
+  config.target.motion.predict = false, config.target.integral.gain = 0.0;
+  const ServoRunResult lagging = runServoVirtual(model, config);
+  EXPECT_GT(lagging.position_error_median, 0.01);
+}
+
+TEST(ServoVirtual, RejectsAConstantTorqueDisturbance) {
+  const robot::Modeld model = test::pandaModel();
+  ServoRunConfig config;
+  config.duration = 7.0;
+  config.scene.object.motion = "still";
+  // Only the disturbance differs from the controller's model (no mass error, no friction).
+  config.plant.mass_scale = 1.0, config.plant.coulomb_friction = 0.0;
+  config.plant.disturbance = (Eigen::VectorXd(7) << 0.15, -0.6, 0.15, 0.45, -0.15, 0.3, 0.1).finished();  // N m
+  const ServoRunResult r = runServoVirtual(model, config);
+  EXPECT_LT(maxPositionError(r, 5.0), 0.001);
+  EXPECT_LT(r.final_rotation_error, 0.002);
+  // The same disturbance without the integral: a steady offset.
+  config.target.integral.gain = 0.0;
+  EXPECT_GT(runServoVirtual(model, config).final_position_error, 0.01);
+  config.plant.disturbance = Eigen::VectorXd::Zero(3);
+  EXPECT_THROW(runServoVirtual(model, config), InvalidArgument);
+}
+
 }  // namespace
 }  // namespace poseservo

@@ -13,7 +13,7 @@
 #include "poseservo/control/servo.hpp"
 #include "poseservo/core/se3.hpp"
 #include "poseservo/robot/model.hpp"
-#include "poseservo/runtime/estimate_gate.hpp"
+#include "poseservo/runtime/servo_target.hpp"
 #include "poseservo/runtime/torque_law.hpp"
 #include "poseservo/sim/servo_scene.hpp"
 
@@ -27,6 +27,7 @@ struct PlantConfig {
   double damping = 0.3;      ///< N m s / rad viscous damping per joint (the controller models the URDF's)
   double coulomb_friction = 0.1;  ///< N m, smoothed over 0.01 rad/s
   double dt = 0.001;              ///< s, one RK4 step
+  Eigen::VectorXd disturbance{};  ///< N m, a constant torque added at each joint (empty: none)
 };
 void readConfig(ConfigMap& map, PlantConfig& config);
 
@@ -68,7 +69,7 @@ struct ServoRunConfig {
   /// here: the object pose is known.
   ServoSceneConfig scene = knownObjectScene();
   double camera_rate = 30.0;  ///< Hz
-  EstimateGateConfig gate{};  ///< between OLT's estimates and the MPC
+  ServoTargetConfig target{};  ///< between the object estimates and the MPC (gate, motion filter, integral)
   static ServoSceneConfig knownObjectScene() {
     ServoSceneConfig c;
     c.perception = false;
@@ -92,8 +93,10 @@ struct ServoRunResult {
   double settling_time =
       -1;  ///< s after the step until the rotation error stays below 5 % of the step (-1: never)
   double final_position_error = 0, final_rotation_error = 0;
+  double position_error_median = 0, position_error_p90 = 0;  ///< m, camera vs reference, second half
   long frames = 0, lost_frames = 0;  ///< perception
   long gate_held = 0;                ///< estimates the gate held off
+  double torque_rate_rms = 0;        ///< N m/s, RMS over joints of d tau / dt between the 100 Hz samples
 };
 
 /// The Panda ready pose (q).

@@ -26,7 +26,9 @@ class ConfigMap;
 
 /// Scripted motion of the object in the robot base frame B, from its start pose.
 struct ObjectMotionConfig {
-  std::string motion = "drift";  ///< still | drift (slow circle) | handheld (drift + tremor) | steps
+  /// still | drift (slow circle) | handheld (drift + tremor) | linear (amplitude/period m/s along
+  /// base x) | steps
+  std::string motion = "drift";
   double amplitude = 0.04;       ///< m (drift radius, step size)
   double period = 8.0;           ///< s (drift circle, time between steps)
 };
