@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <sstream>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -14,6 +15,7 @@
 #include "dataset_models.hpp"
 #include "mjpeg_avi.hpp"
 #include "plot.hpp"
+#include "poseservo/core/config.hpp"
 #include "poseservo/geometry/primitives.hpp"
 #include "poseservo/runtime/servo_log.hpp"
 #include "poseservo/runtime/stop_signal.hpp"
@@ -27,8 +29,10 @@ namespace {
 
 struct Options {
   double seconds = 10, camera_rate = 30, mpc_rate = 100, wv = 100, latency = 0.25, step_deg = 30,
-         mass_scale = 1.02, camera_latency = 0, wc = -1, integral_gain = -1;
+         mass_scale = 1.02, camera_latency = 0, wc = 0, integral_gain = 3;
   int mpc_iterations = 1;
+  std::vector<double> wv_sweep;
+  std::string config;  ///< YAML ServoRuntimeConfig (controller, target, olt, ...); options override it
   std::pair<double, double> outage{-1, -1}, occlusion{-1, -1};
   std::string object = "textured_box", motion = "drift", out = "panda_servo_results", cache,
               localizer = "replay";
@@ -45,12 +49,13 @@ apps::OptionTable optionTable(Options& o) {
       .text("--object", o.object, "built-in object or mesh path (textured_box)")
       .text("--motion", o.motion, "drift | still | handheld | steps (drift)")
       .text("--out", o.out, "results folder (panda_servo_results)", "DIR")
+      .text("--config", o.config, "YAML file of ServoRuntimeConfig fields (controller, target, olt, ...)", "FILE")
       .number("--camera-rate", o.camera_rate, "Hz (30)")
       .number("--mpc-rate", o.mpc_rate, "Hz (100)")
       .number("--mpc-iterations", o.mpc_iterations, "FDDP iterations per MPC step (1)")
       .number("--wv", o.wv, "camera placement weight w_v (100)")
-      .number("--wc", o.wc, "camera velocity weight w_c (library default)")
-      .number("--integral-gain", o.integral_gain, "1/s, integral action on the camera pose; 0: off (library default)")
+      .number("--wc", o.wc, "camera velocity weight w_c (0: no such term)")
+      .number("--integral-gain", o.integral_gain, "1/s, integral action on the camera pose; 0: off (3)")
       .flag("--no-prediction", o.no_prediction, "servo on the newest estimate, no object-motion prediction")
       .number("--latency", o.latency, "s per replayed localization (0.25)")
       .number("--step", o.step_deg, "--virtual: step of the desired view, deg (30)")
@@ -61,19 +66,25 @@ apps::OptionTable optionTable(Options& o) {
       .text("--localizer", o.localizer, "replay (recorded CosyPose errors) | ppf (mesh-only, on the frames)")
       .text("--cache", o.cache, "view-model cache folder (~/.cache/poseservo/view_models)", "DIR")
       .flag("--virtual", o.virtual_time, "deterministic virtual time")
+      .numbers("--wv-sweep", o.wv_sweep,
+               "--virtual: the step response for each w_v, plotted together (the paper's Fig. 6)")
       .flag("--no-perception", o.no_perception, "servo on the known object pose")
       .flag("--no-frames", o.no_frames, "no camera.avi")
       .flag("--quiet", o.quiet, "no progress bar");
   return t;
 }
 
-/// The controller and target options shared by both modes.
-void applyControlOptions(const Options& o, ServoControllerConfig& controller, ServoTargetConfig& target) {
-  controller.ocp.placement_weight = o.wv, controller.mpc_rate = o.mpc_rate;
-  controller.mpc_iterations = o.mpc_iterations;
-  if (o.wc >= 0) controller.ocp.velocity_weight = o.wc;
-  if (o.integral_gain >= 0) target.integral.gain = o.integral_gain;
-  target.motion.predict = !o.no_prediction;
+/// The runtime's configuration: the --config file's fields over the defaults, then the options
+/// that were given on the command line (the virtual loop uses its controller and target parts).
+ServoRuntimeConfig runtimeConfig(const Options& o, const apps::OptionTable& given) {
+  ServoRuntimeConfig c = o.config.empty() ? ServoRuntimeConfig{} : loadConfig<ServoRuntimeConfig>(o.config);
+  if (o.config.empty() || given.given("--wv")) c.controller.ocp.placement_weight = o.wv;
+  if (o.config.empty() || given.given("--mpc-rate")) c.controller.mpc_rate = o.mpc_rate;
+  if (given.given("--mpc-iterations")) c.controller.mpc_iterations = o.mpc_iterations;
+  if (given.given("--wc")) c.controller.ocp.velocity_weight = o.wc;
+  if (given.given("--integral-gain")) c.target.integral.gain = o.integral_gain;
+  if (o.no_prediction) c.target.motion.predict = false;
+  return c;
 }
 
 ServoSceneConfig sceneConfig(const Options& o, const std::string& cache_dir) {
@@ -89,18 +100,63 @@ ServoSceneConfig sceneConfig(const Options& o, const std::string& cache_dir) {
   return c;
 }
 
-int runVirtual(const robot::Modeld& model, const Options& o, const apps::OptionTable& given) {
-  const bool seconds_given = given.given("--seconds");
+ServoRunConfig virtualConfig(const Options& o, const apps::OptionTable& given) {
   ServoRunConfig vc;
-  vc.duration = seconds_given ? o.seconds : 3.0;
+  vc.duration = given.given("--seconds") ? o.seconds : 3.0;
   vc.target_step_deg = o.step_deg;
   vc.scene = sceneConfig(o, apps::viewModelCacheDir(o.cache));
   if (vc.scene.perception) vc.target_step_time = 0.5;  // after the first localization has landed
   vc.scene.object.motion =  // the step response unless a motion is asked for
       !given.given("--motion") && !vc.scene.perception ? "still" : o.motion;
-  applyControlOptions(o, vc.controller, vc.target);
+  const ServoRuntimeConfig runtime = runtimeConfig(o, given);
+  vc.controller = runtime.controller, vc.target = runtime.target;
   vc.plant.mass_scale = o.mass_scale;
   vc.camera_rate = o.camera_rate;
+  return vc;
+}
+
+void printStep(const Options& o, double wv, const ServoRunResult& r) {
+  std::printf(
+      "virtual step of %.0f deg, w_v %.0f: settling time %.2f s (rotation error within 5 %% of the step), "
+      "final error %.1f mm / %.2f deg, max |tau|/limit %.2f, watchdog trips %ld\n",
+      o.step_deg, wv, r.settling_time, 1000 * r.final_position_error, r.final_rotation_error * 180 / M_PI,
+      r.max_torque_ratio, r.watchdog_trips);
+}
+
+/// The paper's Fig. 6: the camera's translation error after the step, one curve per w_v.
+int runWvSweep(const robot::Modeld& model, const Options& o, const apps::OptionTable& given) {
+  createFolder(o.out);
+  std::vector<double> t;
+  std::vector<std::pair<std::string, std::vector<double>>> curves;
+  std::ostringstream csv;
+  csv << "w_v,settling_time_s,final_position_error_mm,final_rotation_error_deg\n";
+  for (double wv : o.wv_sweep) {
+    require(wv > 0, "--wv-sweep: every w_v must be > 0, got ", wv);
+    ServoRunConfig vc = virtualConfig(o, given);
+    vc.controller.ocp.placement_weight = wv;
+    const ServoRunResult r = runServoVirtual(model, vc);
+    printStep(o, wv, r);
+    std::vector<double> after_step, error;
+    for (const auto& s : r.samples)
+      if (s.t >= vc.target_step_time)
+        after_step.push_back(s.t - vc.target_step_time), error.push_back(1000 * s.position_error);
+    t = after_step;
+    char name[32];
+    std::snprintf(name, sizeof name, "w_v = %g", wv);
+    curves.emplace_back(name, error);
+    csv << wv << ',' << r.settling_time << ',' << 1000 * r.final_position_error << ','
+        << r.final_rotation_error * 180 / M_PI << '\n';
+  }
+  apps::plotTimeSeries((fs::path(o.out) / "wv_sweep.png").string(),
+                       "translation error after the step of the desired view", "mm", t, curves);
+  writeFileAtomically((fs::path(o.out) / "wv_sweep.csv").string(), csv.str());
+  std::printf("results: %s (wv_sweep.png, wv_sweep.csv)\n", o.out.c_str());
+  return 0;
+}
+
+int runVirtual(const robot::Modeld& model, const Options& o, const apps::OptionTable& given) {
+  if (!o.wv_sweep.empty()) return runWvSweep(model, o, given);
+  const ServoRunConfig vc = virtualConfig(o, given);
   const ServoRunResult r = runServoVirtual(model, vc);
   writeVirtualServoLog(o.out, vc, r);
   std::vector<double> t, pos, rot;
@@ -108,12 +164,9 @@ int runVirtual(const robot::Modeld& model, const Options& o, const apps::OptionT
     t.push_back(s.t), pos.push_back(1000 * s.position_error), rot.push_back(s.rotation_error * 180 / M_PI);
   apps::plotTimeSeries((fs::path(o.out) / "virtual_error.png").string(), "camera pose error after a step",
                        "mm / deg", t, {{"position mm", pos}, {"rotation deg", rot}});
-  std::printf(
-      "virtual step of %.0f deg, w_v %.0f: settling time %.2f s (rotation error within 5 %% of the step), "
-      "final "
-      "error %.1f mm / %.2f deg, max |tau|/limit %.2f, watchdog trips %ld\n",
-      o.step_deg, o.wv, r.settling_time, 1000 * r.final_position_error, r.final_rotation_error * 180 / M_PI,
-      r.max_torque_ratio, r.watchdog_trips);
+  printStep(o, vc.controller.ocp.placement_weight, r);
+  std::printf("camera error (second half): median %.1f mm, p90 %.1f mm; torque-rate RMS %.2f N m/s\n",
+              1000 * r.position_error_median, 1000 * r.position_error_p90, r.torque_rate_rms);
   std::printf("results: %s (virtual_log.csv, virtual_error.png, virtual_summary.json)\n", o.out.c_str());
   return 0;
 }
@@ -128,6 +181,9 @@ int main(int argc, char** argv) try {
           o.localizer, "'");
   require(o.seconds > 0 && o.camera_rate > 0 && o.mpc_rate > 0 && o.latency >= 0 && o.camera_latency >= 0,
           "--seconds, --camera-rate and --mpc-rate must be > 0, --latency and --camera-latency >= 0");
+  require(o.wc >= 0 && o.integral_gain >= 0 && o.wv > 0, "--wc and --integral-gain must be >= 0 and --wv > 0, got ",
+          o.wc, ", ", o.integral_gain, " and ", o.wv);
+  require(o.mpc_iterations >= 1, "--mpc-iterations must be >= 1, got ", o.mpc_iterations);
   const robot::Modeld model = loadPanda();
   if (o.virtual_time) return runVirtual(model, o, table);
 
@@ -137,8 +193,7 @@ int main(int argc, char** argv) try {
   installStopSignalHandler();
   // The simulated arm, its hand camera and the scene; the runtime between them.
   const Eigen::VectorXd q0 = pandaReadyPose();
-  ServoRuntimeConfig config;
-  applyControlOptions(o, config.controller, config.target);
+  ServoRuntimeConfig config = runtimeConfig(o, table);
   config.duration = o.seconds, config.perception = !o.no_perception;
   const std::string camera_frame = config.controller.ocp.camera_frame;
   if (config.perception && !o.quiet) std::cout << "loading (or building once) the object's models...\n";

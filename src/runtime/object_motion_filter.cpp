@@ -11,6 +11,7 @@ namespace poseservo {
 void readConfig(ConfigMap& map, ObjectMotionFilterConfig& c) {
   map.field("predict", c.predict)
       .field("window", c.window)
+      .field("rotation_window", c.rotation_window)
       .field("min_samples", c.min_samples)
       .field("max_horizon", c.max_horizon)
       .field("max_speed", c.max_speed)
@@ -20,11 +21,11 @@ void readConfig(ConfigMap& map, ObjectMotionFilterConfig& c) {
 }
 
 ObjectMotionFilter::ObjectMotionFilter(ObjectMotionFilterConfig config) : config_(config) {
-  require(config.window > 0 && config.min_samples >= 2 && config.max_horizon >= 0 && config.max_speed > 0 &&
+  require(config.window > 0 && config.rotation_window > 0 && config.min_samples >= 2 && config.max_horizon >= 0 && config.max_speed > 0 &&
               config.max_angular_speed > 0 && config.restart_translation > 0 && config.restart_rotation > 0,
-          "ObjectMotionFilterConfig: window, max_speed, max_angular_speed, restart_translation and "
+          "ObjectMotionFilterConfig: window, rotation_window, max_speed, max_angular_speed, restart_translation and "
           "restart_rotation must be > 0, max_horizon >= 0 and min_samples >= 2; got window ",
-          config.window, ", min_samples ", config.min_samples, ", max_horizon ", config.max_horizon,
+          config.window, ", rotation_window ", config.rotation_window, ", min_samples ", config.min_samples, ", max_horizon ", config.max_horizon,
           ", max_speed ", config.max_speed, ", max_angular_speed ", config.max_angular_speed,
           ", restart_translation ", config.restart_translation, ", restart_rotation ", config.restart_rotation);
 }
@@ -40,38 +41,53 @@ bool ObjectMotionFilter::update(double t, const SE3d& X_BO) {
       samples_.clear(), ++restarts_;
   }
   samples_.push_back({t, X_BO});
-  while (samples_.size() > 2 && samples_.front().t < t - config_.window) samples_.pop_front();
+  const double keep = std::max(config_.window, config_.rotation_window);
+  while (samples_.size() > 2 && samples_.front().t < t - keep) samples_.pop_front();
   fit();
+  return true;
+}
+
+template <class Value>
+bool ObjectMotionFilter::fitLine(double window, const Value& value, Eigen::Vector3d& a,
+                                 Eigen::Vector3d& b) const {
+  const double t_n = samples_.back().t;
+  double mean_tau = 0, n = 0;
+  Eigen::Vector3d mean_y = Eigen::Vector3d::Zero();
+  for (const Sample& s : samples_)
+    if (s.t >= t_n - window) mean_tau += s.t - t_n, mean_y += value(s), ++n;
+  if (n < config_.min_samples) return false;
+  mean_tau /= n, mean_y /= n;
+  double s_tt = 0;
+  Eigen::Vector3d s_ty = Eigen::Vector3d::Zero();
+  for (const Sample& s : samples_)
+    if (s.t >= t_n - window) {
+      const double d = s.t - t_n - mean_tau;
+      s_tt += d * d, s_ty += d * (value(s) - mean_y);
+    }
+  if (s_tt <= 1e-12) return false;
+  b = s_ty / s_tt, a = mean_y - b * mean_tau;
   return true;
 }
 
 void ObjectMotionFilter::fit() {
   const Sample& newest = samples_.back();
   a_p_ = newest.X_BO.translation(), a_r_.setZero(), b_p_.setZero(), b_r_.setZero();
-  fitted_ = config_.predict && int(samples_.size()) >= config_.min_samples;
-  if (!fitted_) return;
-  // Least squares y ≈ a + b τ per coordinate, centred on the mean time.
+  fitted_ = false;
+  if (!config_.predict) return;
+  // Least squares y ≈ a + b τ per coordinate, for the position and the rotation about the newest.
   const SO3d R_n_inverse = newest.X_BO.rotation().inverse();
-  double mean_tau = 0;
-  Eigen::Vector3d mean_p = Eigen::Vector3d::Zero(), mean_r = Eigen::Vector3d::Zero();
-  std::vector<Eigen::Vector3d> r(samples_.size());
-  for (std::size_t i = 0; i < samples_.size(); ++i) {
-    r[i] = (samples_[i].X_BO.rotation() * R_n_inverse).log();
-    mean_tau += samples_[i].t - newest.t, mean_p += samples_[i].X_BO.translation(), mean_r += r[i];
-  }
-  const double n = double(samples_.size());
-  mean_tau /= n, mean_p /= n, mean_r /= n;
-  double s_tt = 0;
-  Eigen::Vector3d s_tp = Eigen::Vector3d::Zero(), s_tr = Eigen::Vector3d::Zero();
-  for (std::size_t i = 0; i < samples_.size(); ++i) {
-    const double d = samples_[i].t - newest.t - mean_tau;
-    s_tt += d * d, s_tp += d * (samples_[i].X_BO.translation() - mean_p), s_tr += d * (r[i] - mean_r);
-  }
-  if (s_tt <= 1e-12) return;
-  b_p_ = s_tp / s_tt, b_r_ = s_tr / s_tt;
-  if (b_p_.norm() > config_.max_speed) b_p_ *= config_.max_speed / b_p_.norm();
-  if (b_r_.norm() > config_.max_angular_speed) b_r_ *= config_.max_angular_speed / b_r_.norm();
-  a_p_ = mean_p - b_p_ * mean_tau, a_r_ = mean_r - b_r_ * mean_tau;
+  Eigen::Vector3d a_p, b_p, a_r, b_r;
+  const bool position = fitLine(config_.window, [](const Sample& s) { return s.X_BO.translation(); }, a_p, b_p);
+  const bool rotation = fitLine(
+      config_.rotation_window, [&](const Sample& s) { return (s.X_BO.rotation() * R_n_inverse).log(); }, a_r, b_r);
+  if (!position || !rotation) return;
+  fitted_ = true;
+  // A bounded velocity: the line through the fitted point at the newest time with that slope.
+  const Eigen::Vector3d p_n = a_p, r_n = a_r;
+  b_p_ = b_p.norm() > config_.max_speed ? Eigen::Vector3d(b_p * (config_.max_speed / b_p.norm())) : b_p;
+  b_r_ = b_r.norm() > config_.max_angular_speed ? Eigen::Vector3d(b_r * (config_.max_angular_speed / b_r.norm()))
+                                                 : b_r;
+  a_p_ = p_n, a_r_ = r_n;
 }
 
 ObjectMotion ObjectMotionFilter::predict(double t) const {

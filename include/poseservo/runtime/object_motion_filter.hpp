@@ -5,8 +5,9 @@
 /// now, so the estimate's age (capture to now) and the horizon are both accounted for.
 ///
 /// With the newest estimate (t_n, R_n, p_n) and τ_i = t_i − t_n, each coordinate of
-///   p_i  (base, m)   and   r_i = log(R_i R_nᵀ)  (base axes, rad)
-/// is fitted as y_i ≈ a + b τ_i (ordinary least squares); the prediction at t is
+///   p_i  (base, m, over `window`)   and   r_i = log(R_i R_nᵀ)  (base axes, rad, over `rotation_window`)
+/// is fitted as y_i ≈ a + b τ_i (ordinary least squares; the rotation's own window because its
+/// noise, times the camera's distance, moves the camera reference most); the prediction at t is
 ///   p(t) = a_p + b_p τ,   R(t) = exp(a_r + b_r τ) R_n,   τ = clamp(t − t_n, −window, max_horizon),
 /// with the linear velocity v_B = b_p (of the object's origin) and angular velocity ω_B = b_r,
 /// each clamped to its bound. Fewer than `min_samples` estimates: the newest pose, no velocity.
@@ -22,7 +23,8 @@ class ConfigMap;
 
 struct ObjectMotionFilterConfig {
   bool predict = true;               ///< false: the newest estimate, no velocity (a still target)
-  double window = 0.4;               ///< s of estimates in the fit
+  double window = 0.4;               ///< s of estimates in the fit of the position
+  double rotation_window = 0.6;      ///< s of estimates in the fit of the rotation
   int min_samples = 4;               ///< fewer: no velocity
   double max_horizon = 0.5;          ///< s beyond the newest estimate the velocity is extrapolated
   double max_speed = 0.5;            ///< m/s bound of the fitted velocity
@@ -61,6 +63,9 @@ class ObjectMotionFilter {
     SE3d X_BO;
   };
   void fit();
+  /// a, b of the least-squares line through (τ_i, y_i) over the samples of the last `window` s.
+  template <class Value>
+  bool fitLine(double window, const Value& value, Eigen::Vector3d& a, Eigen::Vector3d& b) const;
   ObjectMotionFilterConfig config_;
   std::deque<Sample> samples_;
   bool fitted_ = false;
