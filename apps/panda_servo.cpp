@@ -111,7 +111,7 @@ ServoRunConfig virtualConfig(const Options& o, const apps::OptionTable& given) {
   const ServoRuntimeConfig runtime = runtimeConfig(o, given);
   vc.controller = runtime.controller, vc.target = runtime.target;
   vc.plant.mass_scale = o.mass_scale;
-  vc.camera_rate = o.camera_rate;
+  vc.camera_rate = o.camera_rate, vc.camera_latency = o.camera_latency;
   return vc;
 }
 

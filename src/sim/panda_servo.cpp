@@ -1,6 +1,7 @@
 #include "poseservo/sim/panda_servo.hpp"
 
 #include <algorithm>
+#include <deque>
 #include <filesystem>
 #include <sstream>
 
@@ -113,6 +114,11 @@ robot::Modeld loadPanda() {
 }
 
 ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig& config) {
+  require(config.duration > 0 && config.camera_rate > 0 && config.camera_latency >= 0 &&
+              config.controller.mpc_rate > 0,
+          "ServoRunConfig: duration, camera_rate and controller.mpc_rate must be > 0 and camera_latency >= 0, "
+          "got ", config.duration, ", ", config.camera_rate, ", ", config.controller.mpc_rate, " and ",
+          config.camera_latency);
   const Eigen::VectorXd q0 = config.q0.size() ? config.q0 : pandaReadyPose();
   Eigen::VectorXd x_rest = Eigen::VectorXd::Zero(2 * model.nv);
   x_rest.head(model.nq) = q0;
@@ -148,6 +154,12 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
   }
   ServoTarget target(config.target, X_OC_start);
   bool estimate_lost = true;
+  struct PendingEstimate {
+    double available, t_capture;
+    SE3d X_BO;
+    bool no_pose, lost;
+  };
+  std::deque<PendingEstimate> pending;
   double next_frame = 0.0, estimate_error = std::nan("");
   std::uint64_t frame_index = 0;
   RenderImages images;
@@ -177,14 +189,20 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
       scene.observe(frame_index++, t, X_BC.inverse() * X_BO);
       const OltOutput& out = olt->processFrame(rgbd);
       ++result.frames;
-      estimate_lost = out.poses.empty() || out.poses.front().lost;
-      result.lost_frames += estimate_lost;
+      PendingEstimate estimate{t + config.camera_latency, t, SE3d(), out.poses.empty(), true};
       if (!out.poses.empty()) {
         const OltPose& pose = out.poses.front();
-        const SE3d X_BO_estimate = X_BC * pose.X_CO;
-        result.gate_held += target.observe(t, X_BO_estimate, pose.lost);
-        estimate_error = (X_BO_estimate.translation() - X_BO.translation()).norm();
+        estimate.X_BO = X_BC * pose.X_CO, estimate.lost = pose.lost;
+        estimate_error = (estimate.X_BO.translation() - X_BO.translation()).norm();
       }
+      result.lost_frames += estimate.no_pose || estimate.lost;
+      pending.push_back(estimate);
+    }
+    // The estimates reach the controller `camera_latency` after their capture.
+    for (; !pending.empty() && pending.front().available <= t + 1e-9; pending.pop_front()) {
+      const PendingEstimate& e = pending.front();
+      estimate_lost = e.no_pose || e.lost;
+      if (!e.no_pose) result.gate_held += target.observe(e.t_capture, e.X_BO, e.lost);
     }
     const bool stalled = t >= config.mpc_stall_from && t < config.mpc_stall_to;
     const bool lost = (t >= config.track_lost_from && t < config.track_lost_to) ||
@@ -256,6 +274,7 @@ void writeVirtualServoLog(const std::string& dir, const ServoRunConfig& config, 
       {"torque_rate_rms_Nm_per_s", r.torque_rate_rms},
       {"watchdog_trips", r.watchdog_trips},
       {"perception", config.scene.perception},
+      {"camera_latency_s", config.camera_latency},
       {"motion", config.scene.object.motion},
       {"frames", r.frames},
       {"lost_frames", r.lost_frames},

@@ -4,6 +4,7 @@
 
 #include "poseservo/control/servo.hpp"
 #include "poseservo/core/data_path.hpp"
+#include "poseservo/runtime/servo_target.hpp"
 
 namespace {
 
@@ -90,6 +91,29 @@ void BM_Mpc_Step(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_Mpc_Step)->Arg(30)->Unit(benchmark::kMicrosecond);
+
+// The same step on a moving target: per-knot poses and twists from ServoTarget (the object
+// predicted at each knot), the joint-velocity references J⁺V, the integral's update.
+void BM_Mpc_Step_MovingTarget(benchmark::State& state) {
+  const auto servo = servoProblem(int(state.range(0)));
+  const VectorXd x_rest = restState();
+  const SE3d X_BC = servo->cameraTarget();
+  const SE3d X_OC(SO3d::rotX(3.14159), Eigen::Vector3d(0, 0, 0.5));
+  const SE3d X_BO0 = X_BC * X_OC.inverse();
+  ServoTarget target({}, X_OC);
+  for (int i = 0; i < 20; ++i)
+    target.observe(i / 30.0, SE3d::fromTranslation(Eigen::Vector3d(0.03, 0.01, 0) * (i / 30.0)) * X_BO0);
+  MpcController mpc(*servo, {}, 1);
+  int i = 0;
+  for (auto _ : state) {
+    VectorXd x = x_rest;
+    x(0) += 1e-4 * double(i++ % 7);
+    const double now = 0.7 + 1e-3 * double(i % 10);
+    benchmark::DoNotOptimize(
+        mpc.step(Timestamp::fromSeconds(now), x, target.reference(now, servo->problem().T(), 0.01, X_BC)));
+  }
+}
+BENCHMARK(BM_Mpc_Step_MovingTarget)->Arg(30)->Unit(benchmark::kMicrosecond);
 
 void BM_RiccatiFeedback_Evaluate(benchmark::State& state) {
   RiccatiFeedback<double> feedback(VectorXd::Constant(7, 87.0), std::chrono::milliseconds(50));

@@ -69,6 +69,7 @@ struct ServoRunConfig {
   /// here: the object pose is known.
   ServoSceneConfig scene = knownObjectScene();
   double camera_rate = 30.0;  ///< Hz
+  double camera_latency = 0.0;  ///< s from a frame's capture until its estimate reaches the MPC
   ServoTargetConfig target{};  ///< between the object estimates and the MPC (gate, motion filter, integral)
   static ServoSceneConfig knownObjectScene() {
     ServoSceneConfig c;
