@@ -12,8 +12,17 @@
 
 #include "poseservo/core/error.hpp"
 #include "poseservo/core/quantile.hpp"
+#include "poseservo/runtime/stop_signal.hpp"
 
 namespace poseservo::apps {
+
+/// 0, or 128 + the signal that stopped the run (130 after Ctrl-C, 143 after SIGTERM).
+inline int exitStatus() { return stopSignal() ? 128 + stopSignal() : 0; }
+/// One line on stderr when a signal cut the run short: what was kept.
+inline void reportInterrupted(const char* app, const std::string& kept) {
+  if (stopSignal())
+    std::cerr << app << ": interrupted by signal " << stopSignal() << "; " << kept << "\n";
+}
 
 /// "a,b,,c" -> {"a", "b", "c"}.
 inline std::vector<std::string> splitList(const std::string& text) {

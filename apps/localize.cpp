@@ -69,6 +69,7 @@ int main(int argc, char** argv) try {
   require(every >= 1, "--every must be >= 1, got ", every);
   for (const std::string& out : {results_path, json_path})
     if (!out.empty()) requireWritableParent(out);
+  installStopSignalHandler();  // Ctrl-C / SIGTERM: score the frames done, write, exit 130 / 143
   if (mode != "rgbd" && mode != "rgb")
     throw InvalidArgument("--mode must be rgbd or rgb, got '" + mode + "'");
   const bool rgb_only = mode == "rgb";
@@ -101,12 +102,14 @@ int main(int argc, char** argv) try {
   std::vector<TargetInfo> targets;
   int frames = 0;
   for (int scene_id : apps::sceneIds(dataset, split, scene_filter)) {
+    if (stopRequested()) break;
     const bop::ScenePaths paths = bop::scenePaths(dataset, split, scene_id);
     const bop::SceneGt gt = bop::readSceneGt(paths.sceneGt());
     const bop::SceneGtInfo gt_info = bop::readSceneGtInfo(paths.sceneGtInfo());
     const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
     int k = 0;
     for (const auto& [im_id, instances] : gt) {
+      if (stopRequested()) break;
       if (k++ % every != 0) continue;
       RgbdFrame frame = loadFrame(paths, cameras, im_id);
       if (rgb_only) frame.depth = cv::Mat();
@@ -184,7 +187,7 @@ int main(int argc, char** argv) try {
               models.ids().size(), quantile(frame_ms, 0.5), quantile(frame_ms, 0.9), quantile(vote_ms, 0.5));
   summary["ms_median"] = quantile(frame_ms, 0.5), summary["ms_p90"] = quantile(frame_ms, 0.9);
 
-  if (!absent.empty()) {
+  if (!absent.empty() && !stopRequested()) {
     // None of our objects is in these frames: every detection is a false positive.
     const bop::CameraInfo other = bop::readCameraInfo((fs::path(absent) / "camera.json").string());
     PinholeCamerad(other.intrinsics).checkImageSize(camera.width(), camera.height(), "--absent frames");
@@ -193,6 +196,7 @@ int main(int argc, char** argv) try {
       const bop::ScenePaths paths = bop::scenePaths(absent, split, scene_id);
       const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
       for (const auto& [im_id, entry] : cameras) {  // every frame: false positives are rare events
+        if (stopRequested()) break;
         RgbdFrame frame = loadFrame(paths, cameras, im_id);
         if (rgb_only) frame.depth = cv::Mat();
         const auto detections = rgb_only ? rgb_localizer.detect(frame) : localizer.detect(frame);
@@ -217,8 +221,11 @@ int main(int argc, char** argv) try {
   quantiles("wrong", wrong_scores);
   quantiles("on frames without the object", absent_scores);
   summary["correct_detections"] = correct_scores.size(), summary["wrong_detections"] = wrong_scores.size();
+  summary["interrupted_by_signal"] = stopSignal();
   if (!json_path.empty()) writeFileAtomically(json_path, summary.dump(2) + "\n");
-  return 0;
+  apps::reportInterrupted("poseservo-localize", "the figures above are of the " + std::to_string(frames) +
+                                                    " frames done (also in --results / --json)");
+  return apps::exitStatus();
 } catch (const std::exception& e) {
   std::fprintf(stderr, "poseservo-localize: %s\n", e.what());
   return 1;

@@ -94,6 +94,7 @@ int main(int argc, char** argv) try {
   if (!options.parse(argc, argv)) return 0;
   if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
   requireWritableFolder(out_dir);
+  installStopSignalHandler();  // Ctrl-C / SIGTERM: keep the runs finished, write, exit 130 / 143
   require(localizer_kind == "replay" || localizer_kind == "ppf", "--localizer must be replay or ppf, got '",
           localizer_kind, "'");
   require(localizer_kind == "replay" || real_time == 0, "--real-time runs with the replay localizer only");
@@ -187,7 +188,7 @@ int main(int argc, char** argv) try {
     long dropped = 0, processed = 0;
     std::size_t last = 0;
     bool first = true;
-    while (true) {
+    while (!stopRequested()) {
       const std::size_t newest = std::size_t(now() * real_time);
       if (newest >= count) break;
       if (!first && newest <= last) {
@@ -237,9 +238,11 @@ int main(int argc, char** argv) try {
                         {"overhead_ms_p99", quantile(overhead_ms, 0.99)},
                         {"handover_ms_max", quantile(overhead_corrected_ms, 1.0)},
                         {"corrections_applied", s.corrections_applied},
-                        {"corrector_gave_up", s.corrector_gave_up}};
+                        {"corrector_gave_up", s.corrector_gave_up},
+                        {"interrupted_by_signal", stopSignal()}};
     writeFileAtomically((fs::path(out_dir) / "real_time.json").string(), j.dump(2) + "\n");
-    return 0;
+    apps::reportInterrupted("poseservo-olt", "real_time.json holds the frames processed until then");
+    return apps::exitStatus();
   }
 
   // Target frames: every target_period seconds (present in every stream).
@@ -279,6 +282,7 @@ int main(int argc, char** argv) try {
     OltConfig gated, always;
     always.always_reinitialize = true;
     for (const std::string& method : methods) {
+      if (stopRequested()) break;
       Estimates est(stream.size());
       OltStats stats;
       if (method == "localizer") {
@@ -338,6 +342,12 @@ int main(int argc, char** argv) try {
                     scores.overall.auc_adds);
     }
   }
+  // Interrupted (Ctrl-C, SIGTERM): the table and plot keep the rates every method finished.
+  summary["interrupted_by_signal"] = stopSignal();
+  std::size_t finished = rates.size();
+  for (const std::string& method : methods) finished = std::min(finished, ar[method].size());
+  rates.resize(finished);
+  for (auto& [method, values] : ar) values.resize(finished);
   writeFileAtomically((fs::path(out_dir) / "summary.json").string(), summary.dump(2) + "\n");
   // The table.
   std::string table = "| method |";
@@ -366,7 +376,9 @@ int main(int argc, char** argv) try {
     std::printf("PPF localizer: %zu frames, median %.1f ms, p90 %.1f ms per frame\n", ppf_ms.size(),
                 quantile(ppf_ms, 0.5), quantile(ppf_ms, 0.9));
   std::cout << "results, table.md, summary.json and ar_vs_rate.png in " << out_dir << "\n";
-  return 0;
+  apps::reportInterrupted("poseservo-olt", "summary.json has every run finished, the table the " +
+                                               std::to_string(finished) + " rates all methods finished");
+  return apps::exitStatus();
 } catch (const std::exception& e) {
   std::cerr << "poseservo-olt: " << e.what() << "\n";
   return 1;

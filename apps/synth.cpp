@@ -124,12 +124,18 @@ int main(int argc, char** argv) {
       if (done == total) std::fputc('\n', stderr);
       std::fflush(stderr);
     };
-    const SequenceSummary summary = writeSyntheticSequence(out, config, progress);
+    installStopSignalHandler();
+    const SequenceSummary summary = writeSyntheticSequence(out, config, progress, [] { return stopRequested(); });
     std::printf(
         "wrote %d frames (%s motion, %zu object(s)) to %s in %.1f s (%.1f frames/s); mean visible fraction "
         "%.2f\n",
         summary.frames, config.motion.c_str(), config.objects.size(), summary.scene_dir.c_str(),
         summary.seconds, summary.frames / summary.seconds, summary.mean_visib_fract);
+    if (summary.stopped) {
+      apps::reportInterrupted("poseservo-synth", "the scene holds the " + std::to_string(summary.frames) +
+                                                     " frames written, with their tables");
+      return apps::exitStatus();
+    }
     if (!preview.empty()) {
       const int frame = preview_frame >= 0 ? std::min(preview_frame, config.frames - 1) : config.frames / 2;
       writePreview(preview, out, config, frame);

@@ -97,6 +97,7 @@ int main(int argc, char** argv) try {
   if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
   for (const std::string& out : {results_path, json_path, frames_path})
     if (!out.empty()) requireWritableParent(out);
+  installStopSignalHandler();  // Ctrl-C / SIGTERM: summarise the frames done, write, exit 130 / 143
   TrackerConfig config;
   if (mode == "rgb")
     config.depth.enabled = false;
@@ -131,6 +132,7 @@ int main(int argc, char** argv) try {
   }
 
   for (int scene_id : scenes) {
+    if (stopRequested()) break;
     const bop::ScenePaths paths = bop::scenePaths(dataset, split, scene_id);
     const bop::SceneGt gt = bop::readSceneGt(paths.sceneGt());
     const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
@@ -148,7 +150,7 @@ int main(int argc, char** argv) try {
     std::vector<bool> previous_correct(first.gt.size(), true);
     std::vector<double> scene_adds;
     int frame_count = 0;
-    for (auto it = std::next(gt.begin()); it != gt.end(); ++it) {
+    for (auto it = std::next(gt.begin()); it != gt.end() && !stopRequested(); ++it) {
       const Frame f = loadFrame(paths, gt, cameras, it->first);
       const auto& poses = tracker.track(f.rgbd);
       const TrackerTiming& t = tracker.timing();
@@ -201,7 +203,8 @@ int main(int argc, char** argv) try {
         {{"scene_id", scene_id}, {"frames", frame_count}, {"auc_adds", areaUnderCurve(scene_adds, 0.1)}});
     if (!quiet)
       std::printf("scene %d: %d frames, ADD-S AUC %.3f\n", scene_id, frame_count,
-                  areaUnderCurve(scene_adds, 0.1));
+                  areaUnderCurve(scene_adds, 0.1)),
+          std::fflush(stdout);  // progress: shown as it happens, also through a pipe
   }
 
   nlohmann::json summary;
@@ -232,7 +235,7 @@ int main(int argc, char** argv) try {
                            {"lost_fraction", double(motion_lost[b]) / double(motion_count[b])}});
   summary["lost_by_motion"] = by_motion;
 
-  if (basin) {
+  if (basin && !stopRequested()) {
     // Convergence basin: from the ground truth of every 10th frame of every scene (histograms
     // learnt there), offset the pose by a rotation about the object centre or a translation in
     // a random direction, track that one frame, and count it converged when the rotation error is
@@ -245,6 +248,7 @@ int main(int argc, char** argv) try {
                                                          {40, 0}, {50, 0}, {0, 10}, {0, 20},
                                                          {0, 30}, {0, 50}, {0, 75}, {0, 100}};
     for (const auto& [deg, mm_offset] : offsets) {
+      if (stopRequested()) break;
       long trials = 0, converged = 0;
       for (int scene_id : scenes) {
         const bop::ScenePaths paths = bop::scenePaths(dataset, split, scene_id);
@@ -281,6 +285,7 @@ int main(int argc, char** argv) try {
     summary["basin"] = table;
   }
 
+  summary["interrupted_by_signal"] = stopSignal();
   if (!results_path.empty()) bop::writeResults(results_path, results);
   if (!json_path.empty()) writeFileAtomically(json_path, summary.dump(2) + "\n");
   std::printf("poseservo-track (%s): %ld object-frames\n", mode.c_str(), object_frames);
@@ -307,7 +312,9 @@ int main(int argc, char** argv) try {
                 long(b["object_frames"]), 100.0 * double(b["lost_fraction"]));
   if (!results_path.empty())
     std::printf("  results: %s (score = quality; evaluate with poseservo-eval)\n", results_path.c_str());
-  return 0;
+  apps::reportInterrupted("poseservo-track", "the figures above are of the " + std::to_string(object_frames) +
+                                                 " object-frames done (also in --results / --json)");
+  return apps::exitStatus();
 } catch (const std::exception& e) {
   std::cerr << "poseservo-track: " << e.what() << "\n";
   return 1;

@@ -360,7 +360,7 @@ struct FrameWriter {
 }  // namespace
 
 SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticSequenceConfig& c,
-                                       const ProgressCallback& progress) {
+                                       const ProgressCallback& progress, const StopCallback& stop) {
   validateSequenceConfig(c);
   const auto start = std::chrono::steady_clock::now();
   const MotionProfile profile = parseMotionProfile(c.motion);
@@ -409,8 +409,13 @@ SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticS
       writer_failed.store(true, std::memory_order_release);
     }
   });
+  bool stopped = false;
   try {
     for (int i = 0; i < c.frames && !writer_failed.load(std::memory_order_acquire); ++i) {
+      if (stop && stop()) {
+        stopped = true;
+        break;
+      }
       std::shared_ptr<const FrameJob> job = renderFrame(i, c, motion, scene, renderer, camera, wide);
       while (queue.push(job) == PushResult::full && !writer_failed.load(std::memory_order_acquire))
         std::this_thread::sleep_for(std::chrono::microseconds(200));
@@ -428,6 +433,7 @@ SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticS
   SequenceSummary summary;
   summary.scene_dir = paths.dir;
   summary.frames = out.written;
+  summary.stopped = stopped;
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   summary.mean_visib_fract =
       out.visib_sum / double(std::max<std::size_t>(1, std::size_t(out.written) * scene.annotated.size()));

@@ -68,6 +68,9 @@ struct SequenceMotion {
 
 /// Per-frame progress: (frames written, frames in all); called from the writer thread.
 using ProgressCallback = std::function<void(int, int)>;
+/// Polled before each frame is rendered: true ends the sequence there (e.g. on Ctrl-C); the
+/// frames rendered so far are written with consistent tables.
+using StopCallback = std::function<bool()>;
 
 /// What was written.
 struct SequenceSummary {
@@ -75,6 +78,7 @@ struct SequenceSummary {
   int frames = 0;
   double seconds = 0.0;
   double mean_visib_fract = 0.0;  ///< over annotated instances and frames
+  bool stopped = false;           ///< `stop` ended it before config.frames
 };
 
 /// Writes <root>/models/ (obj_XXXXXX.ply in mm + textures, models_info.json), <root>/camera.json,
@@ -83,6 +87,7 @@ struct SequenceSummary {
 /// thread renders; a writer thread (fed by an SpscRingBuffer) adds blur and noise and writes the
 /// files, so the two cores work at once.
 SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticSequenceConfig& config,
-                                       const ProgressCallback& progress = {});
+                                       const ProgressCallback& progress = {},
+                                       const StopCallback& stop = {});
 
 }  // namespace poseservo
