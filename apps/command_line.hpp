@@ -20,8 +20,7 @@ namespace poseservo::apps {
 inline int exitStatus() { return stopSignal() ? 128 + stopSignal() : 0; }
 /// One line on stderr when a signal cut the run short: what was kept.
 inline void reportInterrupted(const char* app, const std::string& kept) {
-  if (stopSignal())
-    std::cerr << app << ": interrupted by signal " << stopSignal() << "; " << kept << "\n";
+  if (stopSignal()) std::cerr << app << ": interrupted by signal " << stopSignal() << "; " << kept << "\n";
 }
 
 /// "a,b,,c" -> {"a", "b", "c"}.

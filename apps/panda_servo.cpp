@@ -49,7 +49,8 @@ apps::OptionTable optionTable(Options& o) {
       .text("--object", o.object, "built-in object or mesh path (textured_box)")
       .text("--motion", o.motion, "drift | still | handheld | steps (drift)")
       .text("--out", o.out, "results folder (panda_servo_results)", "DIR")
-      .text("--config", o.config, "YAML file of ServoRuntimeConfig fields (controller, target, olt, ...)", "FILE")
+      .text("--config", o.config, "YAML file of ServoRuntimeConfig fields (controller, target, olt, ...)",
+            "FILE")
       .number("--camera-rate", o.camera_rate, "Hz (30)")
       .number("--mpc-rate", o.mpc_rate, "Hz (100)")
       .number("--mpc-iterations", o.mpc_iterations, "FDDP iterations per MPC step (1)")
@@ -106,7 +107,7 @@ ServoRunConfig virtualConfig(const Options& o, const apps::OptionTable& given) {
   vc.target_step_deg = o.step_deg;
   vc.scene = sceneConfig(o, apps::viewModelCacheDir(o.cache));
   if (vc.scene.perception) vc.target_step_time = 0.5;  // after the first localization has landed
-  vc.scene.object.motion =  // the step response unless a motion is asked for
+  vc.scene.object.motion =                             // the step response unless a motion is asked for
       !given.given("--motion") && !vc.scene.perception ? "still" : o.motion;
   const ServoRuntimeConfig runtime = runtimeConfig(o, given);
   vc.controller = runtime.controller, vc.target = runtime.target;
@@ -181,8 +182,9 @@ int main(int argc, char** argv) try {
           o.localizer, "'");
   require(o.seconds > 0 && o.camera_rate > 0 && o.mpc_rate > 0 && o.latency >= 0 && o.camera_latency >= 0,
           "--seconds, --camera-rate and --mpc-rate must be > 0, --latency and --camera-latency >= 0");
-  require(o.wc >= 0 && o.integral_gain >= 0 && o.wv > 0, "--wc and --integral-gain must be >= 0 and --wv > 0, got ",
-          o.wc, ", ", o.integral_gain, " and ", o.wv);
+  require(o.wc >= 0 && o.integral_gain >= 0 && o.wv > 0,
+          "--wc and --integral-gain must be >= 0 and --wv > 0, got ", o.wc, ", ", o.integral_gain, " and ",
+          o.wv);
   require(o.mpc_iterations >= 1, "--mpc-iterations must be >= 1, got ", o.mpc_iterations);
   const robot::Modeld model = loadPanda();
   if (o.virtual_time) return runVirtual(model, o, table);

@@ -125,7 +125,8 @@ int main(int argc, char** argv) {
       std::fflush(stderr);
     };
     installStopSignalHandler();
-    const SequenceSummary summary = writeSyntheticSequence(out, config, progress, [] { return stopRequested(); });
+    const SequenceSummary summary =
+        writeSyntheticSequence(out, config, progress, [] { return stopRequested(); });
     std::printf(
         "wrote %d frames (%s motion, %zu object(s)) to %s in %.1f s (%.1f frames/s); mean visible fraction "
         "%.2f\n",

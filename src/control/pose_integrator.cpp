@@ -37,14 +37,15 @@ void PoseIntegrator::update(double dt, const SE3d& X_BC_ref, const SE3d& X_BC) {
   const Eigen::Vector3d e_t = X_BC_ref.translation() - X_BC.translation();
   const Eigen::Vector3d e_r = (X_BC_ref.rotation() * X_BC.rotation().inverse()).log();
   const double k = config_.gain * dt;
-  offset_translation_ = saturated(
-      offset_translation_ + k * saturated(e_t, config_.max_translation_error), config_.max_translation_offset);
-  offset_rotation_ =
-      saturated(offset_rotation_ + k * saturated(e_r, config_.max_rotation_error), config_.max_rotation_offset);
+  offset_translation_ = saturated(offset_translation_ + k * saturated(e_t, config_.max_translation_error),
+                                  config_.max_translation_offset);
+  offset_rotation_ = saturated(offset_rotation_ + k * saturated(e_r, config_.max_rotation_error),
+                               config_.max_rotation_offset);
 }
 
 SE3d PoseIntegrator::apply(const SE3d& X_BC_ref) const {
-  return SE3d(SO3d::exp(offset_rotation_) * X_BC_ref.rotation(), X_BC_ref.translation() + offset_translation_);
+  return SE3d(SO3d::exp(offset_rotation_) * X_BC_ref.rotation(),
+              X_BC_ref.translation() + offset_translation_);
 }
 
 }  // namespace poseservo::control

@@ -49,11 +49,11 @@ std::unique_ptr<DifferentialActionModelFreeFwdDynamics<double>> knotModel(
                 *model, nv, camera_frame, SE3d(), Eigen::VectorXd::Constant(6, config.placement_weight)),
             kUnhalved);
   if (config.velocity_weight > 0)
-    costs.add("camera_velocity",
-              std::make_unique<FrameVelocityCost<double>>(*model, nv, camera_frame,
-                                                          robot::Vector6<double>::Zero(),
-                                                          Eigen::VectorXd::Constant(6, config.velocity_weight)),
-              kUnhalved);
+    costs.add(
+        "camera_velocity",
+        std::make_unique<FrameVelocityCost<double>>(*model, nv, camera_frame, robot::Vector6<double>::Zero(),
+                                                    Eigen::VectorXd::Constant(6, config.velocity_weight)),
+        kUnhalved);
   Eigen::VectorXd state_weights(2 * nv);
   state_weights << Eigen::VectorXd::Constant(nv, config.q_weight),
       Eigen::VectorXd::Constant(nv, config.v_weight);
@@ -116,13 +116,14 @@ std::vector<Eigen::VectorXd> jointVelocities(const robot::Modeld& model, int fra
 void ServoProblem::setCameraReference(const CameraReference& reference, const Eigen::VectorXd* q) {
   const std::size_t knots = std::size_t(problem_->T() + 1);
   const std::size_t np = reference.X_BC.size(), nv = reference.V_C.size();
-  require((np == 1 || np == knots) && (nv == 1 || nv == knots), "ServoProblem::setCameraReference: ",
-          knots, " (or 1) poses and twists expected, got ", np, " and ", nv);
+  require((np == 1 || np == knots) && (nv == 1 || nv == knots), "ServoProblem::setCameraReference: ", knots,
+          " (or 1) poses and twists expected, got ", np, " and ", nv);
   for (std::size_t k = 0; k < np; ++k) reference.X_BC[k].requireFinite("ServoProblem camera target");
   for (std::size_t k = 0; k < nv; ++k)
     require(reference.V_C[k].allFinite(), "ServoProblem: camera twist reference ", k, " is not finite");
-  if (q) require(q->size() == model_->nq && q->allFinite(), "ServoProblem::setCameraReference: q must have ",
-                 model_->nq, " finite entries");
+  if (q)
+    require(q->size() == model_->nq && q->allFinite(), "ServoProblem::setCameraReference: q must have ",
+            model_->nq, " finite entries");
   target_ = reference.X_BC.front();
   const bool with_velocity = config_.velocity_weight > 0;
   const std::vector<Eigen::VectorXd> v_ref =

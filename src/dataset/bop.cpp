@@ -1,11 +1,15 @@
 #include "poseservo/dataset/bop.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <numbers>
+#include <set>
 #include <sstream>
+#include <tuple>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -23,14 +27,29 @@ using json = nlohmann::json;
   throw InputError(SourceLocation{file, -1, field}, message);
 }
 
+/// Deeper nesting than any BOP file has is refused while parsing (nlohmann's parser is iterative,
+/// but copying or printing such a value recurses once per level).
+constexpr int kMaxJsonDepth = 32;
+
 json readJson(const std::string& path) {
   std::ifstream in(path);
   if (!in) fail(path, {}, "cannot open file");
   try {
-    return json::parse(in);
+    return json::parse(in, [&](int depth, json::parse_event_t, json&) {
+      if (depth > kMaxJsonDepth)
+        fail(path, {}, detail::concat("JSON nested deeper than ", kMaxJsonDepth, " levels"));
+      return true;
+    });
   } catch (const json::parse_error& e) {
     fail(path, {}, detail::concat("invalid JSON at byte ", e.byte, ": ", e.what()));
   }
+}
+
+/// A JSON value for an error message: at most 80 characters of it.
+std::string brief(const json& value) {
+  std::string text = value.dump();
+  if (text.size() > 80) text = text.substr(0, 77) + "...";
+  return text;
 }
 
 void writeJson(const std::string& path, const json& value) {
@@ -51,19 +70,65 @@ struct Reader {
     return where.empty() ? key : where + "." + key;
   }
   double number(const json& value, const std::string& where) const {
-    if (!value.is_number()) fail(file, where, detail::concat("expected a number, got ", value.dump()));
+    if (!value.is_number()) fail(file, where, detail::concat("expected a number, got ", brief(value)));
     const double x = value.get<double>();
     if (!std::isfinite(x)) fail(file, where, "non-finite number");
     return x;
   }
-  int integer(const json& value, const std::string& where) const {
+  /// A number in [lo, hi].
+  double number(const json& value, const std::string& where, double lo, double hi) const {
+    const double x = number(value, where);
+    if (x < lo || x > hi)
+      fail(file, where, detail::concat("expected a number in [", lo, ", ", hi, "], got ", x));
+    return x;
+  }
+  /// A number > 0 and at most hi.
+  double positive(const json& value, const std::string& where, double hi) const {
+    const double x = number(value, where);
+    if (!(x > 0) || x > hi) fail(file, where, detail::concat("expected a number in (0, ", hi, "], got ", x));
+    return x;
+  }
+  int integer(const json& value, const std::string& where, std::int64_t lo = std::numeric_limits<int>::min(),
+              std::int64_t hi = std::numeric_limits<int>::max()) const {
     if (!value.is_number_integer())
-      fail(file, where, detail::concat("expected an integer, got ", value.dump()));
-    return value.get<int>();
+      fail(file, where, detail::concat("expected an integer, got ", brief(value)));
+    const bool huge = value.is_number_unsigned() &&
+                      value.get<std::uint64_t>() > std::uint64_t(std::numeric_limits<std::int64_t>::max());
+    const std::int64_t v = huge ? std::numeric_limits<std::int64_t>::max() : value.get<std::int64_t>();
+    if (v < lo || v > hi)
+      fail(file, where, detail::concat("expected an integer in [", lo, ", ", hi, "], got ", brief(value)));
+    return int(v);
+  }
+  /// A rotation matrix, row-major: orthonormal to 1e-4 with determinant +1.
+  Eigen::Matrix3d rotation(const json& value, const std::string& where) const {
+    const Eigen::Matrix3d R = matrix3(value, where);
+    const double off = (R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+    if (off > 1e-4 || R.determinant() < 0)
+      fail(file, where,
+           detail::concat("not a rotation matrix (|R Rᵀ − I| = ", off, ", det ", R.determinant(),
+                          "): ", brief(value)));
+    return R;
+  }
+  /// A translation in mm, each coordinate within 100 m.
+  Eigen::Vector3d translationMm(const json& value, const std::string& where) const {
+    const Eigen::Vector3d t = numbers(value, where, 3);
+    if (t.cwiseAbs().maxCoeff() > 1e5)
+      fail(file, where, detail::concat("translation beyond 100 m (values in mm): ", brief(value)));
+    return t;
+  }
+  /// A pinhole K: fx, fy in (0, 1e6] px, no skew, last row (0, 0, 1), finite centre.
+  Eigen::Matrix3d intrinsics(const json& value, const std::string& where) const {
+    const Eigen::Matrix3d K = matrix3(value, where);
+    if (!(K(0, 0) > 0 && K(0, 0) <= 1e6 && K(1, 1) > 0 && K(1, 1) <= 1e6) || K(1, 0) != 0 || K(2, 0) != 0 ||
+        K(2, 1) != 0 || K(2, 2) != 1 || std::abs(K(0, 2)) > 1e6 || std::abs(K(1, 2)) > 1e6)
+      fail(file, where,
+           detail::concat("not a pinhole camera matrix (fx, fy in (0, 1e6] px, last row 0 0 1): ",
+                          brief(value)));
+    return K;
   }
   Eigen::VectorXd numbers(const json& value, const std::string& where, int count) const {
     if (!value.is_array() || int(value.size()) != count)
-      fail(file, where, detail::concat("expected a list of ", count, " numbers, got ", value.dump()));
+      fail(file, where, detail::concat("expected a list of ", count, " numbers, got ", brief(value)));
     Eigen::VectorXd out(count);
     for (int i = 0; i < count; ++i)
       out[i] = number(value[std::size_t(i)], detail::concat(where, "[", i, "]"));
@@ -79,10 +144,10 @@ struct Reader {
     try {
       std::size_t used = 0;
       const int value = std::stoi(key, &used);
-      if (used == key.size()) return value;
+      if (used == key.size() && value >= 0) return value;
     } catch (const std::exception&) {
     }
-    fail(file, join(where, key), "expected an integer id as key");
+    fail(file, join(where, key), "expected a non-negative integer id as key");
   }
 };
 
@@ -111,12 +176,12 @@ ModelsInfo readModelsInfo(const std::string& path) {
   for (const auto& [key, entry] : root.items()) {
     const int obj_id = r.id(key, "");
     ModelInfo info;
-    info.diameter = r.number(r.at(entry, "diameter", key), key + ".diameter");
+    info.diameter = r.positive(r.at(entry, "diameter", key), key + ".diameter", 1e5);  // mm
     const char* axes = "xyz";
     for (int k = 0; k < 3; ++k) {
       const std::string min_key = std::string("min_") + axes[k], size_key = std::string("size_") + axes[k];
       info.min[k] = r.number(r.at(entry, min_key, key), key + "." + min_key);
-      info.size[k] = r.number(r.at(entry, size_key, key), key + "." + size_key);
+      info.size[k] = r.number(r.at(entry, size_key, key), key + "." + size_key, 0.0, 1e5);
     }
     if (entry.contains("symmetries_discrete")) {
       const json& list = entry["symmetries_discrete"];
@@ -210,11 +275,10 @@ SceneCamera readSceneCamera(const std::string& path) {
   for (const auto& [key, entry] : root.items()) {
     const int im_id = r.id(key, "");
     CameraEntry cam;
-    cam.K = r.matrix3(r.at(entry, "cam_K", key), key + ".cam_K");
-    cam.depth_scale = r.number(r.at(entry, "depth_scale", key), key + ".depth_scale");
-    if (!(cam.depth_scale > 0.0)) fail(path, key + ".depth_scale", "depth_scale must be positive");
-    if (entry.contains("cam_R_w2c")) cam.R_w2c = r.matrix3(entry["cam_R_w2c"], key + ".cam_R_w2c");
-    if (entry.contains("cam_t_w2c")) cam.t_w2c = r.numbers(entry["cam_t_w2c"], key + ".cam_t_w2c", 3);
+    cam.K = r.intrinsics(r.at(entry, "cam_K", key), key + ".cam_K");
+    cam.depth_scale = r.positive(r.at(entry, "depth_scale", key), key + ".depth_scale", 1e3);
+    if (entry.contains("cam_R_w2c")) cam.R_w2c = r.rotation(entry["cam_R_w2c"], key + ".cam_R_w2c");
+    if (entry.contains("cam_t_w2c")) cam.t_w2c = r.translationMm(entry["cam_t_w2c"], key + ".cam_t_w2c");
     out[im_id] = cam;
   }
   return out;
@@ -255,9 +319,9 @@ SceneGt readSceneGt(const std::string& path) {
     for (std::size_t i = 0; i < list.size(); ++i) {
       const std::string item = detail::concat(key, "[", i, "]");
       GtEntry e;
-      e.obj_id = r.integer(r.at(list[i], "obj_id", item), item + ".obj_id");
-      e.R_m2c = r.matrix3(r.at(list[i], "cam_R_m2c", item), item + ".cam_R_m2c");
-      e.t_m2c = r.numbers(r.at(list[i], "cam_t_m2c", item), item + ".cam_t_m2c", 3);
+      e.obj_id = r.integer(r.at(list[i], "obj_id", item), item + ".obj_id", 1);
+      e.R_m2c = r.rotation(r.at(list[i], "cam_R_m2c", item), item + ".cam_R_m2c");
+      e.t_m2c = r.translationMm(r.at(list[i], "cam_t_m2c", item), item + ".cam_t_m2c");
       entries.push_back(e);
     }
   }
@@ -295,10 +359,10 @@ SceneGtInfo readSceneGtInfo(const std::string& path) {
       };
       e.bbox_obj = boxAt("bbox_obj");
       e.bbox_visib = boxAt("bbox_visib");
-      e.px_count_all = r.integer(r.at(list[i], "px_count_all", item), item + ".px_count_all");
-      e.px_count_valid = r.integer(r.at(list[i], "px_count_valid", item), item + ".px_count_valid");
-      e.px_count_visib = r.integer(r.at(list[i], "px_count_visib", item), item + ".px_count_visib");
-      e.visib_fract = r.number(r.at(list[i], "visib_fract", item), item + ".visib_fract");
+      e.px_count_all = r.integer(r.at(list[i], "px_count_all", item), item + ".px_count_all", 0);
+      e.px_count_valid = r.integer(r.at(list[i], "px_count_valid", item), item + ".px_count_valid", 0);
+      e.px_count_visib = r.integer(r.at(list[i], "px_count_visib", item), item + ".px_count_visib", 0);
+      e.visib_fract = r.number(r.at(list[i], "visib_fract", item), item + ".visib_fract", 0.0, 1.0);
       entries.push_back(e);
     }
   }
@@ -365,12 +429,19 @@ std::vector<Target> readTargets(const std::string& path) {
   for (std::size_t i = 0; i < root.size(); ++i) {
     const std::string item = detail::concat("[", i, "]");
     Target t;
-    t.scene_id = r.integer(r.at(root[i], "scene_id", item), item + ".scene_id");
-    t.im_id = r.integer(r.at(root[i], "im_id", item), item + ".im_id");
-    t.obj_id = r.integer(r.at(root[i], "obj_id", item), item + ".obj_id");
-    t.inst_count = r.integer(r.at(root[i], "inst_count", item), item + ".inst_count");
+    t.scene_id = r.integer(r.at(root[i], "scene_id", item), item + ".scene_id", 0);
+    t.im_id = r.integer(r.at(root[i], "im_id", item), item + ".im_id", 0);
+    t.obj_id = r.integer(r.at(root[i], "obj_id", item), item + ".obj_id", 1);
+    t.inst_count = r.integer(r.at(root[i], "inst_count", item), item + ".inst_count", 1);
     out.push_back(t);
   }
+  // One target per (scene, image, object): a repeated one would be scored twice.
+  std::set<std::tuple<int, int, int>> seen;
+  for (std::size_t i = 0; i < out.size(); ++i)
+    if (!seen.insert({out[i].scene_id, out[i].im_id, out[i].obj_id}).second)
+      fail(path, detail::concat("[", i, "]"),
+           detail::concat("duplicate target: scene ", out[i].scene_id, ", image ", out[i].im_id, ", object ",
+                          out[i].obj_id));
   return out;
 }
 
@@ -487,13 +558,13 @@ CameraInfo readCameraInfo(const std::string& path) {
   const json root = readJson(path);
   Reader r{path};
   CameraInfo info;
-  info.intrinsics.fx = r.number(r.at(root, "fx", ""), "fx");
-  info.intrinsics.fy = r.number(r.at(root, "fy", ""), "fy");
-  info.intrinsics.cx = r.number(r.at(root, "cx", ""), "cx");
-  info.intrinsics.cy = r.number(r.at(root, "cy", ""), "cy");
-  info.intrinsics.width = r.integer(r.at(root, "width", ""), "width");
-  info.intrinsics.height = r.integer(r.at(root, "height", ""), "height");
-  info.depth_scale = r.number(r.at(root, "depth_scale", ""), "depth_scale");
+  info.intrinsics.fx = r.positive(r.at(root, "fx", ""), "fx", 1e6);
+  info.intrinsics.fy = r.positive(r.at(root, "fy", ""), "fy", 1e6);
+  info.intrinsics.cx = r.number(r.at(root, "cx", ""), "cx", -1e6, 1e6);
+  info.intrinsics.cy = r.number(r.at(root, "cy", ""), "cy", -1e6, 1e6);
+  info.intrinsics.width = r.integer(r.at(root, "width", ""), "width", 1, 16384);
+  info.intrinsics.height = r.integer(r.at(root, "height", ""), "height", 1, 16384);
+  info.depth_scale = r.positive(r.at(root, "depth_scale", ""), "depth_scale", 1e3);
   return info;
 }
 

@@ -327,15 +327,23 @@ std::vector<Detection> SocketLocalizer::localize(const LocalizerInput& input,
   }
   json parsed;
   try {
-    parsed = json::parse(answer.header);
+    // Deep nesting is refused while parsing: printing or copying it would recurse per level.
+    parsed = json::parse(answer.header, [](int depth, json::parse_event_t, json&) {
+      if (depth > 32) throw std::runtime_error("nested deeper than 32 levels");
+      return true;
+    });
   } catch (const std::exception& e) {
     return fail(SocketStatus::bad_answer, std::string("answer header is not JSON: ") + e.what(), true);
   }
   if (!parsed.is_object() || !parsed.contains("request_id") || !parsed["request_id"].is_number_unsigned() ||
       parsed["request_id"].get<std::uint64_t>() != id)
     return fail(SocketStatus::bad_answer, "answer has no or another request_id", true);
-  if (parsed.contains("error"))
-    return fail(SocketStatus::server_error, "server: " + parsed["error"].dump(), false);
+  if (parsed.contains("error")) {
+    std::string text =
+        parsed["error"].is_string() ? parsed["error"].get<std::string>() : parsed["error"].dump();
+    if (text.size() > 200) text = text.substr(0, 197) + "...";  // a message, not a dump of the server
+    return fail(SocketStatus::server_error, "server: " + text, false);
+  }
   if (!parsed.contains("detections") || !parsed["detections"].is_array())
     return fail(SocketStatus::bad_answer, "answer has no 'detections' list", true);
 

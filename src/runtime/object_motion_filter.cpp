@@ -21,13 +21,16 @@ void readConfig(ConfigMap& map, ObjectMotionFilterConfig& c) {
 }
 
 ObjectMotionFilter::ObjectMotionFilter(ObjectMotionFilterConfig config) : config_(config) {
-  require(config.window > 0 && config.rotation_window > 0 && config.min_samples >= 2 && config.max_horizon >= 0 && config.max_speed > 0 &&
-              config.max_angular_speed > 0 && config.restart_translation > 0 && config.restart_rotation > 0,
-          "ObjectMotionFilterConfig: window, rotation_window, max_speed, max_angular_speed, restart_translation and "
+  require(config.window > 0 && config.rotation_window > 0 && config.min_samples >= 2 &&
+              config.max_horizon >= 0 && config.max_speed > 0 && config.max_angular_speed > 0 &&
+              config.restart_translation > 0 && config.restart_rotation > 0,
+          "ObjectMotionFilterConfig: window, rotation_window, max_speed, max_angular_speed, "
+          "restart_translation and "
           "restart_rotation must be > 0, max_horizon >= 0 and min_samples >= 2; got window ",
-          config.window, ", rotation_window ", config.rotation_window, ", min_samples ", config.min_samples, ", max_horizon ", config.max_horizon,
-          ", max_speed ", config.max_speed, ", max_angular_speed ", config.max_angular_speed,
-          ", restart_translation ", config.restart_translation, ", restart_rotation ", config.restart_rotation);
+          config.window, ", rotation_window ", config.rotation_window, ", min_samples ", config.min_samples,
+          ", max_horizon ", config.max_horizon, ", max_speed ", config.max_speed, ", max_angular_speed ",
+          config.max_angular_speed, ", restart_translation ", config.restart_translation,
+          ", restart_rotation ", config.restart_rotation);
 }
 
 bool ObjectMotionFilter::update(double t, const SE3d& X_BO) {
@@ -77,16 +80,19 @@ void ObjectMotionFilter::fit() {
   // Least squares y ≈ a + b τ per coordinate, for the position and the rotation about the newest.
   const SO3d R_n_inverse = newest.X_BO.rotation().inverse();
   Eigen::Vector3d a_p, b_p, a_r, b_r;
-  const bool position = fitLine(config_.window, [](const Sample& s) { return s.X_BO.translation(); }, a_p, b_p);
+  const bool position = fitLine(
+      config_.window, [](const Sample& s) { return s.X_BO.translation(); }, a_p, b_p);
   const bool rotation = fitLine(
-      config_.rotation_window, [&](const Sample& s) { return (s.X_BO.rotation() * R_n_inverse).log(); }, a_r, b_r);
+      config_.rotation_window, [&](const Sample& s) { return (s.X_BO.rotation() * R_n_inverse).log(); }, a_r,
+      b_r);
   if (!position || !rotation) return;
   fitted_ = true;
   // A bounded velocity: the line through the fitted point at the newest time with that slope.
   const Eigen::Vector3d p_n = a_p, r_n = a_r;
   b_p_ = b_p.norm() > config_.max_speed ? Eigen::Vector3d(b_p * (config_.max_speed / b_p.norm())) : b_p;
-  b_r_ = b_r.norm() > config_.max_angular_speed ? Eigen::Vector3d(b_r * (config_.max_angular_speed / b_r.norm()))
-                                                 : b_r;
+  b_r_ = b_r.norm() > config_.max_angular_speed
+             ? Eigen::Vector3d(b_r * (config_.max_angular_speed / b_r.norm()))
+             : b_r;
   a_p_ = p_n, a_r_ = r_n;
 }
 

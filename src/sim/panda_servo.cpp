@@ -64,8 +64,8 @@ SimulatedPanda::SimulatedPanda(const robot::Modeld& nominal, const PlantConfig& 
 Eigen::VectorXd SimulatedPanda::acceleration(const Eigen::VectorXd& q, const Eigen::VectorXd& v,
                                              const Eigen::VectorXd& tau) {
   // Joint torque minus viscous damping and a smoothed Coulomb friction.
-  const Eigen::VectorXd net =
-      tau + config_.disturbance - config_.damping * v - config_.coulomb_friction * (v.array() / 0.01).tanh().matrix();
+  const Eigen::VectorXd net = tau + config_.disturbance - config_.damping * v -
+                              config_.coulomb_friction * (v.array() / 0.01).tanh().matrix();
   return robot::aba(plant_, data_, q, v, net);
 }
 
@@ -114,11 +114,13 @@ robot::Modeld loadPanda() {
 }
 
 ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig& config) {
-  require(config.duration > 0 && config.camera_rate > 0 && config.camera_latency >= 0 &&
-              config.controller.mpc_rate > 0,
-          "ServoRunConfig: duration, camera_rate and controller.mpc_rate must be > 0 and camera_latency >= 0, "
-          "got ", config.duration, ", ", config.camera_rate, ", ", config.controller.mpc_rate, " and ",
-          config.camera_latency);
+  require(
+      config.duration > 0 && config.camera_rate > 0 && config.camera_latency >= 0 &&
+          config.controller.mpc_rate > 0,
+      "ServoRunConfig: duration, camera_rate and controller.mpc_rate must be > 0 and camera_latency >= 0, "
+      "got ",
+      config.duration, ", ", config.camera_rate, ", ", config.controller.mpc_rate, " and ",
+      config.camera_latency);
   const Eigen::VectorXd q0 = config.q0.size() ? config.q0 : pandaReadyPose();
   Eigen::VectorXd x_rest = Eigen::VectorXd::Zero(2 * model.nv);
   x_rest.head(model.nq) = q0;
@@ -243,7 +245,8 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
   double rate_sq = 0;
   for (std::size_t i = 1; i < result.samples.size(); ++i)
     rate_sq += ((result.samples[i].tau - result.samples[i - 1].tau) /
-                (result.samples[i].t - result.samples[i - 1].t)).squaredNorm();
+                (result.samples[i].t - result.samples[i - 1].t))
+                   .squaredNorm();
   if (result.samples.size() > 1)
     result.torque_rate_rms = std::sqrt(rate_sq / double((result.samples.size() - 1) * std::size_t(model.nv)));
   if (step_angle > 0 && last_above < config.duration - 0.2)

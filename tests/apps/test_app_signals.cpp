@@ -3,8 +3,8 @@
 // code is 128 + the signal. poseservo-synth writes a partial scene whose tables match its images;
 // poseservo-localize and poseservo-track score the frames they did.
 #include <chrono>
-#include <cstdlib>
 #include <csignal>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -85,9 +85,10 @@ nlohmann::json readJson(const fs::path& path) {
 
 /// A scene of a few hundred frames, cut short by Ctrl-C: images and tables agree.
 fs::path interruptedSequence(const fs::path& root) {
-  const auto [code, seconds] = runAndInterrupt({POSESERVO_SYNTH, "--out", root.string(), "--objects", "textured_box",
-                                                "--frames", "5000", "--width", "160", "--height", "120", "--quiet"},
-                                               2.0, SIGINT);  // it renders from its first second on
+  const auto [code, seconds] =
+      runAndInterrupt({POSESERVO_SYNTH, "--out", root.string(), "--objects", "textured_box", "--frames",
+                       "5000", "--width", "160", "--height", "120", "--quiet"},
+                      2.0, SIGINT);  // it renders from its first second on
   EXPECT_EQ(code, 130);
   EXPECT_LT(seconds, 1.0);
   const fs::path scene = root / "test" / "000001";

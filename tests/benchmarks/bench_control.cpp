@@ -1,5 +1,6 @@
 // The servoing OCP on the Panda (7 DoF, dt = 10 ms), one core.
-// Run: build/release/tests/benchmarks/bench_control --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+// Run: build/release/tests/benchmarks/bench_control --benchmark_repetitions=5
+// --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
 #include "poseservo/control/servo.hpp"

@@ -56,8 +56,9 @@ TEST_F(PandaServo, EveryKnotGetsItsOwnPoseTwistAndJointVelocityReference) {
   EXPECT_TRUE(servo.cameraTarget().translation().isApprox(X0.translation()));
   // A still target: one pose, no twist, no joint velocity.
   servo.setCameraTarget(X0);
-  EXPECT_EQ(knotCosts(servo.problem().running(5)).get<FrameVelocityCost<double>>("camera_velocity").reference(),
-            Twist::Zero());
+  EXPECT_EQ(
+      knotCosts(servo.problem().running(5)).get<FrameVelocityCost<double>>("camera_velocity").reference(),
+      Twist::Zero());
   // Counts other than 1 or T + 1, and non-finite entries, are refused.
   CameraReference two{{X0, X0}, {Twist::Zero()}};
   EXPECT_THROW(servo.setCameraReference(two), InvalidArgument);

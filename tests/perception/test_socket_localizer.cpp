@@ -22,7 +22,18 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using nlohmann::json;
 
-enum class Behaviour { answer, hang, die, garbage_bytes, not_json, wrong_id, error, bad_pose };
+enum class Behaviour {
+  answer,
+  hang,
+  die,
+  garbage_bytes,
+  not_json,
+  wrong_id,
+  error,
+  bad_pose,
+  deep_json,
+  huge_error
+};
 
 // Answers each request as `behaviour` says; remembers the last request header.
 class MockServer {
@@ -109,6 +120,16 @@ class MockServer {
           break;
         case Behaviour::error:
           answer = {{"request_id", header["request_id"]}, {"error", "CUDA out of memory"}};
+          break;
+        case Behaviour::deep_json: {  // an answer nested a million levels deep
+          const std::string deep = "{\"request_id\": " + header["request_id"].dump() +
+                                   ", \"error\": " + std::string(1000000, '[') + std::string(1000000, ']') +
+                                   "}";
+          socket_protocol::send(fd, {deep, ""}, deadline, nullptr);
+          continue;
+        }
+        case Behaviour::huge_error:
+          answer = {{"request_id", header["request_id"]}, {"error", std::string(100000, 'x')}};
           break;
         case Behaviour::bad_pose:
           answer["detections"].push_back(
@@ -225,6 +246,17 @@ TEST_F(Fixture, GarbageAnswersAreRejectedWithAReason) {
   EXPECT_TRUE(localizer.localize(input).empty());
   EXPECT_EQ(localizer.status(), SocketStatus::server_error);
   EXPECT_NE(localizer.lastError().find("CUDA out of memory"), std::string::npos);
+  // A server's error text is cut to a line; JSON nested past 32 levels is refused, not recursed into.
+  server.behaviour = Behaviour::huge_error;
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  EXPECT_TRUE(localizer.localize(input).empty());
+  EXPECT_EQ(localizer.status(), SocketStatus::server_error);
+  EXPECT_LT(localizer.lastError().size(), 300u);
+  server.behaviour = Behaviour::deep_json;
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  EXPECT_TRUE(localizer.localize(input).empty());
+  EXPECT_EQ(localizer.status(), SocketStatus::bad_answer);
+  EXPECT_NE(localizer.lastError().find("nested deeper than 32"), std::string::npos) << localizer.lastError();
   // Bad entries are dropped one by one; the good one stays.
   server.behaviour = Behaviour::bad_pose;
   const auto detections = localizer.localize(input);

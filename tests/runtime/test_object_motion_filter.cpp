@@ -33,7 +33,8 @@ TEST(ObjectMotionFilter, PredictsConstantVelocityMotionAheadOfItsNewestEstimate)
   EXPECT_LT((m.v_B - kVelocity).norm(), 1e-9);
   EXPECT_LT((m.w_B - kSpin).norm(), 1e-9);
   // Beyond max_horizon (0.5 s) the pose stops moving: an old estimate is not extrapolated for ever.
-  EXPECT_LT((filter.predict(newest + 5.0).X_BO.translation() - moving(newest + 0.5).translation()).norm(), 1e-9);
+  EXPECT_LT((filter.predict(newest + 5.0).X_BO.translation() - moving(newest + 0.5).translation()).norm(),
+            1e-9);
 }
 
 TEST(ObjectMotionFilter, AveragesNoiseAndHoldsTheNewestPoseUntilItHasEnoughEstimates) {

@@ -38,7 +38,8 @@ TEST(ServoTarget, ReferencesAreTheObjectsPredictedPosesTimesTheViewAndTheirTwist
   for (int k = 0; k < 30; k += 10) {
     const robot::Vector6<double> difference =
         (ref.X_BC[std::size_t(k)].inverse() * ref.X_BC[std::size_t(k + 1)]).log() / dt;
-    EXPECT_LT((ref.V_C[std::size_t(k)] - difference).norm(), 1e-3) << k << ": " << ref.V_C[std::size_t(k)].transpose();
+    EXPECT_LT((ref.V_C[std::size_t(k)] - difference).norm(), 1e-3)
+        << k << ": " << ref.V_C[std::size_t(k)].transpose();
   }
   EXPECT_LT((target.uncorrected().inverse() * (objectAt(now) * kView)).log().norm(), 1e-9);
 }

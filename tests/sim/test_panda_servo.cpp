@@ -148,7 +148,8 @@ TEST(ServoVirtual, RejectsAConstantTorqueDisturbance) {
   config.scene.object.motion = "still";
   // Only the disturbance differs from the controller's model (no mass error, no friction).
   config.plant.mass_scale = 1.0, config.plant.coulomb_friction = 0.0;
-  config.plant.disturbance = (Eigen::VectorXd(7) << 0.15, -0.6, 0.15, 0.45, -0.15, 0.3, 0.1).finished();  // N m
+  config.plant.disturbance =
+      (Eigen::VectorXd(7) << 0.15, -0.6, 0.15, 0.45, -0.15, 0.3, 0.1).finished();  // N m
   const ServoRunResult r = runServoVirtual(model, config);
   EXPECT_LT(maxPositionError(r, 5.0), 0.001);
   EXPECT_LT(r.final_rotation_error, 0.002);

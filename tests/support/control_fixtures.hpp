@@ -13,10 +13,10 @@
 namespace poseservo::test {
 
 /// d f(x (+) dx) / d dx by central differences; `integrate(x, dx)` defines (+).
-inline Eigen::MatrixXd tangentDifference(const std::function<Eigen::VectorXd(const Eigen::VectorXd&)>& f,
-                                         const std::function<Eigen::VectorXd(const Eigen::VectorXd&,
-                                                                             const Eigen::VectorXd&)>& integrate,
-                                         const Eigen::VectorXd& x, int ndx, double h = 1e-6) {
+inline Eigen::MatrixXd tangentDifference(
+    const std::function<Eigen::VectorXd(const Eigen::VectorXd&)>& f,
+    const std::function<Eigen::VectorXd(const Eigen::VectorXd&, const Eigen::VectorXd&)>& integrate,
+    const Eigen::VectorXd& x, int ndx, double h = 1e-6) {
   const Eigen::VectorXd f0 = f(x);
   Eigen::MatrixXd J(f0.size(), ndx);
   for (int i = 0; i < ndx; ++i) {

@@ -20,11 +20,11 @@ class ConfigMap;
 namespace poseservo::control {
 
 struct PoseIntegratorConfig {
-  double gain = 3.0;                    ///< k_i, 1/s (0: off)
+  double gain = 3.0;                     ///< k_i, 1/s (0: off)
   double max_translation_error = 0.005;  ///< m, e_max,t: larger errors count as this
   double max_rotation_error = 0.005;     ///< rad, e_max,r
-  double max_translation_offset = 0.1;  ///< m, |z_t| bound
-  double max_rotation_offset = 0.1;     ///< rad, |z_r| bound
+  double max_translation_offset = 0.1;   ///< m, |z_t| bound
+  double max_rotation_offset = 0.1;      ///< rad, |z_r| bound
 };
 void readConfig(ConfigMap& map, PoseIntegratorConfig& config);
 

@@ -4,8 +4,8 @@
 /// Running cost  w_v l_v + w_c l_c + l_x + l_u, terminal cost w_v l_v + w_c l_c + l_x, where
 ///   l_v = |log6(X_BC_ref(t_k)^-1 X_BC(q))|^2      camera frame C on the hand, B = robot base,
 ///   l_c = |V_C(q, v) - V_C_ref(t_k)|^2            V_C: the camera's twist in its own axes,
-///   l_x = (x - x_ref,k)^T Qx (x - x_ref,k),       Qx = diag(q_weight, v_weight), x_ref,k = (q_rest, v_ref,k),
-///   l_u = (u - g(q))^T Qu (u - g(q)),             Qu = diag(control_weight),
+///   l_x = (x - x_ref,k)^T Qx (x - x_ref,k),       Qx = diag(q_weight, v_weight), x_ref,k = (q_rest,
+///   v_ref,k), l_u = (u - g(q))^T Qu (u - g(q)),             Qu = diag(control_weight),
 /// on torque-controlled dynamics (ABA with armature and joint damping), semi-implicit Euler.
 /// X_BC_ref(t_k) = X_BO(t_k) X_OC_desired: where the camera should be at knot k (time t_k = t0 + k dt),
 /// given the object's pose predicted for that time; V_C_ref(t_k) the camera's twist that follows
@@ -51,7 +51,9 @@ struct CameraReference {
   std::vector<SE3d> X_BC;
   std::vector<robot::Vector6<double>> V_C;
   /// A still target: X_BC_ref on every knot, zero twist.
-  static CameraReference still(const SE3d& X_BC_ref) { return {{X_BC_ref}, {robot::Vector6<double>::Zero()}}; }
+  static CameraReference still(const SE3d& X_BC_ref) {
+    return {{X_BC_ref}, {robot::Vector6<double>::Zero()}};
+  }
 };
 
 class ServoProblem {

@@ -22,13 +22,13 @@ namespace poseservo {
 class ConfigMap;
 
 struct ObjectMotionFilterConfig {
-  bool predict = true;               ///< false: the newest estimate, no velocity (a still target)
-  double window = 0.4;               ///< s of estimates in the fit of the position
-  double rotation_window = 0.6;      ///< s of estimates in the fit of the rotation
-  int min_samples = 4;               ///< fewer: no velocity
-  double max_horizon = 0.5;          ///< s beyond the newest estimate the velocity is extrapolated
-  double max_speed = 0.5;            ///< m/s bound of the fitted velocity
-  double max_angular_speed = 2.0;    ///< rad/s
+  bool predict = true;                ///< false: the newest estimate, no velocity (a still target)
+  double window = 0.4;                ///< s of estimates in the fit of the position
+  double rotation_window = 0.6;       ///< s of estimates in the fit of the rotation
+  int min_samples = 4;                ///< fewer: no velocity
+  double max_horizon = 0.5;           ///< s beyond the newest estimate the velocity is extrapolated
+  double max_speed = 0.5;             ///< m/s bound of the fitted velocity
+  double max_angular_speed = 2.0;     ///< rad/s
   double restart_translation = 0.02;  ///< m from the prediction: restart the fit (a step of the object)
   double restart_rotation = 0.2;      ///< rad
 };

@@ -68,9 +68,9 @@ struct ServoRunConfig {
   /// modelled; `scene.localizer_latency` is the modelled time of one localization); off by default
   /// here: the object pose is known.
   ServoSceneConfig scene = knownObjectScene();
-  double camera_rate = 30.0;  ///< Hz
+  double camera_rate = 30.0;    ///< Hz
   double camera_latency = 0.0;  ///< s from a frame's capture until its estimate reaches the MPC
-  ServoTargetConfig target{};  ///< between the object estimates and the MPC (gate, motion filter, integral)
+  ServoTargetConfig target{};   ///< between the object estimates and the MPC (gate, motion filter, integral)
   static ServoSceneConfig knownObjectScene() {
     ServoSceneConfig c;
     c.perception = false;
@@ -95,9 +95,9 @@ struct ServoRunResult {
       -1;  ///< s after the step until the rotation error stays below 5 % of the step (-1: never)
   double final_position_error = 0, final_rotation_error = 0;
   double position_error_median = 0, position_error_p90 = 0;  ///< m, camera vs reference, second half
-  long frames = 0, lost_frames = 0;  ///< perception
-  long gate_held = 0;                ///< estimates the gate held off
-  double torque_rate_rms = 0;        ///< N m/s, RMS over joints of d tau / dt between the 100 Hz samples
+  long frames = 0, lost_frames = 0;                          ///< perception
+  long gate_held = 0;                                        ///< estimates the gate held off
+  double torque_rate_rms = 0;  ///< N m/s, RMS over joints of d tau / dt between the 100 Hz samples
 };
 
 /// The Panda ready pose (q).

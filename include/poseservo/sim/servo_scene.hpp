@@ -29,8 +29,8 @@ struct ObjectMotionConfig {
   /// still | drift (slow circle) | handheld (drift + tremor) | linear (amplitude/period m/s along
   /// base x) | steps
   std::string motion = "drift";
-  double amplitude = 0.04;       ///< m (drift radius, step size)
-  double period = 8.0;           ///< s (drift circle, time between steps)
+  double amplitude = 0.04;  ///< m (drift radius, step size)
+  double period = 8.0;      ///< s (drift circle, time between steps)
 };
 void readConfig(ConfigMap& map, ObjectMotionConfig& config);
 /// Throws InvalidArgument for an unknown motion name.

@@ -87,7 +87,6 @@ struct SequenceSummary {
 /// thread renders; a writer thread (fed by an SpscRingBuffer) adds blur and noise and writes the
 /// files, so the two cores work at once.
 SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticSequenceConfig& config,
-                                       const ProgressCallback& progress = {},
-                                       const StopCallback& stop = {});
+                                       const ProgressCallback& progress = {}, const StopCallback& stop = {});
 
 }  // namespace poseservo
