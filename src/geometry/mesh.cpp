@@ -18,6 +18,7 @@
 
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
+#include "ply_header.hpp"
 #include "poseservo/core/log.hpp"
 
 namespace poseservo {
@@ -106,6 +107,7 @@ std::string plyTextureComment(const std::string& path) {
 TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) fail(path, "mesh file not found");
+  geometry_detail::checkPlyHeader(path);  // before assimp allocates what the header claims
 
   Assimp::Importer importer;
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);

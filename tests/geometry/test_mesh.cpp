@@ -281,3 +281,49 @@ TEST(MeshIo, YcbModelsMatchTheirModelsInfo) {
 
 }  // namespace
 }  // namespace poseservo
+
+namespace poseservo {
+namespace {
+
+// A PLY header that claims more than the file holds is refused before anything is allocated for
+// it (a 3-vertex file claiming 10^9 vertices once took 12 GB before failing).
+TEST(MeshIo, PlyHeadersThatClaimMoreThanTheFileHoldsAreRefused) {
+  const auto dir = test::scratchDir();
+  const std::string body = "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  auto ascii = [&](const std::string& vertices, const std::string& faces) {
+    return "ply\nformat ascii 1.0\nelement vertex " + vertices +
+           "\nproperty float x\nproperty float y\nproperty float z\nelement face " + faces +
+           "\nproperty list uchar int vertex_indices\nend_header\n" + body;
+  };
+  struct Case {
+    std::string text, expected;
+  };
+  const std::vector<Case> cases{
+      {ascii("1000000000", "1"), "declares 1000000000 'vertex' entries"},
+      {ascii("10000000", "1"), "declares 10000000 'vertex' entries"},
+      {ascii("3", "5000000"), "declares 5000000 'face' entries"},
+      {ascii("99999999999999", "1"), "at most 2^31"},
+      {ascii("-3", "1"), "no valid count: '-3'"},
+      {ascii("three", "1"), "no valid count: 'three'"},
+      {"ply\nformat binary_little_endian 1.0\nelement vertex 1000\nproperty float x\nproperty float y\n"
+       "property float z\nend_header\n" + std::string(36, '\0'),
+       "at least 12000 bytes"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\n" + std::string(70000, '#'), "longer than 64 KiB"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n", "no end_header"},
+  };
+  int row = 0;
+  for (const Case& c : cases) {
+    const std::string path = (dir / ("bad_" + std::to_string(row++) + ".ply")).string();
+    std::ofstream(path, std::ios::binary) << c.text;
+    const std::string message = test::inputErrorOf([&] { loadMesh(path); });
+    EXPECT_NE(message.find(path), std::string::npos) << message;
+    EXPECT_NE(message.find(c.expected), std::string::npos) << "row " << row << ": " << message;
+  }
+  // The honest file loads.
+  const std::string good = (dir / "good.ply").string();
+  std::ofstream(good) << ascii("3", "1");
+  EXPECT_EQ(loadMesh(good).faces.cols(), 1);
+}
+
+}  // namespace
+}  // namespace poseservo

@@ -1,0 +1,107 @@
+#include "ply_header.hpp"
+
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "poseservo/core/error.hpp"
+
+namespace poseservo::geometry_detail {
+
+namespace {
+
+[[noreturn]] void fail(const std::string& path, int line, const std::string& message) {
+  throw InputError(SourceLocation{path, line, {}}, message);
+}
+
+/// Bytes of one PLY scalar type in a binary file (0: unknown).
+int binarySize(const std::string& type) {
+  static const std::map<std::string, int> sizes{
+      {"char", 1},  {"uchar", 1},  {"int8", 1},   {"uint8", 1},  {"short", 2},   {"ushort", 2},
+      {"int16", 2}, {"uint16", 2}, {"int", 4},    {"uint", 4},   {"int32", 4},   {"uint32", 4},
+      {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
+  const auto it = sizes.find(type);
+  return it == sizes.end() ? 0 : it->second;
+}
+
+}  // namespace
+
+void checkPlyHeader(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, -1, "cannot open file");
+  std::string line;
+  if (!std::getline(in, line) || (line != "ply" && line != "ply\r")) return;  // not a PLY: assimp decides
+  constexpr std::size_t kMaxHeaderBytes = 1 << 16;
+  std::size_t header_bytes = line.size() + 1;
+  bool binary = false, ended = false;
+  struct Element {
+    std::string name;
+    std::uint64_t count = 0;
+    std::uint64_t min_bytes = 0;  ///< the least one element can take
+    int line = 0;
+  };
+  std::vector<Element> elements;
+  for (int line_no = 2; std::getline(in, line); ++line_no) {
+    header_bytes += line.size() + 1;
+    if (header_bytes > kMaxHeaderBytes) fail(path, line_no, "PLY header longer than 64 KiB (no end_header)");
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    if (keyword == "end_header") {
+      ended = true;
+      break;
+    }
+    if (keyword == "format") {
+      std::string format;
+      words >> format;
+      binary = format != "ascii";
+    } else if (keyword == "element") {
+      Element e;
+      std::string count;
+      words >> e.name >> count;
+      try {
+        std::size_t used = 0;
+        if (count.empty() || count[0] == '-') throw std::invalid_argument("negative");
+        e.count = std::stoull(count, &used);
+        if (used != count.size()) throw std::invalid_argument("trailing");
+      } catch (const std::exception&) {
+        fail(path, line_no, "PLY element '" + e.name + "' has no valid count: '" + count.substr(0, 40) + "'");
+      }
+      if (e.count > (std::uint64_t(1) << 31))
+        fail(path, line_no, "PLY element '" + e.name + "' declares " + count + " entries (at most 2^31)");
+      e.line = line_no;
+      elements.push_back(e);
+    } else if (keyword == "property" && !elements.empty()) {
+      std::string type;
+      words >> type;
+      if (type == "list") {
+        std::string count_type;
+        words >> count_type;
+        // At least the count itself (an empty list); in ASCII a digit and a separator.
+        elements.back().min_bytes += binary ? std::uint64_t(std::max(1, binarySize(count_type))) : 2;
+      } else {
+        elements.back().min_bytes += binary ? std::uint64_t(std::max(1, binarySize(type))) : 2;
+      }
+    }
+  }
+  if (!ended) fail(path, -1, "PLY header has no end_header");
+  std::error_code ec;
+  const std::uint64_t file_size = std::filesystem::file_size(path, ec);
+  const std::uint64_t body = ec || file_size < header_bytes ? 0 : file_size - header_bytes;
+  std::uint64_t needed = 0;
+  for (const Element& e : elements) {
+    needed += e.count * e.min_bytes;
+    if (needed > body)
+      fail(path, e.line,
+           "PLY header declares " + std::to_string(e.count) + " '" + e.name + "' entries, at least " +
+               std::to_string(needed) + " bytes with those before, but the file has " + std::to_string(body) +
+               " bytes after its header");
+  }
+}
+
+}  // namespace poseservo::geometry_detail
