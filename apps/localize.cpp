@@ -79,7 +79,13 @@ int main(int argc, char** argv) try {
   const bop::CameraInfo camera_info = bop::readCameraInfo((fs::path(dataset) / "camera.json").string());
   const PinholeCamerad camera(camera_info.intrinsics);
   apps::DatasetModels models(dataset, apps::viewModelCacheDir(cache_option), quiet);
-  PpfLocalizer localizer(camera, config);
+  PpfLocalizer localizer = [&] {
+    try {
+      return PpfLocalizer(camera, config);
+    } catch (const InvalidArgument& e) {  // a value out of range: say which file it came from
+      throw InvalidArgument(config_path.empty() ? std::string(e.what()) : config_path + ": " + e.what());
+    }
+  }();
   RgbLocalizer rgb_localizer(camera);
   for (int obj_id : models.ids()) {
     const apps::DatasetModel& m = models.get(obj_id);

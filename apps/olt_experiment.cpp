@@ -100,7 +100,12 @@ int main(int argc, char** argv) try {
   require(localizer_kind == "replay" || real_time == 0, "--real-time runs with the replay localizer only");
   require(fps > 0 && latency >= 0 && corrector_cost > 0 && target_period > 0,
           "--fps, --corrector-cost and --target-period must be > 0 and --latency >= 0");
+  require(std::lround(target_period * fps) >= 1,
+          "--target-period must be at least one frame (1/--fps = ", 1.0 / fps, " s), got ", target_period);
+  require(warmup >= 0 && real_time >= 0, "--warmup and --real-time must be >= 0, got ", warmup, " and ",
+          real_time);
   std::sort(rates.begin(), rates.end());
+  require(std::adjacent_find(rates.begin(), rates.end()) == rates.end(), "--rates: a rate is given twice");
   for (double f : rates) require(f > 0 && f <= fps, "--rates: each rate must be in (0, --fps], got ", f);
   for (const auto& m : methods)
     require(

@@ -16,9 +16,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "ply_header.hpp"
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
-#include "ply_header.hpp"
 #include "poseservo/core/log.hpp"
 
 namespace poseservo {

@@ -20,10 +20,10 @@ namespace {
 
 /// Bytes of one PLY scalar type in a binary file (0: unknown).
 int binarySize(const std::string& type) {
-  static const std::map<std::string, int> sizes{
-      {"char", 1},  {"uchar", 1},  {"int8", 1},   {"uint8", 1},  {"short", 2},   {"ushort", 2},
-      {"int16", 2}, {"uint16", 2}, {"int", 4},    {"uint", 4},   {"int32", 4},   {"uint32", 4},
-      {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
+  static const std::map<std::string, int> sizes{{"char", 1},  {"uchar", 1},   {"int8", 1},   {"uint8", 1},
+                                                {"short", 2}, {"ushort", 2},  {"int16", 2},  {"uint16", 2},
+                                                {"int", 4},   {"uint", 4},    {"int32", 4},  {"uint32", 4},
+                                                {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
   const auto it = sizes.find(type);
   return it == sizes.end() ? 0 : it->second;
 }

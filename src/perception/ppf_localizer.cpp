@@ -508,12 +508,43 @@ void PpfLocalizer::Impl::refineWithTracker(const Object& object, const RgbdFrame
   }
 }
 
-PpfLocalizer::PpfLocalizer(const PinholeCamerad& camera, const PpfLocalizerConfig& config)
-    : impl_(std::make_unique<Impl>(camera, config)) {
-  require(config.reference_stride >= 1, "PpfLocalizerConfig.reference_stride must be >= 1");
-  require(config.max_depth > 0 && config.inlier_distance > 0 && config.icp_distance > 0,
-          "PpfLocalizerConfig: max_depth, inlier_distance and icp_distance must be > 0");
+namespace {
+/// Every field in its meaningful range (a 1e-9 m sampling step would run for ever, a min_score
+/// of 5 silently find nothing); the message names the field, its value and the range.
+void validate(const PpfLocalizerConfig& c) {
+  auto in = [](const char* field, double value, double lo, double hi, bool open_lo = false) {
+    const bool ok = std::isfinite(value) && (open_lo ? value > lo : value >= lo) && value <= hi;
+    require(ok, "PpfLocalizerConfig.", field, " must be in ", open_lo ? "(" : "[", lo, ", ", hi, "], got ",
+            value);
+  };
+  in("max_depth", c.max_depth, 0, 100, true);
+  in("reference_stride", c.reference_stride, 1, 1000);
+  if (c.scene_sampling_step != 0) in("scene_sampling_step (or 0)", c.scene_sampling_step, 0.001, 0.5);
+  in("plane_distance", c.plane_distance, 0, 1, true);
+  in("plane_min_fraction", c.plane_min_fraction, 0, 1);
+  in("plane_iterations", c.plane_iterations, 0, 1e6);
+  in("normal_radius", c.normal_radius, 0, 1, true);
+  in("peak_fraction", c.peak_fraction, 0, 1, true);
+  in("peaks_per_reference", c.peaks_per_reference, 1, 1000);
+  in("cluster_translation", c.cluster_translation, 0, 10, true);
+  in("cluster_rotation", c.cluster_rotation, 0, 3.2, true);
+  in("verified_clusters", c.verified_clusters, 1, 1e5);
+  in("color_candidates", c.color_candidates, 1, 1e5);
+  in("orientations_per_placement", c.orientations_per_placement, 1, 1000);
+  in("icp_iterations", c.icp_iterations, 0, 1000);
+  in("icp_distance", c.icp_distance, 0, 1, true);
+  in("inlier_distance", c.inlier_distance, 0, 1, true);
+  in("min_score", c.min_score, 0, 1);
+  in("min_visible_fraction", c.min_visible_fraction, 0, 1);
+  in("max_instances", c.max_instances, 1, 1000);
+  in("nms_distance", c.nms_distance, 0, 100);
+  in("roi_radius", c.roi_radius, 0, 100, true);
+  in("time_budget_ms", c.time_budget_ms, 0, 1e7);
 }
+}  // namespace
+
+PpfLocalizer::PpfLocalizer(const PinholeCamerad& camera, const PpfLocalizerConfig& config)
+    : impl_((validate(config), std::make_unique<Impl>(camera, config))) {}
 PpfLocalizer::~PpfLocalizer() = default;
 PpfLocalizer::PpfLocalizer(PpfLocalizer&&) noexcept = default;
 PpfLocalizer& PpfLocalizer::operator=(PpfLocalizer&&) noexcept = default;

@@ -306,7 +306,8 @@ TEST(MeshIo, PlyHeadersThatClaimMoreThanTheFileHoldsAreRefused) {
       {ascii("-3", "1"), "no valid count: '-3'"},
       {ascii("three", "1"), "no valid count: 'three'"},
       {"ply\nformat binary_little_endian 1.0\nelement vertex 1000\nproperty float x\nproperty float y\n"
-       "property float z\nend_header\n" + std::string(36, '\0'),
+       "property float z\nend_header\n" +
+           std::string(36, '\0'),
        "at least 12000 bytes"},
       {"ply\nformat ascii 1.0\nelement vertex 3\n" + std::string(70000, '#'), "longer than 64 KiB"},
       {"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n", "no end_header"},

@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -350,6 +351,31 @@ TEST(RgbLocalizer, FindsTheCanFromColourAloneNearTheTruthAndRejectsBadInput) {
   EXPECT_THROW(
       localizer.addObject(3, std::make_shared<const PpfModel>(PpfModel::build(grey)), test::boxModel(grey)),
       InvalidArgument);
+}
+
+TEST(PpfLocalizer, ConfigValuesOutOfRangeAreRefusedByName) {
+  const PinholeCamerad camera(CameraIntrinsics{64, 48, 60, 60, 31.5, 23.5, {}});
+  const std::vector<std::pair<std::function<void(PpfLocalizerConfig&)>, std::string>> cases{
+      {[](PpfLocalizerConfig& c) { c.scene_sampling_step = 1e-9; }, "scene_sampling_step"},
+      {[](PpfLocalizerConfig& c) { c.min_score = 5; }, "min_score must be in [0, 1], got 5"},
+      {[](PpfLocalizerConfig& c) { c.verified_clusters = -3; }, "verified_clusters"},
+      {[](PpfLocalizerConfig& c) { c.max_depth = std::nan(""); }, "max_depth"},
+      {[](PpfLocalizerConfig& c) { c.reference_stride = 0; }, "reference_stride"},
+      {[](PpfLocalizerConfig& c) { c.peak_fraction = 0; }, "peak_fraction"},
+      {[](PpfLocalizerConfig& c) { c.min_visible_fraction = 1.5; }, "min_visible_fraction"},
+      {[](PpfLocalizerConfig& c) { c.time_budget_ms = -1; }, "time_budget_ms"},
+  };
+  for (const auto& [edit, expected] : cases) {
+    PpfLocalizerConfig config;
+    edit(config);
+    try {
+      PpfLocalizer localizer(camera, config);
+      ADD_FAILURE() << "accepted: " << expected;
+    } catch (const InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_NO_THROW(PpfLocalizer(camera, PpfLocalizerConfig{}));
 }
 
 static_assert(LocalizerLike<PpfLocalizer>);
