@@ -1,6 +1,8 @@
 // URDF -> RobotDescription through urdfdom, with the parser's own messages captured so that a
 // malformed file yields one exception that says what and where.
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <set>
@@ -61,8 +63,7 @@ int findLine(const std::string& xml, const std::string& tag, const std::string& 
 
 [[noreturn]] void failAt(const RobotDescription& d, const std::string& tag, const std::string& name,
                          const std::string& message, const std::string& xml = {}) {
-  throw InputError({d.source, xml.empty() ? -1 : findLine(xml, tag, name), tag + " '" + name + "'"},
-                   message);
+  throw InputError({d.source, xml.empty() ? -1 : findLine(xml, tag, name), tag + " '" + name + "'"}, message);
 }
 
 void validateWithText(const RobotDescription& d, const std::string& xml) {
@@ -71,8 +72,9 @@ void validateWithText(const RobotDescription& d, const std::string& xml) {
     if (!link_names.insert(link.name).second) failAt(d, "link", link.name, "duplicate link name", xml);
     if (!link.inertial) continue;
     const LinkInertial& in = *link.inertial;
-    if (!(std::isfinite(in.mass) && in.mass > 0))
-      failAt(d, "link", link.name, detail::concat("inertial mass must be > 0, got ", in.mass), xml);
+    if (!(std::isfinite(in.mass) && in.mass > 0 && in.mass <= 1e6))
+      failAt(d, "link", link.name,
+             detail::concat("inertial mass must be > 0 and at most 1e6 kg, got ", in.mass), xml);
     if (!in.com.allFinite() || !in.inertia_at_com.allFinite())
       failAt(d, "link", link.name, "inertial origin or inertia has NaN or infinite values", xml);
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(in.inertia_at_com);
@@ -80,6 +82,9 @@ void validateWithText(const RobotDescription& d, const std::string& xml) {
     if (!(m(0) > 0))
       failAt(d, "link", link.name,
              detail::concat("inertia must be positive definite, principal moments are ", m.transpose()), xml);
+    if (m(2) > 1e6)
+      failAt(d, "link", link.name,
+             detail::concat("inertia beyond 1e6 kg m^2 (principal moments ", m.transpose(), ")"), xml);
     const double tolerance = 1e-9 * m(2);
     if (m(0) + m(1) < m(2) - tolerance)
       failAt(d, "link", link.name,
@@ -106,8 +111,11 @@ void validateWithText(const RobotDescription& d, const std::string& xml) {
       if (!(j.lower <= j.upper))
         failAt(d, "joint", j.name, detail::concat("limit lower ", j.lower, " > upper ", j.upper), xml);
     }
-    if (!(j.effort_limit >= 0) || !(j.velocity_limit >= 0))
-      failAt(d, "joint", j.name, "effort and velocity limits must be >= 0", xml);
+    if (!(j.effort_limit > 0) || !(j.velocity_limit > 0))
+      failAt(d, "joint", j.name,
+             detail::concat("effort and velocity limits must be > 0, got effort ", j.effort_limit,
+                            " and velocity ", j.velocity_limit),
+             xml);
     if (!(j.damping >= 0) || !(j.friction >= 0))
       failAt(d, "joint", j.name, "damping and friction must be >= 0", xml);
   }
@@ -155,10 +163,18 @@ RobotDescription convert(const urdf::ModelInterface& model, const std::string& s
     jd.X_parent_joint = toSE3(joint->parent_to_joint_origin_transform);
     jd.axis = Eigen::Vector3d(joint->axis.x, joint->axis.y, joint->axis.z);
     switch (joint->type) {
-      case urdf::Joint::REVOLUTE: jd.kind = JointKind::revolute; break;
-      case urdf::Joint::CONTINUOUS: jd.kind = JointKind::continuous; break;
-      case urdf::Joint::PRISMATIC: jd.kind = JointKind::prismatic; break;
-      case urdf::Joint::FIXED: jd.kind = JointKind::fixed; break;
+      case urdf::Joint::REVOLUTE:
+        jd.kind = JointKind::revolute;
+        break;
+      case urdf::Joint::CONTINUOUS:
+        jd.kind = JointKind::continuous;
+        break;
+      case urdf::Joint::PRISMATIC:
+        jd.kind = JointKind::prismatic;
+        break;
+      case urdf::Joint::FIXED:
+        jd.kind = JointKind::fixed;
+        break;
       default:
         throw InputError({source, -1, "joint '" + name + "'"},
                          "unsupported joint type (floating, planar and unknown joints are not handled; "
@@ -169,8 +185,11 @@ RobotDescription convert(const urdf::ModelInterface& model, const std::string& s
       jd.upper = joint->limits->upper;
     }
     if (joint->limits) {
-      jd.velocity_limit = joint->limits->velocity > 0 ? joint->limits->velocity : 1e300;
-      jd.effort_limit = joint->limits->effort > 0 ? joint->limits->effort : 1e300;
+      // 0 is how URDF says "not given" (the attributes default to it); a negative or non-finite
+      // value is an error (validate), not "unlimited".
+      const double velocity = joint->limits->velocity, effort = joint->limits->effort;
+      jd.velocity_limit = velocity == 0 ? 1e300 : velocity;
+      jd.effort_limit = effort == 0 ? 1e300 : effort;
     }
     if (joint->dynamics) {
       jd.damping = joint->dynamics->damping;
@@ -204,19 +223,55 @@ std::string RobotDescription::rootLink() const {
   if (roots.size() != 1) {
     std::string list;
     for (const auto& r : roots) list += (list.empty() ? "" : ", ") + r;
-    throw InputError({source, -1, {}},
-                     detail::concat("a robot needs exactly one root link, found ", roots.size(),
-                                    roots.empty() ? " (every link has a parent: a kinematic loop)"
-                                                  : " (" + list + ")"));
+    throw InputError(
+        {source, -1, {}},
+        detail::concat("a robot needs exactly one root link, found ", roots.size(),
+                       roots.empty() ? " (every link has a parent: a kinematic loop)" : " (" + list + ")"));
   }
   return roots.front();
 }
 
 void validate(const RobotDescription& description) { validateWithText(description, {}); }
 
+namespace {
+/// The deepest element nesting of an XML text (comments, declarations, CDATA and processing
+/// instructions skipped), and the line where it first passes `limit` (0: it does not).
+int lineBeyondNesting(const std::string& xml, int limit) {
+  int depth = 0, line = 1;
+  for (std::size_t i = 0; i < xml.size(); ++i) {
+    if (xml[i] == '\n') ++line;
+    if (xml[i] != '<') continue;
+    auto skipTo = [&](const char* end) {
+      const std::size_t e = xml.find(end, i);
+      const std::size_t stop = e == std::string::npos ? xml.size() : e + std::strlen(end) - 1;
+      line += int(std::count(xml.begin() + std::ptrdiff_t(i), xml.begin() + std::ptrdiff_t(stop), '\n'));
+      i = stop;
+    };
+    if (xml.compare(i, 4, "<!--") == 0) {
+      skipTo("-->");
+    } else if (xml.compare(i, 9, "<![CDATA[") == 0) {
+      skipTo("]]>");
+    } else if (xml.compare(i, 2, "<?") == 0 || xml.compare(i, 2, "<!") == 0) {
+      skipTo(">");
+    } else if (xml.compare(i, 2, "</") == 0) {
+      --depth;
+      skipTo(">");
+    } else {
+      const std::size_t close = xml.find('>', i);
+      const bool self_closing = close != std::string::npos && close > i && xml[close - 1] == '/';
+      if (!self_closing && ++depth > limit) return line;
+      skipTo(">");
+    }
+  }
+  return 0;
+}
+}  // namespace
+
 RobotDescription parseUrdfString(const std::string& xml, const std::string& source) {
-  if (xml.find_first_not_of(" \t\r\n") == std::string::npos)
-    throw InputError({source, -1, {}}, "empty URDF");
+  if (xml.find_first_not_of(" \t\r\n") == std::string::npos) throw InputError({source, -1, {}}, "empty URDF");
+  // The XML parser recurses once per nesting level: refuse what no robot description needs.
+  if (const int line = lineBeyondNesting(xml, 64))
+    throw InputError({source, line, {}}, "XML nested deeper than 64 elements");
   urdf::ModelInterfaceSharedPtr model;
   std::string messages;
   {
@@ -225,7 +280,8 @@ RobotDescription parseUrdfString(const std::string& xml, const std::string& sour
     messages = capture.messages();
   }
   if (!model) {
-    throw InputError({source, -1, {}}, "not a valid URDF: " + (messages.empty() ? std::string("parse failed") : messages));
+    throw InputError({source, -1, {}},
+                     "not a valid URDF: " + (messages.empty() ? std::string("parse failed") : messages));
   }
   RobotDescription d = convert(*model, source);
   validateWithText(d, xml);

@@ -1,3 +1,5 @@
+#include <vector>
+
 #include <gtest/gtest.h>
 
 #include "poseservo/robot/configuration.hpp"
@@ -43,7 +45,8 @@ TEST(RobotModel, PandaHasSevenArmJointsAndItsFrames) {
   // Moving mass: links 1..7, hand, two fingers (link0 is the fixed base).
   double mass = 0;
   for (int i = 1; i < model.njoints; ++i) mass += model.inertias[std::size_t(i)].mass;
-  EXPECT_NEAR(mass, 4.970684 + 0.646926 + 3.228604 + 3.587895 + 1.225946 + 1.666555 + 0.735522 + 0.73 + 0.03, 1e-12);
+  EXPECT_NEAR(mass, 4.970684 + 0.646926 + 3.228604 + 3.587895 + 1.225946 + 1.666555 + 0.735522 + 0.73 + 0.03,
+              1e-12);
 }
 
 TEST(RobotModel, FingersAreTwoBranchesWhenNotLocked) {
@@ -86,7 +89,8 @@ TEST(RobotModel, OperationalFramesFollowTheirParent) {
   const Eigen::VectorXd q = neutralConfiguration(model);
   forwardKinematics(model, data, q);
   updateFramePlacements(model, data);
-  EXPECT_TRUE(data.oMf[std::size_t(tool)].isApprox(data.oMf[std::size_t(model.frameId("panda_hand"))] * X_hand_tool, 1e-14));
+  EXPECT_TRUE(data.oMf[std::size_t(tool)].isApprox(
+      data.oMf[std::size_t(model.frameId("panda_hand"))] * X_hand_tool, 1e-14));
   EXPECT_THROW(model.addFrame("tool", "panda_hand", SE3d()), InvalidArgument);
   const std::string m = inputErrorOf([&] { model.addFrame("x", "no_such_frame", SE3d()); });
   EXPECT_NE(m.find("frame 'no_such_frame'"), std::string::npos) << m;
@@ -123,11 +127,43 @@ TEST(RobotModel, RejectsMalformedAndNonPhysicalUrdf) {
   EXPECT_NE(m.find("cannot open URDF file"), std::string::npos) << m;
 }
 
+std::string repeated(const std::string& text, int n) {
+  std::string out;
+  for (int i = 0; i < n; ++i) out += text;
+  return out;
+}
+
+TEST(RobotModel, RejectsImplausibleValuesAndDeepNesting) {
+  auto withLimit = [](const std::string& limit) {
+    return "<robot name=\"r\"><link name=\"base\"/><link name=\"arm\">" + inertial(1, 1, 1, 1) +
+           "</link><joint name=\"j\" type=\"revolute\"><parent link=\"base\"/><child link=\"arm\"/>"
+           "<axis xyz=\"0 0 1\"/><limit lower=\"-1\" upper=\"1\" " +
+           limit + "/></joint></robot>";
+  };
+  const std::vector<std::pair<std::string, std::string>> cases{
+      {withLimit("effort=\"-87\" velocity=\"1\""), "got effort -87"},  // was read as unlimited
+      {withLimit("effort=\"10\" velocity=\"-2\""), "velocity -2"},
+      {urdfWithLink("<inertial><mass value=\"1e308\"/><inertia ixx=\"1\" ixy=\"0\" ixz=\"0\" iyy=\"1\" "
+                    "iyz=\"0\" izz=\"1\"/></inertial>"),
+       "at most 1e6 kg"},  // ran to NaN
+      {urdfWithLink(inertial(1.0, 1e9, 1e9, 1e9)), "beyond 1e6 kg m^2"},
+      {"<robot name=\"r\">" + repeated("<a>", 200000) + "</robot>", "nested deeper than 64"},  // crashed
+  };
+  for (const auto& [xml, expected] : cases) {
+    const std::string m = inputErrorOf([&] { parseUrdfString(xml, "hostile.urdf"); });
+    EXPECT_NE(m.find("hostile.urdf"), std::string::npos) << m;
+    EXPECT_NE(m.find(expected), std::string::npos) << m;
+  }
+  // Comments, declarations and self-closing tags do not count as nesting; 0 means "not given".
+  EXPECT_NO_THROW(parseUrdfString(
+      "<?xml version=\"1.0\"?><!-- <a><a><a> -->" + withLimit("effort=\"0\" velocity=\"0\""), "ok.urdf"));
+}
+
 TEST(RobotModel, RejectsKinematicLoops) {
   // Two joints give link 'b' two parents: URDF is a tree, so this is a loop a -> b <- c <- a.
   const std::string loop =
-      "<robot name=\"loop\"><link name=\"a\"/><link name=\"b\">" + inertial(1, 1, 1, 1) + "</link><link name=\"c\">" +
-      inertial(1, 1, 1, 1) +
+      "<robot name=\"loop\"><link name=\"a\"/><link name=\"b\">" + inertial(1, 1, 1, 1) +
+      "</link><link name=\"c\">" + inertial(1, 1, 1, 1) +
       "</link>"
       "<joint name=\"ab\" type=\"fixed\"><parent link=\"a\"/><child link=\"b\"/></joint>"
       "<joint name=\"ac\" type=\"fixed\"><parent link=\"a\"/><child link=\"c\"/></joint>"
