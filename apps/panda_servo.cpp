@@ -131,9 +131,9 @@ int runWvSweep(const robot::Modeld& model, const Options& o, const apps::OptionT
   std::vector<std::pair<std::string, std::vector<double>>> curves;
   std::ostringstream csv;
   csv << "w_v,settling_time_s,final_position_error_mm,final_rotation_error_deg\n";
+  ServoRunConfig vc = virtualConfig(o, given);  // once: it reads the --config file and the object
   for (double wv : o.wv_sweep) {
     require(wv > 0, "--wv-sweep: every w_v must be > 0, got ", wv);
-    ServoRunConfig vc = virtualConfig(o, given);
     vc.controller.ocp.placement_weight = wv;
     const ServoRunResult r = runServoVirtual(model, vc);
     printStep(o, wv, r);

@@ -82,6 +82,7 @@ ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config
   auto with_armature = std::make_shared<robot::Modeld>(model);
   with_armature->armature = Eigen::VectorXd::Constant(model.nv, config.armature);
   model_ = with_armature;
+  jacobian_data_ = std::make_unique<robot::Datad>(*model_);
   camera_frame_ = model_->frameId(config.camera_frame);
   std::vector<std::unique_ptr<ActionModel<double>>> running;
   for (int t = 0; t < config.knots; ++t)
@@ -98,9 +99,9 @@ ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config
 
 namespace {
 /// Joint velocities that move `frame` with the twist V (its own axes): J⁺ V, damped least squares.
-std::vector<Eigen::VectorXd> jointVelocities(const robot::Modeld& model, int frame, const Eigen::VectorXd& q,
+std::vector<Eigen::VectorXd> jointVelocities(const robot::Modeld& model, robot::Datad& data, int frame,
+                                             const Eigen::VectorXd& q,
                                              const std::vector<robot::Vector6<double>>& V) {
-  robot::Datad data(model);
   robot::computeJointJacobians(model, data, q);
   Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, model.nv);
   J.setZero();
@@ -127,7 +128,8 @@ void ServoProblem::setCameraReference(const CameraReference& reference, const Ei
   target_ = reference.X_BC.front();
   const bool with_velocity = config_.velocity_weight > 0;
   const std::vector<Eigen::VectorXd> v_ref =
-      q ? jointVelocities(*model_, camera_frame_, *q, reference.V_C) : std::vector<Eigen::VectorXd>{};
+      q ? jointVelocities(*model_, *jacobian_data_, camera_frame_, *q, reference.V_C)
+        : std::vector<Eigen::VectorXd>{};
   Eigen::VectorXd x_ref = x_rest_;
   auto update = [&](ActionModel<double>& m, std::size_t k) {
     CostSum<double>& costs = static_cast<IntegratedActionModelEuler<double>&>(m).differential().costs();

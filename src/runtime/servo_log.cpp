@@ -51,15 +51,7 @@ ServoSummary summarizeServoRun(const robot::Modeld& model, const std::string& ca
   s.lateness_max_us = quantile(lateness_us, 1.0);
   s.late_ticks =
       long(std::count_if(lateness_us.begin(), lateness_us.end(), [](double us) { return us > 1000.0; }));
-  double rate_sq = 0;
-  long terms = 0;
-  for (std::size_t i = 1; i < run.control.size(); ++i) {
-    const double dt = run.control[i].t - run.control[i - 1].t;
-    if (dt <= 0) continue;
-    rate_sq += ((run.control[i].tau - run.control[i - 1].tau) / dt).squaredNorm();
-    terms += run.control[i].tau.size();
-  }
-  s.torque_rate_rms = terms > 0 ? std::sqrt(rate_sq / double(terms)) : 0.0;
+  s.torque_rate_rms = torqueRateRms(run.control);
   return s;
 }
 

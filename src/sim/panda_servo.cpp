@@ -241,14 +241,7 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     if (sample.t >= 0.5 * config.duration) second_half.push_back(sample.position_error);
   result.position_error_median = quantile(second_half, 0.5);
   result.position_error_p90 = quantile(second_half, 0.9);
-  // As summarizeServoRun: the 100 Hz samples' torque differences.
-  double rate_sq = 0;
-  for (std::size_t i = 1; i < result.samples.size(); ++i)
-    rate_sq += ((result.samples[i].tau - result.samples[i - 1].tau) /
-                (result.samples[i].t - result.samples[i - 1].t))
-                   .squaredNorm();
-  if (result.samples.size() > 1)
-    result.torque_rate_rms = std::sqrt(rate_sq / double((result.samples.size() - 1) * std::size_t(model.nv)));
+  result.torque_rate_rms = torqueRateRms(result.samples);  // of the 100 Hz samples, as summarizeServoRun
   if (step_angle > 0 && last_above < config.duration - 0.2)
     result.settling_time = std::max(0.0, last_above - config.target_step_time);
   return result;

@@ -83,6 +83,8 @@ class ServoProblem {
   SE3d target_;
   Eigen::VectorXd x_rest_;
   std::unique_ptr<ShootingProblem<double>> problem_;
+  std::unique_ptr<robot::Datad>
+      jacobian_data_;  ///< setCameraReference's workspace (no allocation per MPC step)
 };
 
 enum class MpcStatus {

@@ -4,6 +4,7 @@
 /// system), the estimate's error (when the camera knows the truth), torque smoothness, the 1 kHz
 /// loop's timing, and the files: log.csv (control log), perception.csv (one row per frame) and
 /// summary.json — each written to a temporary name and renamed, so no half-written file remains.
+#include <cmath>
 #include <functional>
 #include <string>
 #include <utility>
@@ -33,6 +34,22 @@ struct ServoSummary {
   /// The lines panda_servo prints.
   std::string text() const;
 };
+
+/// RMS over joints and consecutive samples of d tau / dt = (tau_i − tau_{i−1}) / (t_i − t_{i−1}),
+/// N m/s; `samples` have `.t` (s) and `.tau` (N m), oldest first; pairs with t_i <= t_{i−1} are
+/// skipped. The figure of summarizeServoRun (the runtime's control log) and of runServoVirtual.
+template <class Samples>
+double torqueRateRms(const Samples& samples) {
+  double rate_sq = 0;
+  long terms = 0;
+  for (std::size_t i = 1; i < samples.size(); ++i) {
+    const double dt = samples[i].t - samples[i - 1].t;
+    if (dt <= 0) continue;
+    rate_sq += ((samples[i].tau - samples[i - 1].tau) / dt).squaredNorm();
+    terms += samples[i].tau.size();
+  }
+  return terms > 0 ? std::sqrt(rate_sq / double(terms)) : 0.0;
+}
 
 /// `X_BC_reference(t)`: where the camera should be at robot time t (empty: not known);
 /// `lateness_us`: the driver's wake-up lateness when it records it (may be empty).
