@@ -229,11 +229,19 @@ void ServoRuntime::mpcLoop() {
 // ---- Camera thread -----------------------------------------------------------------------------
 
 void ServoRuntime::cameraLoop() {
+  double last_stamp = -1e300;
   while (running_.load()) {
     auto frame = std::make_shared<CameraFrame>();
     if (!camera_.next(*frame)) break;
     require(frame->rgbd != nullptr, "the camera delivered a frame without images");
     camera_frames_.fetch_add(1, std::memory_order_relaxed);
+    // Checked here, where every frame passes: the perception thread takes only the newest and
+    // would miss a stale one that a newer frame followed. Never track backwards in time.
+    if (!(frame->rgbd->time > last_stamp)) {
+      out_of_order_.fetch_add(1, std::memory_order_relaxed);
+      continue;
+    }
+    last_stamp = frame->rgbd->time;
     frames_.push(std::move(frame));
   }
   if (config_.stop_when_camera_ends) endRun();
@@ -298,7 +306,6 @@ void ServoRuntime::processFrame(const CameraFrame& frame, std::vector<JointSampl
 void ServoRuntime::perceptionLoop() {
   robot::Datad data(servo_.model());
   std::vector<JointSample> history;  // ~1 s of robot states, oldest first
-  double last_stamp = -1e300;
   const double keep = std::max(1.0, 2 * config_.estimate_timeout);
   while (running_.load()) {
     for (JointSample s; state_history_.pop(s);) history.push_back(s);
@@ -313,11 +320,6 @@ void ServoRuntime::perceptionLoop() {
       std::this_thread::sleep_for(std::chrono::microseconds(300));
       continue;
     }
-    if (!(frame->rgbd->time > last_stamp)) {  // out of order or repeated: never track backwards
-      out_of_order_.fetch_add(1, std::memory_order_relaxed);
-      continue;
-    }
-    last_stamp = frame->rgbd->time;
     processFrame(*frame, history, data);
   }
 }

@@ -153,18 +153,24 @@ TEST(ServoRuntime, LateDriverAndStalledCameraGoToTheSafeHoldAndBackWithoutBlocki
   Rig rig;
   rig.config.estimate_timeout = 0.25;
   rig.config.controller.startup_blend = 0.2;
+#ifdef POSESERVO_UNDER_SANITIZER
+  const double shift = 1.0;  // the first localization lands later on a loaded, instrumented build
+#else
+  const double shift = 0.0;
+#endif
+  const double stall = 1.6 + shift;
   LateDriver driver(rig.robot, 0.6, 0.03);
-  FaultyCamera camera(rig.camera, 1.6, 2.1, 5);
-  const ServoRuntimeResult r = rig.run(driver, camera, 3.2);
+  FaultyCamera camera(rig.camera, stall, stall + 0.5, 5);
+  const ServoRuntimeResult r = rig.run(driver, camera, stall + 1.6);
   ASSERT_TRUE(r.error.empty()) << r.error;
   EXPECT_GE(r.missed_deadlines, 5);
   EXPECT_EQ(r.frames_out_of_order, 1);
   // The stall: the estimate ages past 0.25 s, so the arm holds; after it the MPC takes over again.
   bool held_in_stall = false, mpc_before = false, mpc_after = false;
   for (const ControlSample& c : r.control) {
-    if (c.t > 1.9 && c.t < 2.1 && c.mode == TorqueLaw::Mode::safe_hold) held_in_stall = true;
-    if (c.t < 1.6 && c.mode == TorqueLaw::Mode::mpc) mpc_before = true;
-    if (c.t > 2.6 && c.mode == TorqueLaw::Mode::mpc) mpc_after = true;
+    if (c.t > stall + 0.3 && c.t < stall + 0.5 && c.mode == TorqueLaw::Mode::safe_hold) held_in_stall = true;
+    if (c.t < stall && c.mode == TorqueLaw::Mode::mpc) mpc_before = true;
+    if (c.t > stall + 1.0 && c.mode == TorqueLaw::Mode::mpc) mpc_after = true;
   }
   EXPECT_TRUE(mpc_before);
   EXPECT_TRUE(held_in_stall);

@@ -91,6 +91,8 @@ struct ServoRuntimeResult {
   long ticks = 0, missed_deadlines = 0, watchdog_trips = 0, safe_hold_ticks = 0, stale_estimate_ticks = 0;
   long mpc_steps = 0, mpc_failures = 0, mpc_waiting = 0;  ///< waiting: no usable estimate yet
   long gate_held = 0;                                     ///< estimates the gate held off
+  /// out of order: frames whose stamp was not after the previous one (not tracked); dropped: frames
+  /// the perception thread had no time for.
   long camera_frames = 0, frames_out_of_order = 0, frames_dropped = 0;
   double max_torque_ratio = 0;
   OltStats olt{};
