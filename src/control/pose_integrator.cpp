@@ -8,11 +8,11 @@
 namespace poseservo::control {
 
 void readConfig(ConfigMap& map, PoseIntegratorConfig& c) {
-  map.field("gain", c.gain)
-      .field("max_translation_error", c.max_translation_error)
-      .field("max_rotation_error", c.max_rotation_error)
-      .field("max_translation_offset", c.max_translation_offset)
-      .field("max_rotation_offset", c.max_rotation_offset);
+  map.field("gain", c.gain, Range::atLeast(0))
+      .field("max_translation_error", c.max_translation_error, Range::atLeast(0))
+      .field("max_rotation_error", c.max_rotation_error, Range::atLeast(0))
+      .field("max_translation_offset", c.max_translation_offset, Range::atLeast(0))
+      .field("max_rotation_offset", c.max_rotation_offset, Range::atLeast(0));
 }
 
 PoseIntegrator::PoseIntegrator(PoseIntegratorConfig config) : config_(config) {

@@ -8,30 +8,30 @@
 namespace poseservo::control {
 
 void readConfig(ConfigMap& map, FddpConfig& c) {
-  map.field("max_iterations", c.max_iterations)
-      .field("stop_tolerance", c.stop_tolerance)
-      .field("gap_tolerance", c.gap_tolerance)
-      .field("regularization_init", c.regularization_init)
-      .field("regularization_min", c.regularization_min)
-      .field("regularization_max", c.regularization_max)
-      .field("regularization_factor", c.regularization_factor)
+  map.field("max_iterations", c.max_iterations, Range::closed(1, 100000))
+      .field("stop_tolerance", c.stop_tolerance, Range::atLeast(0))
+      .field("gap_tolerance", c.gap_tolerance, Range::atLeast(0))
+      .field("regularization_init", c.regularization_init, Range::atLeast(0))
+      .field("regularization_min", c.regularization_min, Range::atLeast(0))
+      .field("regularization_max", c.regularization_max, Range::atLeast(0))
+      .field("regularization_factor", c.regularization_factor, Range::positive(1000000.0))
       .field("accept_step", c.accept_step)
       .field("accept_negative_step", c.accept_negative_step)
-      .field("line_search_steps", c.line_search_steps)
+      .field("line_search_steps", c.line_search_steps, Range::closed(1, 64))
       .field("exploit_structure", c.exploit_structure);
 }
 
 void readConfig(ConfigMap& map, ServoConfig& c) {
-  map.field("knots", c.knots)
-      .field("dt", c.dt)
-      .field("placement_weight", c.placement_weight)
-      .field("velocity_weight", c.velocity_weight)
-      .field("q_weight", c.q_weight)
-      .field("v_weight", c.v_weight)
-      .field("control_weight", c.control_weight)
-      .field("armature", c.armature)
+  map.field("knots", c.knots, Range::closed(2, 10000))
+      .field("dt", c.dt, Range::positive(10))
+      .field("placement_weight", c.placement_weight, Range::atLeast(0))
+      .field("velocity_weight", c.velocity_weight, Range::atLeast(0))
+      .field("q_weight", c.q_weight, Range::atLeast(0))
+      .field("v_weight", c.v_weight, Range::atLeast(0))
+      .field("control_weight", c.control_weight, Range::atLeast(0))
+      .field("armature", c.armature, Range::atLeast(0))
       .field("camera_frame", c.camera_frame)
-      .field("threads", c.threads);
+      .field("threads", c.threads, Range::closed(1, 1024));
 }
 
 namespace {

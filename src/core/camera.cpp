@@ -8,12 +8,12 @@ template class PinholeCamera<double>;
 template class PinholeCamera<float>;
 
 void readConfig(ConfigMap& map, CameraIntrinsics& c) {
-  map.field("width", c.width)
-      .field("height", c.height)
-      .field("fx", c.fx)
-      .field("fy", c.fy)
-      .field("cx", c.cx)
-      .field("cy", c.cy)
+  map.field("width", c.width, Range::closed(1, 16384))
+      .field("height", c.height, Range::closed(1, 16384))
+      .field("fx", c.fx, Range::positive(1000000.0))
+      .field("fy", c.fy, Range::positive(1000000.0))
+      .field("cx", c.cx, Range::closed(-100000.0, 100000.0))
+      .field("cy", c.cy, Range::closed(-100000.0, 100000.0))
       .field("distortion", c.distortion);
 }
 

@@ -1,5 +1,6 @@
 #include "poseservo/core/config.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -10,9 +11,9 @@
 namespace poseservo {
 
 struct ConfigMap::Impl {
-  YAML::Node node;                       // a mapping (or null for an empty document)
-  std::string source;                    // file name
-  std::string prefix;                    // dotted path of this map, "" at the top
+  YAML::Node node;                        // a mapping (or null for an empty document)
+  std::string source;                     // file name
+  std::string prefix;                     // dotted path of this map, "" at the top
   mutable std::set<std::string> visited;  // keys read so far
   std::set<std::string> known;            // keys the reader asked for, present or not
 
@@ -35,7 +36,8 @@ int lineOf(const YAML::Node& node) {
 }
 
 ConfigMap::Impl makeRoot(const YAML::Node& document, const std::string& source) {
-  if (document.IsNull() || !document.IsDefined()) return {YAML::Node(YAML::NodeType::Map), source, {}, {}, {}};
+  if (document.IsNull() || !document.IsDefined())
+    return {YAML::Node(YAML::NodeType::Map), source, {}, {}, {}};
   if (!document.IsMap()) {
     throw InputError({source, lineOf(document), {}},
                      "top level of a config file must be a mapping (key: value lines)");
@@ -78,7 +80,54 @@ void readList(const ConfigMap& map, std::string_view key, std::vector<T>& out, C
   out = std::move(values);
 }
 
+constexpr std::size_t kMaxConfigBytes = 1 << 20;
+constexpr int kMaxConfigDepth = 32;
+
+/// The first line at which flow brackets ([ {) or block indentation (in steps of one column)
+/// exceed `max_depth`, or 0. Conservative: quoted text is skipped, comments end a line.
+int lineNestedDeeperThan(const std::string& yaml, int max_depth) {
+  int line = 1, flow = 0, column = 0;
+  bool at_line_start = true, in_comment = false;
+  char quote = 0;
+  for (const char ch : yaml) {
+    if (ch == '\n') {
+      ++line, column = 0, at_line_start = true, in_comment = false;
+      continue;
+    }
+    if (in_comment) continue;
+    if (at_line_start && (ch == ' ' || ch == '-')) {
+      // Indentation: ~2 columns a level; a list dash opens one more.
+      if (++column > 2 * max_depth + 2) return line;
+      continue;
+    }
+    at_line_start = false;
+    if (quote) {
+      if (ch == quote) quote = 0;
+    } else if (ch == '#') {
+      in_comment = true;
+    } else if (ch == '"' || ch == '\'') {
+      quote = ch;
+    } else if (ch == '[' || ch == '{') {
+      if (++flow > max_depth) return line;
+    } else if (ch == ']' || ch == '}') {
+      flow = std::max(0, flow - 1);
+    }
+  }
+  return 0;
+}
+
 }  // namespace
+
+std::string Range::describe() const {
+  const bool no_hi = std::isinf(hi);
+  if (no_hi) return detail::concat(open_lo ? "> " : ">= ", lo);
+  return detail::concat("in ", open_lo ? "(" : "[", lo, ", ", hi, "]");
+}
+
+void ConfigMap::checkRange(std::string_view key, double value, const Range& range) const {
+  if (!range.contains(value))
+    fail(key, detail::concat("expected a number ", range.describe(), ", got ", value));
+}
 
 ConfigMap::ConfigMap(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 ConfigMap::ConfigMap(ConfigMap&&) noexcept = default;
@@ -86,12 +135,19 @@ ConfigMap& ConfigMap::operator=(ConfigMap&&) noexcept = default;
 ConfigMap::~ConfigMap() = default;
 
 ConfigMap ConfigMap::fromString(const std::string& yaml, const std::string& source) {
+  // Configs are a few kilobytes; a larger or deeper document is a mistake (or an attack on the
+  // parser's memory and stack), refused before yaml-cpp builds it.
+  if (yaml.size() > kMaxConfigBytes)
+    throw InputError({source, -1, {}}, detail::concat("config of ", yaml.size(), " bytes: at most ",
+                                                      kMaxConfigBytes, " are read"));
+  if (const int line = lineNestedDeeperThan(yaml, kMaxConfigDepth); line > 0)
+    throw InputError({source, line, {}},
+                     detail::concat("YAML nested deeper than ", kMaxConfigDepth, " levels"));
   YAML::Node document;
   try {
     document = YAML::Load(yaml);
   } catch (const YAML::ParserException& e) {
-    throw InputError({source, e.mark.line >= 0 ? e.mark.line + 1 : -1, {}},
-                     "YAML syntax error: " + e.msg);
+    throw InputError({source, e.mark.line >= 0 ? e.mark.line + 1 : -1, {}}, "YAML syntax error: " + e.msg);
   }
   return ConfigMap(std::make_unique<Impl>(makeRoot(document, source)));
 }
@@ -141,8 +197,12 @@ ConfigMap ConfigMap::child(std::string_view key) const {
 void ConfigMap::finish() const {
   std::vector<std::string> unknown;
   int first_line = -1;
+  std::set<std::string> seen;
   for (const auto& entry : impl_->node) {
     const std::string key = entry.first.Scalar();
+    // YAML forbids duplicate keys; yaml-cpp keeps both and reads the first.
+    if (!seen.insert(key).second)
+      throw InputError({impl_->source, lineOf(entry.first), impl_->path(key)}, "duplicate key");
     if (impl_->visited.count(key) == 0) {
       unknown.push_back(impl_->path(key));
       if (first_line < 0) first_line = lineOf(entry.first);

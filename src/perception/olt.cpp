@@ -5,18 +5,18 @@
 namespace poseservo {
 
 void readConfig(ConfigMap& map, OltConfig& c) {
-  map.field("frame_history", c.frame_history)
-      .field("max_catch_up_frames", c.max_catch_up_frames)
-      .field("max_catch_up_seconds", c.max_catch_up_seconds)
-      .field("association_distance", c.association_distance)
-      .field("max_misses", c.max_misses)
-      .field("min_detection_score", c.min_detection_score)
+  map.field("frame_history", c.frame_history, Range::closed(1, 100000))
+      .field("max_catch_up_frames", c.max_catch_up_frames, Range::closed(0, 100000))
+      .field("max_catch_up_seconds", c.max_catch_up_seconds, Range::atLeast(0))
+      .field("association_distance", c.association_distance, Range::positive(100))
+      .field("max_misses", c.max_misses, Range::closed(0, 1000000))
+      .field("min_detection_score", c.min_detection_score, Range::unit())
       .field("reset_histograms", c.reset_histograms)
       .field("always_reinitialize", c.always_reinitialize)
-      .field("replace_margin", c.replace_margin)
-      .field("max_replace_rotation", c.max_replace_rotation)
+      .field("replace_margin", c.replace_margin, Range::closed(0, 1))
+      .field("max_replace_rotation", c.max_replace_rotation, Range::closed(0, 3.2))
       .field("refine_localization", c.refine_localization)
-      .field("localizer_timeout", c.localizer_timeout);
+      .field("localizer_timeout", c.localizer_timeout, Range::positive(3600));
 }
 
 const char* poseSourceName(PoseSource source) {

@@ -21,31 +21,51 @@ using ppf_detail::msSince;
 using ppf_detail::pcaNormal;
 using ppf_detail::planarPatches;
 
+namespace {
+
+/// The range of every numeric field (a 1e-9 m sampling step would run for ever, a min_score of 5
+/// silently find nothing): checked where a YAML file is read, naming its line, and again by the
+/// constructor for configs built in code. Config is PpfLocalizerConfig, const or not.
+template <class Config, class Visit>
+void visitRangedFields(Config& c, Visit&& visit) {
+  visit("max_depth", c.max_depth, Range::positive(100));
+  visit("reference_stride", c.reference_stride, Range::closed(1, 1000));
+  visit("plane_distance", c.plane_distance, Range::positive(1));
+  visit("plane_min_fraction", c.plane_min_fraction, Range::unit());
+  visit("plane_iterations", c.plane_iterations, Range::closed(0, 1e6));
+  visit("normal_radius", c.normal_radius, Range::positive(1));
+  visit("peak_fraction", c.peak_fraction, Range::positive(1));
+  visit("peaks_per_reference", c.peaks_per_reference, Range::closed(1, 1000));
+  visit("cluster_translation", c.cluster_translation, Range::positive(10));
+  visit("cluster_rotation", c.cluster_rotation, Range::positive(3.2));
+  visit("verified_clusters", c.verified_clusters, Range::closed(1, 1e5));
+  visit("color_candidates", c.color_candidates, Range::closed(1, 1e5));
+  visit("orientations_per_placement", c.orientations_per_placement, Range::closed(1, 1000));
+  visit("icp_iterations", c.icp_iterations, Range::closed(0, 1000));
+  visit("icp_distance", c.icp_distance, Range::positive(1));
+  visit("inlier_distance", c.inlier_distance, Range::positive(1));
+  visit("min_score", c.min_score, Range::unit());
+  visit("min_visible_fraction", c.min_visible_fraction, Range::unit());
+  visit("max_instances", c.max_instances, Range::closed(1, 1000));
+  visit("nms_distance", c.nms_distance, Range::closed(0, 100));
+  visit("time_budget_ms", c.time_budget_ms, Range::closed(0, 1e7));
+}
+
+/// 0 (the model's own step) or a step of at least 1 mm: finer would take for ever.
+bool validSamplingStep(double step) { return step == 0 || (step >= 0.001 && step <= 0.5); }
+constexpr const char* kSamplingStepRange = "0 (the model's step) or in [0.001, 0.5] m";
+
+}  // namespace
+
 void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
-  map.field("max_depth", c.max_depth)
-      .field("reference_stride", c.reference_stride)
-      .field("scene_sampling_step", c.scene_sampling_step)
-      .field("remove_support_plane", c.remove_support_plane)
-      .field("plane_distance", c.plane_distance)
-      .field("plane_min_fraction", c.plane_min_fraction)
-      .field("plane_iterations", c.plane_iterations)
-      .field("normal_radius", c.normal_radius)
-      .field("peak_fraction", c.peak_fraction)
-      .field("peaks_per_reference", c.peaks_per_reference)
-      .field("cluster_translation", c.cluster_translation)
-      .field("cluster_rotation", c.cluster_rotation)
-      .field("verified_clusters", c.verified_clusters)
-      .field("color_candidates", c.color_candidates)
-      .field("orientations_per_placement", c.orientations_per_placement)
-      .field("icp_iterations", c.icp_iterations)
-      .field("icp_distance", c.icp_distance)
-      .field("inlier_distance", c.inlier_distance)
-      .field("min_score", c.min_score)
-      .field("min_visible_fraction", c.min_visible_fraction)
-      .field("max_instances", c.max_instances)
-      .field("nms_distance", c.nms_distance)
+  visitRangedFields(c,
+                    [&](const char* key, auto& value, const Range& range) { map.field(key, value, range); });
+  map.field("scene_sampling_step", c.scene_sampling_step);
+  if (!validSamplingStep(c.scene_sampling_step))
+    map.fail("scene_sampling_step",
+             detail::concat("expected ", kSamplingStepRange, ", got ", c.scene_sampling_step));
+  map.field("remove_support_plane", c.remove_support_plane)
       .field("tracker_refinement", c.tracker_refinement)
-      .field("time_budget_ms", c.time_budget_ms)
       .field("tracker", c.tracker);
 }
 
@@ -509,37 +529,15 @@ void PpfLocalizer::Impl::refineWithTracker(const Object& object, const RgbdFrame
 }
 
 namespace {
-/// Every field in its meaningful range (a 1e-9 m sampling step would run for ever, a min_score
-/// of 5 silently find nothing); the message names the field, its value and the range.
 void validate(const PpfLocalizerConfig& c) {
-  auto in = [](const char* field, double value, double lo, double hi, bool open_lo = false) {
-    const bool ok = std::isfinite(value) && (open_lo ? value > lo : value >= lo) && value <= hi;
-    require(ok, "PpfLocalizerConfig.", field, " must be in ", open_lo ? "(" : "[", lo, ", ", hi, "], got ",
-            value);
-  };
-  in("max_depth", c.max_depth, 0, 100, true);
-  in("reference_stride", c.reference_stride, 1, 1000);
-  if (c.scene_sampling_step != 0) in("scene_sampling_step (or 0)", c.scene_sampling_step, 0.001, 0.5);
-  in("plane_distance", c.plane_distance, 0, 1, true);
-  in("plane_min_fraction", c.plane_min_fraction, 0, 1);
-  in("plane_iterations", c.plane_iterations, 0, 1e6);
-  in("normal_radius", c.normal_radius, 0, 1, true);
-  in("peak_fraction", c.peak_fraction, 0, 1, true);
-  in("peaks_per_reference", c.peaks_per_reference, 1, 1000);
-  in("cluster_translation", c.cluster_translation, 0, 10, true);
-  in("cluster_rotation", c.cluster_rotation, 0, 3.2, true);
-  in("verified_clusters", c.verified_clusters, 1, 1e5);
-  in("color_candidates", c.color_candidates, 1, 1e5);
-  in("orientations_per_placement", c.orientations_per_placement, 1, 1000);
-  in("icp_iterations", c.icp_iterations, 0, 1000);
-  in("icp_distance", c.icp_distance, 0, 1, true);
-  in("inlier_distance", c.inlier_distance, 0, 1, true);
-  in("min_score", c.min_score, 0, 1);
-  in("min_visible_fraction", c.min_visible_fraction, 0, 1);
-  in("max_instances", c.max_instances, 1, 1000);
-  in("nms_distance", c.nms_distance, 0, 100);
-  in("roi_radius", c.roi_radius, 0, 100, true);
-  in("time_budget_ms", c.time_budget_ms, 0, 1e7);
+  visitRangedFields(c, [](const char* key, const auto& value, const Range& range) {
+    require(std::isfinite(double(value)) && range.contains(double(value)), "PpfLocalizerConfig.", key,
+            " must be ", range.describe(), ", got ", value);
+  });
+  require(validSamplingStep(c.scene_sampling_step), "PpfLocalizerConfig.scene_sampling_step must be ",
+          kSamplingStepRange, ", got ", c.scene_sampling_step);
+  require(std::isfinite(c.roi_radius) && Range::positive(100).contains(c.roi_radius),
+          "PpfLocalizerConfig.roi_radius must be in (0, 100], got ", c.roi_radius);
 }
 }  // namespace
 

@@ -26,7 +26,6 @@ using Clock = std::chrono::steady_clock;
 namespace socket_protocol {
 namespace {
 constexpr char kMagic[4] = {'P', 'S', 'L', 'Z'};
-constexpr std::size_t kFrameHeader = 4 + 4 + 4 + 8;
 
 int remainingMs(Clock::time_point deadline) {
   const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
@@ -89,24 +88,21 @@ bool receiveAll(int fd, char* data, std::size_t n, Clock::time_point deadline, s
 }  // namespace
 
 bool send(int fd, const Message& message, Clock::time_point deadline, std::string* error) {
-  char frame[kFrameHeader];
+  char frame[kFrameHeaderBytes];
   const std::uint32_t version = kVersion, header_bytes = std::uint32_t(message.header.size());
   const std::uint64_t binary_bytes = message.binary.size();
   std::memcpy(frame, kMagic, 4);
   std::memcpy(frame + 4, &version, 4);
   std::memcpy(frame + 8, &header_bytes, 4);
   std::memcpy(frame + 12, &binary_bytes, 8);
-  return sendAll(fd, frame, kFrameHeader, deadline, error) &&
+  return sendAll(fd, frame, kFrameHeaderBytes, deadline, error) &&
          sendAll(fd, message.header.data(), message.header.size(), deadline, error) &&
          sendAll(fd, message.binary.data(), message.binary.size(), deadline, error);
 }
 
-bool receive(int fd, Message& message, Clock::time_point deadline, std::string* error,
-             std::uint64_t max_bytes) {
-  char frame[kFrameHeader];
-  if (!receiveAll(fd, frame, kFrameHeader, deadline, error)) return false;
-  std::uint32_t version = 0, header_bytes = 0;
-  std::uint64_t binary_bytes = 0;
+bool decodeFrameHeader(const char* frame, std::uint64_t max_bytes, std::uint32_t& header_bytes,
+                       std::uint64_t& binary_bytes, std::string* error) {
+  std::uint32_t version = 0;
   std::memcpy(&version, frame + 4, 4);
   std::memcpy(&header_bytes, frame + 8, 4);
   std::memcpy(&binary_bytes, frame + 12, 8);
@@ -118,31 +114,131 @@ bool receive(int fd, Message& message, Clock::time_point deadline, std::string* 
     if (error) *error = detail::concat("protocol version ", version, ", expected ", kVersion);
     return false;
   }
-  if (std::uint64_t(header_bytes) + binary_bytes > max_bytes) {
+  // Compared without adding the two: a sum of lengths could wrap.
+  if (binary_bytes > max_bytes || header_bytes > max_bytes - binary_bytes) {
     if (error)
-      *error = detail::concat("message of ", std::uint64_t(header_bytes) + binary_bytes,
-                              " bytes is over the limit");
+      *error = detail::concat("message of ", header_bytes, " + ", binary_bytes,
+                              " bytes is over the limit of ", max_bytes);
     return false;
   }
+  return true;
+}
+
+bool receive(int fd, Message& message, Clock::time_point deadline, std::string* error,
+             std::uint64_t max_bytes) {
+  char frame[kFrameHeaderBytes];
+  if (!receiveAll(fd, frame, kFrameHeaderBytes, deadline, error)) return false;
+  std::uint32_t header_bytes = 0;
+  std::uint64_t binary_bytes = 0;
+  if (!decodeFrameHeader(frame, max_bytes, header_bytes, binary_bytes, error)) return false;
   message.header.resize(header_bytes);
   message.binary.resize(binary_bytes);
   return receiveAll(fd, message.header.data(), header_bytes, deadline, error) &&
          receiveAll(fd, message.binary.data(), binary_bytes, deadline, error);
 }
+
+namespace {
+// A JSON array of `count` finite numbers under `key`.
+bool finiteNumbers(const nlohmann::json& d, const char* key, std::size_t count, double* out) {
+  if (!d.contains(key) || !d[key].is_array() || d[key].size() != count) return false;
+  for (std::size_t i = 0; i < count; ++i) {
+    if (!d[key][i].is_number()) return false;
+    out[i] = d[key][i].get<double>();
+    if (!std::isfinite(out[i])) return false;
+  }
+  return true;
+}
+
+// One entry of "detections"; false with `why` set when it is not usable.
+bool decodeDetection(const nlohmann::json& d, const std::map<std::string, int>& object_ids, Detection& out,
+                     std::string& why) {
+  if (!d.is_object() || !d.contains("object") || !d["object"].is_string() ||
+      !object_ids.count(d["object"].get<std::string>())) {
+    why = "unknown or missing 'object'";
+    return false;
+  }
+  double R[9], t[3], score = 1.0;
+  if (!finiteNumbers(d, "R", 9, R) || !finiteNumbers(d, "t", 3, t)) {
+    why = "'R' needs 9 and 't' 3 finite numbers";
+    return false;
+  }
+  if (d.contains("score")) {
+    if (!d["score"].is_number() || !std::isfinite(d["score"].get<double>())) {
+      why = "'score' is not a finite number";
+      return false;
+    }
+    score = d["score"].get<double>();
+  }
+  const Eigen::Matrix3d M = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(R);
+  if ((M.transpose() * M - Eigen::Matrix3d::Identity()).norm() > 1e-3 || M.determinant() < 0) {
+    why = "'R' is not a rotation";
+    return false;
+  }
+  out = {object_ids.at(d["object"].get<std::string>()),
+         SE3d(SO3d::projectFromMatrix(M), Eigen::Vector3d(t[0], t[1], t[2])), score};
+  return true;
+}
+}  // namespace
+
+DecodedAnswer decodeAnswer(const std::string& header, std::uint64_t request_id,
+                           const std::map<std::string, int>& object_ids) {
+  using nlohmann::json;
+  DecodedAnswer answer;
+  auto broken = [&](const std::string& why) {
+    answer.status = SocketStatus::bad_answer;
+    answer.error = why;
+    answer.drop_connection = true;
+    return answer;
+  };
+  json parsed;
+  try {
+    // Deep nesting is refused while parsing: printing or copying it would recurse per level.
+    parsed = json::parse(header, [](int depth, json::parse_event_t, json&) {
+      if (depth > 32) throw std::runtime_error("nested deeper than 32 levels");
+      return true;
+    });
+  } catch (const std::exception& e) {
+    return broken(std::string("answer header is not JSON: ") + e.what());
+  }
+  if (!parsed.is_object() || !parsed.contains("request_id") || !parsed["request_id"].is_number_unsigned() ||
+      parsed["request_id"].get<std::uint64_t>() != request_id)
+    return broken("answer has no or another request_id");
+  if (parsed.contains("error")) {
+    std::string text =
+        parsed["error"].is_string() ? parsed["error"].get<std::string>() : parsed["error"].dump();
+    if (text.size() > 200) text = text.substr(0, 197) + "...";  // a message, not a dump of the server
+    answer.status = SocketStatus::server_error;
+    answer.error = "server: " + text;
+    return answer;
+  }
+  if (!parsed.contains("detections") || !parsed["detections"].is_array())
+    return broken("answer has no 'detections' list");
+  const json& list = parsed["detections"];
+  for (std::size_t k = 0; k < list.size(); ++k) {
+    Detection detection;
+    std::string why;
+    if (decodeDetection(list[k], object_ids, detection, why))
+      answer.detections.push_back(detection);
+    else
+      answer.error += "detections[" + std::to_string(k) + "]: " + why + "; ";
+  }
+  answer.status = answer.error.empty() ? SocketStatus::ok : SocketStatus::bad_answer;
+  return answer;
+}
 }  // namespace socket_protocol
 
 void readConfig(ConfigMap& map, SocketLocalizerConfig& c) {
   map.field("host", c.host)
-      .field("port", c.port)
+      .field("port", c.port, Range::closed(0, 65535))
       .field("unix_path", c.unix_path)
-      .field("connect_timeout", c.connect_timeout)
-      .field("request_timeout", c.request_timeout)
-      .field("reconnect_interval", c.reconnect_interval)
+      .field("connect_timeout", c.connect_timeout, Range::positive(3600))
+      .field("request_timeout", c.request_timeout, Range::positive(3600))
+      .field("reconnect_interval", c.reconnect_interval, Range::closed(0, 3600))
       .field("send_color", c.send_color)
       .field("send_depth", c.send_depth);
   int max_mib = int(c.max_answer_bytes >> 20);
-  map.field("max_answer_mib", max_mib);
-  c.max_answer_bytes = std::uint64_t(std::max(1, max_mib)) << 20;
+  map.field("max_answer_mib", max_mib, Range::closed(1, 4096));
+  c.max_answer_bytes = std::uint64_t(max_mib) << 20;
 }
 
 const char* socketStatusName(SocketStatus status) {
@@ -325,71 +421,14 @@ std::vector<Detection> SocketLocalizer::localize(const LocalizerInput& input,
                           : SocketStatus::bad_answer,
                 "answer: " + error, true);
   }
-  json parsed;
-  try {
-    // Deep nesting is refused while parsing: printing or copying it would recurse per level.
-    parsed = json::parse(answer.header, [](int depth, json::parse_event_t, json&) {
-      if (depth > 32) throw std::runtime_error("nested deeper than 32 levels");
-      return true;
-    });
-  } catch (const std::exception& e) {
-    return fail(SocketStatus::bad_answer, std::string("answer header is not JSON: ") + e.what(), true);
-  }
-  if (!parsed.is_object() || !parsed.contains("request_id") || !parsed["request_id"].is_number_unsigned() ||
-      parsed["request_id"].get<std::uint64_t>() != id)
-    return fail(SocketStatus::bad_answer, "answer has no or another request_id", true);
-  if (parsed.contains("error")) {
-    std::string text =
-        parsed["error"].is_string() ? parsed["error"].get<std::string>() : parsed["error"].dump();
-    if (text.size() > 200) text = text.substr(0, 197) + "...";  // a message, not a dump of the server
-    return fail(SocketStatus::server_error, "server: " + text, false);
-  }
-  if (!parsed.contains("detections") || !parsed["detections"].is_array())
-    return fail(SocketStatus::bad_answer, "answer has no 'detections' list", true);
-
   std::map<std::string, int> ids;
   for (const auto& [obj_id, name] : objects_) ids[name] = obj_id;
-  std::string rejected;
-  for (std::size_t k = 0; k < parsed["detections"].size(); ++k) {
-    const json& d = parsed["detections"][k];
-    const std::string where = "detections[" + std::to_string(k) + "]";
-    auto numbers = [&](const char* key, std::size_t count, double* out) {
-      if (!d.contains(key) || !d[key].is_array() || d[key].size() != count) return false;
-      for (std::size_t i = 0; i < count; ++i) {
-        if (!d[key][i].is_number()) return false;
-        out[i] = d[key][i].get<double>();
-        if (!std::isfinite(out[i])) return false;
-      }
-      return true;
-    };
-    double R[9], t[3], score = 1.0;
-    if (!d.is_object() || !d.contains("object") || !d["object"].is_string() ||
-        !ids.count(d["object"].get<std::string>())) {
-      rejected += where + ": unknown or missing 'object'; ";
-      continue;
-    }
-    if (!numbers("R", 9, R) || !numbers("t", 3, t)) {
-      rejected += where + ": 'R' needs 9 and 't' 3 finite numbers; ";
-      continue;
-    }
-    if (d.contains("score")) {
-      if (!d["score"].is_number() || !std::isfinite(d["score"].get<double>())) {
-        rejected += where + ": 'score' is not a finite number; ";
-        continue;
-      }
-      score = d["score"].get<double>();
-    }
-    const Eigen::Matrix3d M = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(R);
-    if ((M.transpose() * M - Eigen::Matrix3d::Identity()).norm() > 1e-3 || M.determinant() < 0) {
-      rejected += where + ": 'R' is not a rotation; ";
-      continue;
-    }
-    detections.push_back({ids[d["object"].get<std::string>()],
-                          SE3d(SO3d::projectFromMatrix(M), Eigen::Vector3d(t[0], t[1], t[2])), score});
-  }
-  status_ = rejected.empty() ? SocketStatus::ok : SocketStatus::bad_answer;
-  last_error_ = rejected;
-  return detections;
+  socket_protocol::DecodedAnswer decoded = socket_protocol::decodeAnswer(answer.header, id, ids);
+  if (decoded.drop_connection || decoded.status == SocketStatus::server_error)
+    return fail(decoded.status, decoded.error, decoded.drop_connection);
+  status_ = decoded.status;
+  last_error_ = decoded.error;
+  return decoded.detections;
 }
 
 SocketStatus SocketLocalizer::status() const {

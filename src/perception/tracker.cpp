@@ -12,43 +12,58 @@
 
 namespace poseservo {
 
+namespace {
+/// Lists read in pairs (one entry per scale or iteration) must be equally long and not empty;
+/// the error points at the one the file gave (the second when it gave both).
+void failUnlessSameLength(const ConfigMap& map, const char* first, std::size_t first_size, const char* second,
+                          std::size_t second_size) {
+  if (first_size == second_size && first_size > 0) return;
+  map.fail(map.has(second) || !map.has(first) ? second : first,
+           detail::concat(first, " has ", first_size, " entries and ", second, " ", second_size,
+                          ": they need the same, non-zero number"));
+}
+}  // namespace
+
 void readConfig(ConfigMap& map, RegionModalityConfig& c) {
   map.field("enabled", c.enabled)
-      .field("histogram_bins", c.histogram_bins)
-      .field("histogram_learning_rate", c.histogram_learning_rate)
-      .field("function_amplitude", c.function_amplitude)
-      .field("function_slope", c.function_slope)
-      .field("function_length", c.function_length)
-      .field("distribution_length", c.distribution_length)
-      .field("scales", c.scales)
-      .field("standard_deviations", c.standard_deviations)
-      .field("min_continuous_distance", c.min_continuous_distance)
-      .field("max_pixels_per_segment", c.max_pixels_per_segment)
-      .field("histogram_line_length", c.histogram_line_length)
-      .field("occlusion_offset", c.occlusion_offset);
+      .field("histogram_bins", c.histogram_bins, Range::closed(2, 64))
+      .field("histogram_learning_rate", c.histogram_learning_rate, Range::unit())
+      .field("function_amplitude", c.function_amplitude, Range::positive(0.49))
+      .field("function_slope", c.function_slope, Range::positive(100))
+      .field("function_length", c.function_length, Range::closed(2, 64))
+      .field("distribution_length", c.distribution_length, Range::closed(2, 64))
+      .field("scales", c.scales, Range::closed(1, 32))
+      .field("standard_deviations", c.standard_deviations, Range::positive(100))
+      .field("min_continuous_distance", c.min_continuous_distance, Range::closed(0, 64))
+      .field("max_pixels_per_segment", c.max_pixels_per_segment, Range::closed(1, 32))
+      .field("histogram_line_length", c.histogram_line_length, Range::positive(1000))
+      .field("occlusion_offset", c.occlusion_offset, Range::closed(0, 10));
+  failUnlessSameLength(map, "scales", c.scales.size(), "standard_deviations", c.standard_deviations.size());
 }
 
 void readConfig(ConfigMap& map, DepthModalityConfig& c) {
   map.field("enabled", c.enabled)
-      .field("considered_distances", c.considered_distances)
-      .field("standard_deviations", c.standard_deviations)
-      .field("stride", c.stride)
-      .field("max_search_samples", c.max_search_samples)
-      .field("occlusion_offset", c.occlusion_offset);
+      .field("considered_distances", c.considered_distances, Range::positive(10))
+      .field("standard_deviations", c.standard_deviations, Range::positive(100))
+      .field("stride", c.stride, Range::positive(1))
+      .field("max_search_samples", c.max_search_samples, Range::closed(1, 1000))
+      .field("occlusion_offset", c.occlusion_offset, Range::closed(0, 10));
+  failUnlessSameLength(map, "considered_distances", c.considered_distances.size(), "standard_deviations",
+                       c.standard_deviations.size());
 }
 
 void readConfig(ConfigMap& map, TrackQualityConfig& c) {
-  map.field("depth_inlier_distance", c.depth_inlier_distance)
-      .field("contour_inlier_distance", c.contour_inlier_distance)
-      .field("lost_threshold", c.lost_threshold)
-      .field("min_visible_fraction", c.min_visible_fraction);
+  map.field("depth_inlier_distance", c.depth_inlier_distance, Range::positive(1))
+      .field("contour_inlier_distance", c.contour_inlier_distance, Range::positive(1000))
+      .field("lost_threshold", c.lost_threshold, Range::unit())
+      .field("min_visible_fraction", c.min_visible_fraction, Range::unit());
 }
 
 void readConfig(ConfigMap& map, TrackerConfig& c) {
-  map.field("correspondence_iterations", c.correspondence_iterations)
-      .field("update_iterations", c.update_iterations)
-      .field("tikhonov_rotation", c.tikhonov_rotation)
-      .field("tikhonov_translation", c.tikhonov_translation)
+  map.field("correspondence_iterations", c.correspondence_iterations, Range::closed(1, 100))
+      .field("update_iterations", c.update_iterations, Range::closed(1, 100))
+      .field("tikhonov_rotation", c.tikhonov_rotation, Range::atLeast(0))
+      .field("tikhonov_translation", c.tikhonov_translation, Range::atLeast(0))
       .field("region", c.region)
       .field("depth", c.depth)
       .field("quality", c.quality);

@@ -294,17 +294,17 @@ void readConfig(ConfigMap& map, Light& l) {
       .field("point", l.point)
       .field("in_camera_frame", l.in_camera_frame)
       .field("vector", l.vector)
-      .field("color", l.color)
-      .field("intensity", l.intensity);
+      .field("color", l.color, Range::closed(0, 1000000.0))
+      .field("intensity", l.intensity, Range::closed(0, 1000000.0));
 }
 
 void readConfig(ConfigMap& map, RenderSettings& s) {
-  map.field("ambient", s.ambient)
+  map.field("ambient", s.ambient, Range::closed(0, 1000000.0))
       .field("key_light", s.key_light)
       .field("fill_light", s.fill_light)
       .field("shadows", s.shadows)
-      .field("background_color", s.background_color)
-      .field("threads", s.threads)
+      .field("background_color", s.background_color, Range::closed(0, 1))
+      .field("threads", s.threads, Range::closed(1, 1024))
       .field("cull_to_bounds", s.cull_to_bounds)
       .field("rasterize", s.rasterize);
 }

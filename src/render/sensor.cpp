@@ -13,23 +13,23 @@
 namespace poseservo {
 
 void readConfig(ConfigMap& map, ColorSensorConfig& c) {
-  map.field("exposure", c.exposure)
-      .field("gamma", c.gamma)
-      .field("noise_stddev", c.noise_stddev)
-      .field("blur_samples", c.blur_samples)
-      .field("shutter_fraction", c.shutter_fraction);
+  map.field("exposure", c.exposure, Range::closed(0, 1000))
+      .field("gamma", c.gamma, Range::positive(10))
+      .field("noise_stddev", c.noise_stddev, Range::closed(0, 1))
+      .field("blur_samples", c.blur_samples, Range::closed(1, 1024))
+      .field("shutter_fraction", c.shutter_fraction, Range::unit());
 }
 
 void readConfig(ConfigMap& map, DepthSensorConfig& c) {
-  map.field("noise_base", c.noise_base)
-      .field("noise_quadratic", c.noise_quadratic)
-      .field("discontinuity_threshold", c.discontinuity_threshold)
-      .field("discontinuity_dropout", c.discontinuity_dropout)
-      .field("grazing_angle_deg", c.grazing_angle_deg)
-      .field("random_dropout", c.random_dropout)
-      .field("quantization", c.quantization)
-      .field("min_depth", c.min_depth)
-      .field("max_depth", c.max_depth);
+  map.field("noise_base", c.noise_base, Range::atLeast(0))
+      .field("noise_quadratic", c.noise_quadratic, Range::atLeast(0))
+      .field("discontinuity_threshold", c.discontinuity_threshold, Range::atLeast(0))
+      .field("discontinuity_dropout", c.discontinuity_dropout, Range::unit())
+      .field("grazing_angle_deg", c.grazing_angle_deg, Range::closed(0, 90))
+      .field("random_dropout", c.random_dropout, Range::unit())
+      .field("quantization", c.quantization, Range::atLeast(0))
+      .field("min_depth", c.min_depth, Range::atLeast(0))
+      .field("max_depth", c.max_depth, Range::positive(1000));
 }
 
 namespace {

@@ -8,9 +8,9 @@
 namespace poseservo {
 
 void readConfig(ConfigMap& map, EstimateGateConfig& c) {
-  map.field("max_translation", c.max_translation)
-      .field("max_rotation", c.max_rotation)
-      .field("hold_off", c.hold_off);
+  map.field("max_translation", c.max_translation, Range::positive(100))
+      .field("max_rotation", c.max_rotation, Range::positive(3.2))
+      .field("hold_off", c.hold_off, Range::closed(0, 3600));
 }
 
 EstimateGate::EstimateGate(EstimateGateConfig config) : config_(config) {

@@ -10,14 +10,14 @@ namespace poseservo {
 
 void readConfig(ConfigMap& map, ObjectMotionFilterConfig& c) {
   map.field("predict", c.predict)
-      .field("window", c.window)
-      .field("rotation_window", c.rotation_window)
-      .field("min_samples", c.min_samples)
-      .field("max_horizon", c.max_horizon)
-      .field("max_speed", c.max_speed)
-      .field("max_angular_speed", c.max_angular_speed)
-      .field("restart_translation", c.restart_translation)
-      .field("restart_rotation", c.restart_rotation);
+      .field("window", c.window, Range::positive(3600))
+      .field("rotation_window", c.rotation_window, Range::positive(3600))
+      .field("min_samples", c.min_samples, Range::closed(2, 100000))
+      .field("max_horizon", c.max_horizon, Range::closed(0, 3600))
+      .field("max_speed", c.max_speed, Range::closed(0, 1000))
+      .field("max_angular_speed", c.max_angular_speed, Range::closed(0, 1000))
+      .field("restart_translation", c.restart_translation, Range::positive(100))
+      .field("restart_rotation", c.restart_rotation, Range::positive(3.2));
 }
 
 ObjectMotionFilter::ObjectMotionFilter(ObjectMotionFilterConfig config) : config_(config) {

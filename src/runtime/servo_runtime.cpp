@@ -21,14 +21,14 @@ void readConfig(ConfigMap& map, ServoRuntimeConfig& c) {
   map.field("controller", c.controller)
       .field("target", c.target)
       .field("olt", c.olt)
-      .field("target_object", c.target_object)
-      .field("duration", c.duration)
-      .field("estimate_timeout", c.estimate_timeout)
+      .field("target_object", c.target_object, Range::closed(1, 2147483647))
+      .field("duration", c.duration, Range::atLeast(0))
+      .field("estimate_timeout", c.estimate_timeout, Range::positive(3600))
       .field("perception", c.perception)
       .field("stop_when_camera_ends", c.stop_when_camera_ends)
-      .field("frame_queue", c.frame_queue)
-      .field("log_rate", c.log_rate)
-      .field("max_log_seconds", c.max_log_seconds);
+      .field("frame_queue", c.frame_queue, Range::closed(1, 1024))
+      .field("log_rate", c.log_rate, Range::positive(100000))
+      .field("max_log_seconds", c.max_log_seconds, Range::closed(0, 86400));
 }
 
 ServoRuntime::ServoRuntime(const robot::Modeld& model, const Eigen::VectorXd& q_rest,

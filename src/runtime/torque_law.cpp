@@ -10,12 +10,12 @@ namespace poseservo {
 
 void readConfig(ConfigMap& map, ServoControllerConfig& c) {
   map.field("ocp", c.ocp)
-      .field("mpc_iterations", c.mpc_iterations)
-      .field("mpc_rate", c.mpc_rate)
-      .field("watchdog_timeout", c.watchdog_timeout)
-      .field("hold_damping", c.hold_damping)
-      .field("hold_stiffness", c.hold_stiffness)
-      .field("startup_blend", c.startup_blend);
+      .field("mpc_iterations", c.mpc_iterations, Range::closed(1, 1000))
+      .field("mpc_rate", c.mpc_rate, Range::positive(10000))
+      .field("watchdog_timeout", c.watchdog_timeout, Range::positive(10))
+      .field("hold_damping", c.hold_damping, Range::closed(0, 1000000.0))
+      .field("hold_stiffness", c.hold_stiffness, Range::closed(0, 1000000.0))
+      .field("startup_blend", c.startup_blend, Range::closed(0, 3600));
 }
 
 // ---- TorqueLaw ---------------------------------------------------------------------------------

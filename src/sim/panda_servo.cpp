@@ -26,10 +26,10 @@
 namespace poseservo {
 
 void readConfig(ConfigMap& map, PlantConfig& c) {
-  map.field("mass_scale", c.mass_scale)
-      .field("damping", c.damping)
-      .field("coulomb_friction", c.coulomb_friction)
-      .field("dt", c.dt)
+  map.field("mass_scale", c.mass_scale, Range::positive(100))
+      .field("damping", c.damping, Range::atLeast(0))
+      .field("coulomb_friction", c.coulomb_friction, Range::atLeast(0))
+      .field("dt", c.dt, Range::positive(1))
       .field("disturbance", c.disturbance);
 }
 

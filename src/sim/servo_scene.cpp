@@ -11,7 +11,9 @@
 namespace poseservo {
 
 void readConfig(ConfigMap& map, ObjectMotionConfig& c) {
-  map.field("motion", c.motion).field("amplitude", c.amplitude).field("period", c.period);
+  map.field("motion", c.motion)
+      .field("amplitude", c.amplitude)
+      .field("period", c.period, Range::positive(1000000.0));
 }
 
 // ---- Object motion -----------------------------------------------------------------------------

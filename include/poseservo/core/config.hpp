@@ -8,15 +8,19 @@
 ///   }
 ///   auto config = loadConfig<TrackerConfig>("tracker.yaml");
 ///
-/// A missing key keeps its default; an unknown key, a wrong type, a non-finite number or a YAML
-/// syntax error throws InputError naming the file, the line and the dotted key path.
+/// A missing key keeps its default; an unknown key, a wrong type, a non-finite number, a value
+/// outside the field's Range (field(key, value, Range::positive())) or a YAML syntax error throws
+/// InputError naming the file, the line and the dotted key path. Files over 1 MiB and YAML nested
+/// deeper than 32 levels are refused before they are read.
 /// Nested structs are fields too: field("tracker", c.tracker) calls readConfig for them.
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -27,8 +31,30 @@ namespace poseservo {
 
 class ConfigMap;
 
+/// The values a numeric field may take: [lo, hi], or (lo, hi] with open_lo. Lists are checked
+/// element by element.
+struct Range {
+  double lo = -std::numeric_limits<double>::infinity();
+  double hi = std::numeric_limits<double>::infinity();
+  bool open_lo = false;
+
+  static constexpr Range closed(double lo, double hi) { return {lo, hi, false}; }
+  /// (0, hi]: steps, rates, periods, lengths.
+  static constexpr Range positive(double hi = std::numeric_limits<double>::infinity()) {
+    return {0, hi, true};
+  }
+  /// [lo, inf): counts.
+  static constexpr Range atLeast(double lo) { return {lo, std::numeric_limits<double>::infinity(), false}; }
+  /// [0, 1]: fractions, scores, probabilities.
+  static constexpr Range unit() { return {0, 1, false}; }
+  bool contains(double value) const { return (open_lo ? value > lo : value >= lo) && value <= hi; }
+  std::string describe() const;
+};
+
 template <class T>
-concept ConfigStruct = requires(ConfigMap& map, T& value) { readConfig(map, value); };
+concept ConfigStruct = requires(ConfigMap& map, T& value) {
+  readConfig(map, value);
+};
 
 /// A YAML mapping being read; records which keys were read so that finish() can report the rest.
 class ConfigMap {
@@ -45,6 +71,9 @@ class ConfigMap {
   /// Reads key into `value` if present (keeps the default otherwise).
   template <class T>
   ConfigMap& field(std::string_view key, T& value);
+  /// Like field() for a number or a list of numbers that must lie in `range`.
+  template <class T>
+  ConfigMap& field(std::string_view key, T& value, const Range& range);
   /// Like field() but a missing key is an error.
   template <class T>
   ConfigMap& required(std::string_view key, T& value);
@@ -57,6 +86,8 @@ class ConfigMap {
 
   /// Where `key` is (or where this map is, for an empty key).
   SourceLocation location(std::string_view key = {}) const;
+  /// Throws InputError at `key` unless `value` lies in `range`.
+  void checkRange(std::string_view key, double value, const Range& range) const;
   /// Throws InputError at `key` with `message`.
   [[noreturn]] void fail(std::string_view key, const std::string& message) const;
 
@@ -109,6 +140,18 @@ ConfigMap& ConfigMap::field(std::string_view key, T& value) {
     sub.finish();
   } else {
     readValue(*this, key, value);
+  }
+  return *this;
+}
+
+template <class T>
+ConfigMap& ConfigMap::field(std::string_view key, T& value, const Range& range) {
+  if (!field(key, value).has(key)) return *this;
+  if constexpr (std::is_arithmetic_v<T>) {
+    checkRange(key, double(value), range);
+  } else {
+    for (decltype(value.size()) i = 0; i < value.size(); ++i)
+      checkRange(detail::concat(key, "[", i, "]"), double(value[i]), range);
   }
   return *this;
 }

@@ -25,8 +25,14 @@ namespace poseservo {
 
 class ConfigMap;
 
+/// What happened to the last request.
+enum class SocketStatus { ok, not_connected, timeout, connection_lost, bad_answer, server_error };
+const char* socketStatusName(SocketStatus status);
+
 namespace socket_protocol {
 constexpr std::uint32_t kVersion = 1;
+/// A frame: "PSLZ", version (u32), JSON header bytes (u32), binary bytes (u64), little endian.
+constexpr std::size_t kFrameHeaderBytes = 20;
 /// One framed message: the JSON header text and the binary block it refers to by offsets.
 struct Message {
   std::string header;  ///< JSON
@@ -37,6 +43,24 @@ bool send(int fd, const Message& message, std::chrono::steady_clock::time_point 
 /// Reads one message; false on timeout, a closed connection, a bad frame or a block over `max_bytes`.
 bool receive(int fd, Message& message, std::chrono::steady_clock::time_point deadline, std::string* error,
              std::uint64_t max_bytes = 256ull << 20);
+/// Checks the kFrameHeaderBytes at `frame` (magic, version, header + binary at most `max_bytes`,
+/// without overflow) and gives the two lengths; false with `error` set otherwise.
+bool decodeFrameHeader(const char* frame, std::uint64_t max_bytes, std::uint32_t& header_bytes,
+                       std::uint64_t& binary_bytes, std::string* error);
+
+/// An answer's JSON header, decoded. `drop_connection`: the answer is unusable as a whole (not
+/// JSON, nested deeper than 32, another request_id, no detections list), so the stream is
+/// out of step. Entries of "detections" that are unusable are left out and named in `error`
+/// (status bad_answer); a server's "error" text is cut to 200 characters (status server_error).
+struct DecodedAnswer {
+  SocketStatus status = SocketStatus::ok;
+  std::string error;
+  bool drop_connection = false;
+  std::vector<Detection> detections;
+};
+/// Never throws on any text; `object_ids` maps the server's names to this process's object ids.
+DecodedAnswer decodeAnswer(const std::string& header, std::uint64_t request_id,
+                           const std::map<std::string, int>& object_ids);
 }  // namespace socket_protocol
 
 /// readConfig keys = field names.
@@ -52,10 +76,6 @@ struct SocketLocalizerConfig {
   std::uint64_t max_answer_bytes = 16ull << 20;
 };
 void readConfig(ConfigMap& map, SocketLocalizerConfig& config);
-
-/// What happened to the last request.
-enum class SocketStatus { ok, not_connected, timeout, connection_lost, bad_answer, server_error };
-const char* socketStatusName(SocketStatus status);
 
 class SocketLocalizer : public Localizer {
  public:
