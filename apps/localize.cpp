@@ -32,11 +32,10 @@ using namespace poseservo;
 
 namespace {
 
-RgbdFrame loadFrame(const bop::ScenePaths& paths, const bop::SceneCamera& cameras, int im_id) {
+RgbdFrame loadFrame(const bop::ScenePaths& paths, const bop::SceneCamera& cameras, int im_id,
+                    const PinholeCamerad& camera) {
   RgbdFrame frame;
-  frame.color = cv::imread(paths.rgb(im_id), cv::IMREAD_COLOR);
-  if (frame.color.empty()) throw InputError({paths.rgb(im_id), -1, {}}, "cannot read the colour image");
-  frame.depth = bop::readDepthPng(paths.depth(im_id), cameras.at(im_id).depth_scale);
+  bop::readFrameImages(paths, cameras, im_id, {camera.width(), camera.height()}, frame.color, &frame.depth);
   return frame;
 }
 
@@ -117,7 +116,7 @@ int main(int argc, char** argv) try {
     for (const auto& [im_id, instances] : gt) {
       if (stopRequested()) break;
       if (k++ % every != 0) continue;
-      RgbdFrame frame = loadFrame(paths, cameras, im_id);
+      RgbdFrame frame = loadFrame(paths, cameras, im_id, camera);
       if (rgb_only) frame.depth = cv::Mat();
       const auto detections = rgb_only ? rgb_localizer.detect(frame) : localizer.detect(frame);
       frame_ms.push_back(rgb_only ? rgb_localizer.lastMilliseconds() : localizer.timing().total_ms);
@@ -203,7 +202,7 @@ int main(int argc, char** argv) try {
       const bop::SceneCamera cameras = bop::readSceneCamera(paths.sceneCamera());
       for (const auto& [im_id, entry] : cameras) {  // every frame: false positives are rare events
         if (stopRequested()) break;
-        RgbdFrame frame = loadFrame(paths, cameras, im_id);
+        RgbdFrame frame = loadFrame(paths, cameras, im_id, camera);
         if (rgb_only) frame.depth = cv::Mat();
         const auto detections = rgb_only ? rgb_localizer.detect(frame) : localizer.detect(frame);
         checks += long(models.ids().size());

@@ -143,9 +143,7 @@ int main(int argc, char** argv) try {
   for (std::size_t i = 0; i < im_ids.size(); ++i) {
     auto f = std::make_shared<RgbdFrame>();
     f->time = double(i) / fps;
-    f->color = cv::imread(paths.rgb(im_ids[i]), cv::IMREAD_COLOR);
-    if (f->color.empty()) throw InputError({paths.rgb(im_ids[i]), -1, {}}, "cannot read the colour image");
-    f->depth = bop::readDepthPng(paths.depth(im_ids[i]), cameras.at(im_ids[i]).depth_scale);
+    bop::readFrameImages(paths, cameras, im_ids[i], {camera.width(), camera.height()}, f->color, &f->depth);
     frames.push_back(std::move(f));
     std::vector<Detection> truth;
     for (const auto& g : gt.at(im_ids[i])) truth.push_back({g.obj_id, g.X_CO(), 1.0});

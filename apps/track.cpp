@@ -60,11 +60,9 @@ struct Frame {
 };
 
 Frame loadFrame(const bop::ScenePaths& paths, const bop::SceneGt& gt, const bop::SceneCamera& cameras,
-                int im_id) {
+                int im_id, const PinholeCamerad& camera) {
   Frame f;
-  f.rgbd.color = cv::imread(paths.rgb(im_id), cv::IMREAD_COLOR);
-  if (f.rgbd.color.empty()) throw InputError({paths.rgb(im_id), -1, {}}, "cannot read the colour image");
-  f.rgbd.depth = bop::readDepthPng(paths.depth(im_id), cameras.at(im_id).depth_scale);
+  bop::readFrameImages(paths, cameras, im_id, {camera.width(), camera.height()}, f.rgbd.color, &f.rgbd.depth);
   f.gt = gt.at(im_id);
   return f;
 }
@@ -139,7 +137,7 @@ int main(int argc, char** argv) try {
     const bop::SceneGtInfo gt_info = bop::readSceneGtInfo(paths.sceneGtInfo());
     if (gt.empty()) continue;
     Tracker tracker(camera, config);
-    const Frame first = loadFrame(paths, gt, cameras, gt.begin()->first);
+    const Frame first = loadFrame(paths, gt, cameras, gt.begin()->first, camera);
     for (std::size_t k = 0; k < first.gt.size(); ++k) {
       const int id = tracker.addObject("obj_" + std::to_string(first.gt[k].obj_id),
                                        model(first.gt[k].obj_id).view_model);
@@ -151,7 +149,7 @@ int main(int argc, char** argv) try {
     std::vector<double> scene_adds;
     int frame_count = 0;
     for (auto it = std::next(gt.begin()); it != gt.end() && !stopRequested(); ++it) {
-      const Frame f = loadFrame(paths, gt, cameras, it->first);
+      const Frame f = loadFrame(paths, gt, cameras, it->first, camera);
       const auto& poses = tracker.track(f.rgbd);
       const TrackerTiming& t = tracker.timing();
       const double n_objects = double(poses.size());
@@ -257,7 +255,7 @@ int main(int argc, char** argv) try {
         int index = 0;
         for (const auto& [im_id, entries] : gt) {
           if (index++ % 10 != 0) continue;
-          const Frame f = loadFrame(paths, gt, cameras, im_id);
+          const Frame f = loadFrame(paths, gt, cameras, im_id, camera);
           for (const auto& g : f.gt) {
             Tracker tracker(camera, config);
             tracker.addObject("o", model(g.obj_id).view_model);

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -42,15 +43,18 @@ json readJson(const std::string& path) {
     });
   } catch (const json::parse_error& e) {
     fail(path, {}, detail::concat("invalid JSON at byte ", e.byte, ": ", e.what()));
+  } catch (const json::exception& e) {
+    // A number beyond double's range (1e999) and other values the parser cannot hold.
+    fail(path, {}, detail::concat("invalid JSON: ", e.what()));
   }
 }
 
-/// A JSON value for an error message: at most 80 characters of it.
-std::string brief(const json& value) {
-  std::string text = value.dump();
+/// Text for an error message: at most 80 characters of it.
+std::string brief(std::string text) {
   if (text.size() > 80) text = text.substr(0, 77) + "...";
   return text;
 }
+std::string brief(const json& value) { return brief(value.dump()); }
 
 void writeJson(const std::string& path, const json& value) {
   writeFileAtomically(path, value.dump(1) + "\n");
@@ -347,15 +351,25 @@ SceneGtInfo readSceneGtInfo(const std::string& path) {
   Reader r{path};
   if (!root.is_object()) fail(path, {}, "expected a JSON object keyed by im_id");
   SceneGtInfo out;
-  for (const auto& [key, list] : root.items()) {
-    if (!list.is_array()) fail(path, key, "expected a list of instances");
+  for (const auto& [key, instances] : root.items()) {
+    if (!instances.is_array()) fail(path, key, "expected a list of instances");
     auto& entries = out[r.id(key, "")];
+    const json& list = instances;  // a structured binding cannot be captured before C++20 in Clang 14
     for (std::size_t i = 0; i < list.size(); ++i) {
       const std::string item = detail::concat(key, "[", i, "]");
       GtInfoEntry e;
+      // [x, y, width, height] in whole pixels, or -1 -1 -1 -1 for an object nothing of is seen.
       auto boxAt = [&](const char* name) {
-        const Eigen::VectorXd b = r.numbers(r.at(list[i], name, item), item + "." + name, 4);
-        return Eigen::Vector4i(int(b[0]), int(b[1]), int(b[2]), int(b[3]));
+        const std::string where = item + "." + name;
+        const json& value = r.at(list[i], name, item);
+        if (!value.is_array() || value.size() != 4)
+          fail(path, where, "expected a list of 4 integers [x, y, width, height], got " + brief(value));
+        Eigen::Vector4i b;
+        for (int k = 0; k < 4; ++k)
+          b[k] = r.integer(value[std::size_t(k)], detail::concat(where, "[", k, "]"), -1000000, 1000000);
+        if (b != Eigen::Vector4i::Constant(-1) && (b[2] < 0 || b[3] < 0))
+          fail(path, where, "width and height must be >= 0 (or the box -1 -1 -1 -1), got " + brief(value));
+        return b;
       };
       e.bbox_obj = boxAt("bbox_obj");
       e.bbox_visib = boxAt("bbox_visib");
@@ -472,54 +486,88 @@ std::vector<Target> targetsFromGt(int scene_id, const SceneGt& gt, const SceneGt
 
 SE3d Result::X_CO() const { return poseFromMm(R, t); }
 
+namespace {
+
+/// One results row's cells, parsed and checked; failures name the file, line and column.
+struct ResultRowParser {
+  const std::string& path;
+  int line_no;
+  const std::vector<std::string>& cells;
+  static constexpr const char* kColumns[] = {"scene_id", "im_id", "obj_id", "score", "R", "t", "time"};
+
+  [[noreturn]] void failAt(int column, const std::string& message) const {
+    throw InputError(SourceLocation{path, line_no, kColumns[column]}, message);
+  }
+  std::string cell(int column) const { return "'" + brief(cells[std::size_t(column)]) + "'"; }
+  std::vector<double> numbers(int column, int count) const {
+    std::stringstream values(cells[std::size_t(column)]);
+    std::vector<double> v;
+    for (double x; int(v.size()) <= count && values >> x;) v.push_back(x);
+    if (!values.eof() || int(v.size()) != count)
+      failAt(column, detail::concat("expected ", count, " space-separated numbers, got ", cell(column)));
+    for (double x : v)
+      if (!std::isfinite(x)) failAt(column, "non-finite number: " + cell(column));
+    return v;
+  }
+  int id(int column, int lowest) const {
+    const double v = numbers(column, 1)[0];
+    if (v != std::floor(v)) failAt(column, "expected an integer, got " + cell(column));
+    // Checked before the conversion: a double beyond int's range does not convert.
+    if (v < lowest || v > std::numeric_limits<int>::max())
+      failAt(column, detail::concat("expected an id in [", lowest, ", ", std::numeric_limits<int>::max(),
+                                    "], got ", cell(column)));
+    return int(v);
+  }
+  Result parse() const {
+    if (cells.size() != 7)
+      throw InputError(
+          SourceLocation{path, line_no, {}},
+          detail::concat("expected 7 comma-separated columns (scene_id,im_id,obj_id,score,R,t,time), got ",
+                         cells.size()));
+    Result r;
+    r.scene_id = id(0, 0);
+    r.im_id = id(1, 0);
+    r.obj_id = id(2, 1);
+    r.score = numbers(3, 1)[0];
+    const auto R = numbers(4, 9);
+    r.R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(R.data());
+    const double off = (r.R * r.R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+    if (off > 1e-4 || r.R.determinant() < 0)
+      failAt(4, detail::concat("not a rotation matrix (|R Rᵀ − I| = ", off, ", det ", r.R.determinant(),
+                               "): ", cell(4)));
+    const auto t = numbers(5, 3);
+    r.t = Eigen::Vector3d(t[0], t[1], t[2]);
+    if (r.t.cwiseAbs().maxCoeff() > 1e5) failAt(5, "translation beyond 100 m (values in mm): " + cell(5));
+    r.time = numbers(6, 1)[0];
+    // BOP: the time in seconds, or -1 when it was not measured.
+    if (r.time < 0 && r.time != -1) failAt(6, "expected a time >= 0 s or -1 (unknown), got " + cell(6));
+    return r;
+  }
+};
+
+/// Longest results line read: 7 numbers' worth is ~400 characters.
+constexpr std::size_t kMaxResultLine = 4096;
+
+}  // namespace
+
 std::vector<Result> readResults(const std::string& path) {
   std::ifstream in(path);
   if (!in) fail(path, {}, "cannot open file");
   std::vector<Result> out;
   std::string line;
   int line_no = 0;
-  const char* columns[] = {"scene_id", "im_id", "obj_id", "score", "R", "t", "time"};
   while (std::getline(in, line)) {
     ++line_no;
+    if (line.size() > kMaxResultLine)
+      throw InputError(SourceLocation{path, line_no, {}},
+                       detail::concat("line of ", line.size(), " characters (at most ", kMaxResultLine, ")"));
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty()) continue;
     std::vector<std::string> cells;
     std::stringstream ss(line);
     for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
     if (line_no == 1 && !cells.empty() && cells[0] == "scene_id") continue;  // header
-    auto failAt = [&](int column, const std::string& message) {
-      throw InputError(SourceLocation{path, line_no, columns[column]}, message);
-    };
-    if (cells.size() != 7)
-      failAt(0, detail::concat("expected 7 comma-separated columns, got ", cells.size()));
-    auto parseNumbers = [&](int column, int count) {
-      std::stringstream values(cells[std::size_t(column)]);
-      std::vector<double> v;
-      for (double x; values >> x;) v.push_back(x);
-      if (!values.eof() || int(v.size()) != count)
-        failAt(column, detail::concat("expected ", count, " space-separated numbers, got '",
-                                      cells[std::size_t(column)], "'"));
-      for (double x : v)
-        if (!std::isfinite(x)) failAt(column, "non-finite number");
-      return v;
-    };
-    auto parseInt = [&](int column) {
-      const auto v = parseNumbers(column, 1);
-      if (v[0] != std::floor(v[0]))
-        failAt(column, "expected an integer, got '" + cells[std::size_t(column)] + "'");
-      return int(v[0]);
-    };
-    Result r;
-    r.scene_id = parseInt(0);
-    r.im_id = parseInt(1);
-    r.obj_id = parseInt(2);
-    r.score = parseNumbers(3, 1)[0];
-    const auto R = parseNumbers(4, 9);
-    r.R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(R.data());
-    const auto t = parseNumbers(5, 3);
-    r.t = Eigen::Vector3d(t[0], t[1], t[2]);
-    r.time = parseNumbers(6, 1)[0];
-    out.push_back(r);
+    out.push_back(ResultRowParser{path, line_no, cells}.parse());
   }
   return out;
 }
@@ -626,13 +674,90 @@ void writeDepthPng(const std::string& path, const cv::Mat& depth_m, double depth
   if (!cv::imwrite(path, png)) fail(path, {}, "cannot write depth PNG");
 }
 
-cv::Mat readDepthPng(const std::string& path, double depth_scale) {
+namespace {
+constexpr int kMaxImageSide = 16384;
+
+std::string sizeText(cv::Size size) { return detail::concat(size.width, "x", size.height); }
+
+// The PNG signature and IHDR chunk: the declared size, bit depth and colour type; false when the
+// file does not start like a PNG.
+bool pngHeader(const std::string& path, PngHeader& out) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, {}, "cannot open the image");
+  unsigned char b[26] = {};
+  in.read(reinterpret_cast<char*>(b), sizeof b);
+  static const unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (in.gcount() < 8 || std::memcmp(b, kSignature, 8) != 0) return false;
+  if (in.gcount() < 26 || std::memcmp(b + 12, "IHDR", 4) != 0) fail(path, {}, "PNG without an IHDR chunk");
+  auto be32 = [&](int at) {
+    return (std::uint32_t(b[at]) << 24) | (std::uint32_t(b[at + 1]) << 16) | (std::uint32_t(b[at + 2]) << 8) |
+           std::uint32_t(b[at + 3]);
+  };
+  const std::uint32_t width = be32(16), height = be32(20);
+  if (width < 1 || height < 1 || width > kMaxImageSide || height > kMaxImageSide)
+    fail(path, {},
+         detail::concat("PNG declares ", width, "x", height, " pixels; each side must be in [1, ",
+                        kMaxImageSide, "]"));
+  out.size = cv::Size(int(width), int(height));
+  out.bit_depth = b[24];
+  out.color_type = b[25];
+  return true;
+}
+
+void checkSize(const std::string& path, const char* what, cv::Size size, cv::Size expected,
+               const char* whose) {
+  if (!expected.empty() && size != expected)
+    fail(path, {}, detail::concat(what, " is ", sizeText(size), ", ", whose, " says ", sizeText(expected)));
+}
+}  // namespace
+
+std::optional<PngHeader> readPngHeader(const std::string& path) {
+  PngHeader header;
+  if (!pngHeader(path, header)) return std::nullopt;
+  return header;
+}
+
+cv::Mat readDepthPng(const std::string& path, double depth_scale, cv::Size expected) {
+  if (!(depth_scale > 0) || !std::isfinite(depth_scale))
+    throw InvalidArgument(
+        detail::concat("readDepthPng(", path, "): depth_scale ", depth_scale, " is not positive"));
+  // Checked before decoding: a hostile header cannot make the decoder allocate, and only PNG's
+  // decoder sees the bytes (imread would pick any decoder by the file's signature).
+  PngHeader header;
+  if (!pngHeader(path, header)) fail(path, {}, "depth image is not a PNG file");
+  if (header.bit_depth != 16 || header.color_type != 0)
+    fail(path, {},
+         detail::concat("depth image is not 16-bit grey (bit depth ", int(header.bit_depth), ", colour type ",
+                        int(header.color_type), ")"));
+  checkSize(path, "depth image", header.size, expected, "the camera");
   const cv::Mat png = cv::imread(path, cv::IMREAD_ANYDEPTH);
-  if (png.empty()) fail(path, {}, "cannot read depth image");
+  if (png.empty()) fail(path, {}, "cannot decode the depth image");
   if (png.type() != CV_16U) fail(path, {}, "depth image is not 16-bit");
   cv::Mat depth;
   png.convertTo(depth, CV_32F, depth_scale / 1000.0);
   return depth;
+}
+
+cv::Mat readColorImage(const std::string& path, cv::Size expected) {
+  PngHeader header;
+  if (pngHeader(path, header)) checkSize(path, "colour image", header.size, expected, "the camera");
+  const cv::Mat color = cv::imread(path, cv::IMREAD_COLOR);
+  if (color.empty()) fail(path, {}, "cannot read the colour image");
+  checkSize(path, "colour image", color.size(), expected, "the camera");
+  return color;
+}
+
+void readFrameImages(const ScenePaths& paths, const SceneCamera& cameras, int im_id, cv::Size expected,
+                     cv::Mat& color, cv::Mat* depth) {
+  const auto camera = cameras.find(im_id);
+  if (camera == cameras.end())
+    fail(paths.sceneCamera(), std::to_string(im_id),
+         "no entry for this image (it has colour and depth files)");
+  color = readColorImage(paths.rgb(im_id), expected);
+  if (depth) {
+    const std::string path = paths.depth(im_id);
+    *depth = readDepthPng(path, camera->second.depth_scale, color.size());
+  }
 }
 
 }  // namespace poseservo::bop

@@ -59,6 +59,10 @@ void checkPlyHeader(const std::string& path) {
     if (keyword == "format") {
       std::string format;
       words >> format;
+      if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
+        fail(path, line_no,
+             "PLY format '" + format.substr(0, 40) +
+                 "' (expected ascii, binary_little_endian or binary_big_endian)");
       binary = format != "ascii";
     } else if (keyword == "element") {
       Element e;
@@ -79,9 +83,15 @@ void checkPlyHeader(const std::string& path) {
     } else if (keyword == "property" && !elements.empty()) {
       std::string type;
       words >> type;
+      std::string count_type, item_type, name;
+      if (type == "list") words >> count_type >> item_type;
+      words >> name;
+      // assimp reads an unknown type as nothing and leaves the coordinate 0: refused instead.
+      for (const std::string* t : {&type, &count_type, &item_type})
+        if (!t->empty() && *t != "list" && binarySize(*t) == 0)
+          fail(path, line_no,
+               "PLY property '" + name.substr(0, 40) + "' has an unknown type '" + t->substr(0, 40) + "'");
       if (type == "list") {
-        std::string count_type;
-        words >> count_type;
         // At least the count itself (an empty list); in ASCII a digit and a separator.
         elements.back().min_bytes += binary ? std::uint64_t(std::max(1, binarySize(count_type))) : 2;
       } else {

@@ -66,6 +66,8 @@ int findLine(const std::string& xml, const std::string& tag, const std::string& 
   throw InputError({d.source, xml.empty() ? -1 : findLine(xml, tag, name), tag + " '" + name + "'"}, message);
 }
 
+constexpr double kMaxOffset = 100.0;  ///< m, of a joint or centre of mass from its parent frame
+
 void validateWithText(const RobotDescription& d, const std::string& xml) {
   std::set<std::string> link_names;
   for (const auto& link : d.links) {
@@ -77,6 +79,9 @@ void validateWithText(const RobotDescription& d, const std::string& xml) {
              detail::concat("inertial mass must be > 0 and at most 1e6 kg, got ", in.mass), xml);
     if (!in.com.allFinite() || !in.inertia_at_com.allFinite())
       failAt(d, "link", link.name, "inertial origin or inertia has NaN or infinite values", xml);
+    if (in.com.cwiseAbs().maxCoeff() > kMaxOffset)
+      failAt(d, "link", link.name,
+             detail::concat("inertial origin beyond ", kMaxOffset, " m: ", in.com.transpose()), xml);
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(in.inertia_at_com);
     const Eigen::Vector3d m = eig.eigenvalues();  // ascending
     if (!(m(0) > 0))
@@ -105,6 +110,14 @@ void validateWithText(const RobotDescription& d, const std::string& xml) {
              "link '" + j.child_link + "' is already the child of joint '" + parent_of[j.child_link] +
                  "': a kinematic loop (URDF describes trees only)",
              xml);
+    // A robot is metres across: an origin 100 m or more away (or NaN) is a typo or an attack.
+    const Eigen::Vector3d origin = j.X_parent_joint.translation();
+    if (!origin.allFinite() || origin.cwiseAbs().maxCoeff() > kMaxOffset ||
+        !j.X_parent_joint.rotationMatrix().allFinite())
+      failAt(
+          d, "joint", j.name,
+          detail::concat("origin xyz must be finite and within ", kMaxOffset, " m, got ", origin.transpose()),
+          xml);
     if (j.kind != JointKind::fixed && !(std::abs(j.axis.norm() - 1.0) < 1e-6))
       failAt(d, "joint", j.name, detail::concat("axis must be a unit vector, got ", j.axis.transpose()), xml);
     if (j.kind == JointKind::revolute || j.kind == JointKind::prismatic) {

@@ -41,20 +41,8 @@ bool BopSceneCamera::next(CameraFrame& frame) {
   }
   auto rgbd = std::make_shared<RgbdFrame>();
   rgbd->time = stamp;
-  const std::string rgb = paths_.rgb(im_id);
-  rgbd->color = cv::imread(rgb, cv::IMREAD_COLOR);
-  if (rgbd->color.empty()) throw InputError({rgb, -1, {}}, "cannot read the colour image");
-  if (rgbd->color.cols != intrinsics_.width || rgbd->color.rows != intrinsics_.height)
-    throw InputError({rgb, -1, {}}, "image is " + std::to_string(rgbd->color.cols) + "x" +
-                                        std::to_string(rgbd->color.rows) + ", camera.json says " +
-                                        std::to_string(intrinsics_.width) + "x" +
-                                        std::to_string(intrinsics_.height));
-  if (config_.depth) {
-    const std::string depth = paths_.depth(im_id);
-    rgbd->depth = bop::readDepthPng(depth, cameras_.at(im_id).depth_scale);
-    if (rgbd->depth.size() != rgbd->color.size())
-      throw InputError({depth, -1, {}}, "depth image size differs from the colour image's");
-  }
+  bop::readFrameImages(paths_, cameras_, im_id, {intrinsics_.width, intrinsics_.height}, rgbd->color,
+                       config_.depth ? &rgbd->depth : nullptr);
   frame.rgbd = std::move(rgbd);
   frame.ground_truth.clear();
   if (const auto it = gt_.find(im_id); it != gt_.end())

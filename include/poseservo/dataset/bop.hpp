@@ -141,7 +141,25 @@ ScenePaths scenePaths(const std::string& root, const std::string& split, int sce
 
 /// Depth PNG (16-bit, value = depth_mm / depth_scale) from metres; throws if out of range.
 void writeDepthPng(const std::string& path, const cv::Mat& depth_m, double depth_scale);
-/// CV_32F metres from a 16-bit depth PNG.
-cv::Mat readDepthPng(const std::string& path, double depth_scale);
+/// What a PNG's IHDR chunk declares.
+struct PngHeader {
+  cv::Size size;
+  int bit_depth = 0;
+  int color_type = 0;  ///< 0 grey, 2 RGB, 3 palette, 4 grey + alpha, 6 RGBA
+};
+/// The header of a PNG file without decoding it; nullopt when the file is not a PNG. Throws
+/// InputError when it cannot be opened, has no IHDR, or declares a side outside [1, 16384].
+std::optional<PngHeader> readPngHeader(const std::string& path);
+/// CV_32F metres from a 16-bit grey depth PNG (value = depth_mm / depth_scale). The header is
+/// checked before decoding: a PNG, 16-bit grey, and `expected` in size (empty: any size).
+cv::Mat readDepthPng(const std::string& path, double depth_scale, cv::Size expected = {});
+/// 8-bit BGR colour image (PNG, JPEG, ...), `expected` in size (empty: any); a PNG's declared
+/// size is checked before decoding.
+cv::Mat readColorImage(const std::string& path, cv::Size expected = {});
+/// Frame `im_id`'s colour and (when `depth` is given) depth image, in metres with the frame's
+/// depth scale from `cameras`: the colour image `expected` in size (camera.json's width x height;
+/// empty: any), the depth image the colour image's size, the frame listed in scene_camera.json.
+void readFrameImages(const ScenePaths& paths, const SceneCamera& cameras, int im_id, cv::Size expected,
+                     cv::Mat& color, cv::Mat* depth);
 
 }  // namespace poseservo::bop
