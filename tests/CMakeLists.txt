@@ -54,6 +54,9 @@ poseservo_add_test(test_renderer SOURCES render/test_renderer.cpp LABELS render)
 poseservo_add_test(test_sensor SOURCES render/test_sensor.cpp LABELS render)
 poseservo_add_test(test_bop SOURCES dataset/test_bop.cpp LABELS dataset)
 poseservo_add_test(test_bop_hostile SOURCES dataset/test_bop_hostile.cpp LABELS dataset)
+# The generated hostile-input suite spans every reader (docs/RELIABILITY.md).
+poseservo_add_test(test_hostile_suite SOURCES hostile/test_hostile_suite.cpp hostile/hostile_bop.cpp
+                   hostile/hostile_files.cpp LABELS reliability LIBS nlohmann_json::nlohmann_json)
 poseservo_add_test(test_synthetic_sequence SOURCES sim/test_synthetic_sequence.cpp LABELS sim)
 poseservo_add_test(test_panda_servo SOURCES sim/test_panda_servo.cpp LABELS sim)
 poseservo_add_test(test_servo_runtime SOURCES runtime/test_servo_runtime.cpp LABELS concurrency)
