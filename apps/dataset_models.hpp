@@ -17,6 +17,7 @@
 #include "poseservo/geometry/mesh.hpp"
 #include "poseservo/perception/ppf_localizer.hpp"
 #include "poseservo/perception/view_model.hpp"
+#include "poseservo/runtime/stop_signal.hpp"
 
 namespace poseservo::apps {
 
@@ -118,7 +119,8 @@ class DatasetModels {
     std::string why;
     const auto start = std::chrono::steady_clock::now();
     const std::string cache_file = viewModelCacheFile(cache_, mesh);
-    m.view_model = std::make_shared<const ViewModel>(ViewModel::loadOrBuild(mesh, {}, cache_file, &why));
+    m.view_model = std::make_shared<const ViewModel>(
+        ViewModel::loadOrBuild(mesh, {}, cache_file, &why, [] { return stopRequested(); }));
     if (!quiet_ && !why.empty())
       std::cout << "built the view model of object " << obj_id << " in "
                 << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << " s\n";

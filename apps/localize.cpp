@@ -231,6 +231,11 @@ int main(int argc, char** argv) try {
   apps::reportInterrupted("poseservo-localize", "the figures above are of the " + std::to_string(frames) +
                                                     " frames done (also in --results / --json)");
   return apps::exitStatus();
+} catch (const Cancelled& e) {
+  // Ctrl-C or SIGTERM while a view model was built, before any result: nothing to write.
+  std::fprintf(stderr, "poseservo-localize: interrupted by signal %d (%s); nothing was computed\n",
+               stopSignal(), e.what());
+  return apps::exitStatus();
 } catch (const std::exception& e) {
   std::fprintf(stderr, "poseservo-localize: %s\n", e.what());
   return 1;

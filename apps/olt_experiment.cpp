@@ -382,6 +382,11 @@ int main(int argc, char** argv) try {
   apps::reportInterrupted("poseservo-olt", "summary.json has every run finished, the table the " +
                                                std::to_string(finished) + " rates all methods finished");
   return apps::exitStatus();
+} catch (const Cancelled& e) {
+  // Ctrl-C or SIGTERM while a view model was built, before any run: nothing to write.
+  std::cerr << "poseservo-olt: interrupted by signal " << stopSignal() << " (" << e.what()
+            << "); nothing was computed\n";
+  return apps::exitStatus();
 } catch (const std::exception& e) {
   std::cerr << "poseservo-olt: " << e.what() << "\n";
   return 1;

@@ -16,6 +16,7 @@
 #include <iostream>
 #include <map>
 #include <random>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -120,10 +121,10 @@ int main(int argc, char** argv) try {
   const std::vector<double> motion_edges{0, 5, 10, 20, 40, 1e9};
   std::vector<long> motion_count(motion_edges.size() - 1, 0), motion_lost(motion_edges.size() - 1, 0);
   nlohmann::json per_scene = nlohmann::json::array();
-  std::ofstream frames_csv;
-  if (!frames_path.empty()) {
-    frames_csv.open(frames_path);
-    if (!frames_csv) throw InputError({frames_path, -1, {}}, "cannot write");
+  // Kept in memory (~100 bytes a frame) and written with the summary through a temporary name.
+  std::ostringstream frames_csv;
+  const bool write_frames = !frames_path.empty();
+  if (write_frames) {
     frames_csv << "scene_id,im_id,obj_id,quality,lost,region_support,depth_support,visible_fraction,adds_"
                   "over_diameter,"
                   "motion_mm,time_ms\n";
@@ -138,10 +139,14 @@ int main(int argc, char** argv) try {
     if (gt.empty()) continue;
     Tracker tracker(camera, config);
     const Frame first = loadFrame(paths, gt, cameras, gt.begin()->first, camera);
-    for (std::size_t k = 0; k < first.gt.size(); ++k) {
-      const int id = tracker.addObject("obj_" + std::to_string(first.gt[k].obj_id),
-                                       model(first.gt[k].obj_id).view_model);
-      tracker.initialize(id, first.gt[k].X_CO(), first.rgbd);
+    try {
+      for (std::size_t k = 0; k < first.gt.size(); ++k) {
+        const int id = tracker.addObject("obj_" + std::to_string(first.gt[k].obj_id),
+                                         model(first.gt[k].obj_id).view_model);
+        tracker.initialize(id, first.gt[k].X_CO(), first.rgbd);
+      }
+    } catch (const Cancelled&) {
+      break;  // a signal while a view model was built: the scenes done are summarised below
     }
     std::vector<SE3d> previous_gt;
     for (const auto& g : first.gt) previous_gt.push_back(g.X_CO());
@@ -177,7 +182,7 @@ int main(int argc, char** argv) try {
         for (std::size_t b = 0; b + 1 < motion_edges.size(); ++b)
           if (previous_correct[k] && motion >= motion_edges[b] && motion < motion_edges[b + 1])
             ++motion_count[b], motion_lost[b] += !correct;
-        if (frames_csv.is_open())
+        if (write_frames)
           frames_csv << scene_id << ',' << it->first << ',' << f.gt[k].obj_id << ',' << poses[k].quality
                      << ',' << poses[k].lost << ',' << poses[k].region_support << ','
                      << poses[k].depth_support << ',' << poses[k].visible_fraction << ','
@@ -286,6 +291,7 @@ int main(int argc, char** argv) try {
   summary["interrupted_by_signal"] = stopSignal();
   if (!results_path.empty()) bop::writeResults(results_path, results);
   if (!json_path.empty()) writeFileAtomically(json_path, summary.dump(2) + "\n");
+  if (write_frames) writeFileAtomically(frames_path, frames_csv.str());
   std::printf("poseservo-track (%s): %ld object-frames\n", mode.c_str(), object_frames);
   std::printf(
       "  time per object-frame: median %.3f ms, p90 %.3f, p99 %.3f, max %.3f (region %.3f, depth %.3f, rest "
@@ -312,6 +318,11 @@ int main(int argc, char** argv) try {
     std::printf("  results: %s (score = quality; evaluate with poseservo-eval)\n", results_path.c_str());
   apps::reportInterrupted("poseservo-track", "the figures above are of the " + std::to_string(object_frames) +
                                                  " object-frames done (also in --results / --json)");
+  return apps::exitStatus();
+} catch (const Cancelled& e) {
+  // Ctrl-C or SIGTERM while the first view model was built, before any result: nothing to write.
+  std::cerr << "poseservo-track: interrupted by signal " << stopSignal() << " (" << e.what()
+            << "); nothing was computed\n";
   return apps::exitStatus();
 } catch (const std::exception& e) {
   std::cerr << "poseservo-track: " << e.what() << "\n";

@@ -103,7 +103,7 @@ float runLength(const cv::Mat& mask, float x, float y, float dx, float dy, bool 
 
 }  // namespace
 
-ViewModel ViewModel::build(const TriangleMesh& mesh, const ViewModelConfig& c) {
+ViewModel ViewModel::build(const TriangleMesh& mesh, const ViewModelConfig& c, const CancelCheck& cancelled) {
   validateMesh(mesh, "ViewModel::build(" + mesh.name + ")");
   require(c.sphere_radius > 0.0 && c.image_size >= 32 && c.contour_points > 0 && c.surface_points > 0,
           "ViewModelConfig: sphere_radius > 0, image_size >= 32 and point counts > 0 are required");
@@ -128,7 +128,11 @@ ViewModel ViewModel::build(const TriangleMesh& mesh, const ViewModelConfig& c) {
   const Renderer renderer;
   RenderImages images;
   cv::Mat mask, smooth, gx, gy;
-  for (const Eigen::Vector3d& direction : geodesicSphere(c.sphere_subdivisions)) {
+  const auto directions = geodesicSphere(c.sphere_subdivisions);
+  for (const Eigen::Vector3d& direction : directions) {
+    if (cancelled && cancelled())
+      throw Cancelled(detail::concat("ViewModel::build(", mesh.name, "): cancelled after ",
+                                     model.views_.size(), " of ", directions.size(), " views"));
     const SE3d X_OC = viewPose(direction, c.sphere_radius);
     renderer.render(scene, camera, X_OC, {true, true, true, false}, images);
     mask = images.instances == (id + 1);
@@ -264,7 +268,8 @@ std::optional<ViewModel> ViewModel::read(const std::string& path, std::uint64_t 
 }
 
 ViewModel ViewModel::loadOrBuild(const TriangleMesh& mesh, const ViewModelConfig& config,
-                                 const std::string& cache_path, std::string* rebuilt) {
+                                 const std::string& cache_path, std::string* rebuilt,
+                                 const CancelCheck& cancelled) {
   const std::uint64_t key = cacheKey(mesh, config);
   std::string why;
   if (auto cached = read(cache_path, key, &why)) {
@@ -273,7 +278,7 @@ ViewModel ViewModel::loadOrBuild(const TriangleMesh& mesh, const ViewModelConfig
     return std::move(*cached);
   }
   log::info("view model cache ", cache_path, ": ", why, "; rebuilding");
-  ViewModel model = build(mesh, config);
+  ViewModel model = build(mesh, config, cancelled);
   model.write(cache_path);
   if (rebuilt) *rebuilt = why;
   return model;

@@ -106,8 +106,22 @@ fs::path interruptedSequence(const fs::path& root) {
 TEST(AppSignals, SynthLocalizeAndTrackKeepWhatTheyDidAndExitWith128PlusTheSignal) {
   const fs::path dir = poseservo::test::scratchDir();
   const fs::path root = interruptedSequence(dir / "dataset");
-  // Build the object's models once, uninterrupted (a signal during the build is honoured only
-  // when it ends), so that the runs below are interrupted in their frame loops.
+  // A signal while the object's view model is built (seconds, before the first frame) stops the
+  // build within a second, writes no cache file and exits with 128 + the signal.
+  const fs::path cold_cache = dir / "cold_cache";
+  const auto [cold_code, cold_seconds] = runAndInterrupt(
+      {POSESERVO_LOCALIZE, "--dataset", root.string(), "--every", "1000", "--cache", cold_cache.string()},
+      0.5, SIGINT);
+  EXPECT_EQ(cold_code, 130);
+  EXPECT_LT(cold_seconds, 1.0);
+  std::size_t cached_models = 0;
+  if (fs::exists(cold_cache))
+    for (const auto& f : fs::recursive_directory_iterator(cold_cache))
+      cached_models += f.path().extension() == ".psvm";
+  EXPECT_EQ(cached_models, 0u);
+
+  // Build the object's models once, uninterrupted, so that the runs below are interrupted in
+  // their frame loops.
   const std::string cache = (dir / "cache").string();
   const std::string warm = std::string(POSESERVO_LOCALIZE) + " --dataset " + root.string() +
                            " --every 1000 --quiet --cache " + cache + " > /dev/null 2>&1";

@@ -109,6 +109,25 @@ TEST(ViewModel, ClosestViewIsTheBestAligned) {
   EXPECT_THROW(model.closestView(Eigen::Vector3d::Zero()), InvalidArgument);
 }
 
+TEST(ViewModel, ACancelledBuildStopsAtTheNextViewAndWritesNoCache) {
+  const auto dir = test::scratchDir();
+  const std::string path = (dir / "cancelled.psvm").string();
+  const TriangleMesh box = makeBox(Eigen::Vector3f(0.1f, 0.06f, 0.04f));
+  int polls = 0;
+  const auto cancelAfterFive = [&] { return ++polls > 5; };
+  try {
+    (void)ViewModel::loadOrBuild(box, smallConfig(), path, nullptr, cancelAfterFive);
+    ADD_FAILURE() << "expected Cancelled";
+  } catch (const Cancelled& e) {
+    EXPECT_NE(std::string(e.what()).find("cancelled after 5 of"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(polls, 6);  // polled once a view, stopped at the first true
+  EXPECT_FALSE(std::filesystem::exists(path));
+  // Never cancelled: the same model as without a check.
+  const ViewModel built = ViewModel::build(box, smallConfig(), [] { return false; });
+  EXPECT_EQ(built.views().size(), ViewModel::build(box, smallConfig()).views().size());
+}
+
 TEST(ViewModel, CacheIsReusedOnlyWhenIntact) {
   const auto dir = test::scratchDir();
   const std::string path = (dir / "box.psvm").string();

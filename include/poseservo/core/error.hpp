@@ -21,6 +21,13 @@ class InvalidArgument : public Error {
   using Error::Error;
 };
 
+/// A long computation stopped because its caller asked it to (a cancel callback returned true,
+/// e.g. after Ctrl-C); nothing it would have returned exists.
+class Cancelled : public Error {
+ public:
+  using Error::Error;
+};
+
 /// Where in an input an error was found. Empty fields and line < 0 are left out of messages.
 struct SourceLocation {
   std::string file;   ///< file name, or a description such as "<string>"

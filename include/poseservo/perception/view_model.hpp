@@ -5,6 +5,7 @@
 /// with the project's renderer; cached on disk in a versioned, checksummed file that is rebuilt
 /// whenever it is stale (other mesh or config), truncated or corrupt.
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -53,12 +54,19 @@ struct SparseView {
 /// The immutable model (shared read-only by every tracker thread).
 class ViewModel {
  public:
-  /// Renders every view of `mesh` (validated).
-  static ViewModel build(const TriangleMesh& mesh, const ViewModelConfig& config = {});
+  /// Asked between views while a model is built (~10 s for 2,562 views); true throws Cancelled.
+  using CancelCheck = std::function<bool()>;
+
+  /// Renders every view of `mesh` (validated). `cancelled` (may be empty) is polled after each
+  /// view, so a build stops within one view's time (a few ms).
+  static ViewModel build(const TriangleMesh& mesh, const ViewModelConfig& config = {},
+                         const CancelCheck& cancelled = {});
   /// Loads `cache_path` if it holds the model of this mesh and config, intact; otherwise builds
-  /// it and writes the cache (`rebuilt`, if given, says which happened and why).
+  /// it and writes the cache (`rebuilt`, if given, says which happened and why). A cancelled
+  /// build writes no cache.
   static ViewModel loadOrBuild(const TriangleMesh& mesh, const ViewModelConfig& config,
-                               const std::string& cache_path, std::string* rebuilt = nullptr);
+                               const std::string& cache_path, std::string* rebuilt = nullptr,
+                               const CancelCheck& cancelled = {});
 
   const std::vector<SparseView>& views() const { return views_; }
   const ViewModelConfig& config() const { return config_; }
