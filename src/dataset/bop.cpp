@@ -752,7 +752,7 @@ void readFrameImages(const ScenePaths& paths, const SceneCamera& cameras, int im
   const auto camera = cameras.find(im_id);
   if (camera == cameras.end())
     fail(paths.sceneCamera(), std::to_string(im_id),
-         "no entry for this image (it has colour and depth files)");
+         detail::concat("no entry for image ", im_id, " (its intrinsics and depth scale)"));
   color = readColorImage(paths.rgb(im_id), expected);
   if (depth) {
     const std::string path = paths.depth(im_id);

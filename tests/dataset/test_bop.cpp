@@ -1,8 +1,10 @@
 // BOP files: exact write -> read round trips, golden gt_info statistics, symmetry
 // transformations, depth PNG precision, and the promised errors for malformed files.
+#include <filesystem>
 #include <fstream>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <random>
 
 #include "poseservo/dataset/bop.hpp"
@@ -148,6 +150,34 @@ TEST(Bop, DepthPngKeepsTenthsOfMillimetres) {
   EXPECT_THROW(writeDepthPng((dir / "e.png").string(), depth, 0.1), InvalidArgument);
   EXPECT_NE(test::inputErrorOf([&] { readDepthPng((dir / "none.png").string(), 0.1); }).find("none.png"),
             std::string::npos);
+}
+
+// A frame's images against camera.json, each other and scene_camera.json: read when they agree,
+// refused naming the image when they do not.
+TEST(Bop, FrameImagesMustMatchTheCameraAndEachOther) {
+  const auto dir = test::scratchDir();
+  std::filesystem::create_directories(dir / "rgb");
+  std::filesystem::create_directories(dir / "depth");
+  const ScenePaths paths{dir.string()};
+  SceneCamera cameras;
+  cameras[0].depth_scale = 0.1;
+  cv::imwrite(paths.rgb(0), cv::Mat(3, 4, CV_8UC3, cv::Scalar(10, 20, 30)));
+  writeDepthPng(paths.depth(0), cv::Mat(3, 4, CV_32F, cv::Scalar(0.5)), 0.1);
+  cv::Mat color, depth;
+  readFrameImages(paths, cameras, 0, {4, 3}, color, &depth);
+  EXPECT_EQ(color.size(), cv::Size(4, 3));
+  EXPECT_NEAR(depth.at<float>(2, 3), 0.5f, 1e-4);
+
+  auto errorOf = [&](int im_id, cv::Size expected) {
+    return test::inputErrorOf([&] { readFrameImages(paths, cameras, im_id, expected, color, &depth); });
+  };
+  const std::string wrong_size = errorOf(0, {640, 480});
+  EXPECT_NE(wrong_size.find(paths.rgb(0)), std::string::npos) << wrong_size;
+  EXPECT_NE(wrong_size.find("640x480"), std::string::npos) << wrong_size;
+  EXPECT_NE(errorOf(5, {4, 3}).find("5"), std::string::npos);  // not in scene_camera.json
+  writeDepthPng(paths.depth(0), cv::Mat(4, 4, CV_32F, cv::Scalar(0.5)), 0.1);
+  const std::string depth_size = errorOf(0, {4, 3});
+  EXPECT_NE(depth_size.find(paths.depth(0)), std::string::npos) << depth_size;
 }
 
 TEST(Bop, MalformedFilesNameFileAndKey) {
