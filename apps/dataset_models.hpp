@@ -119,6 +119,7 @@ class DatasetModels {
     std::string why;
     const auto start = std::chrono::steady_clock::now();
     const std::string cache_file = viewModelCacheFile(cache_, mesh);
+    if (!quiet_) std::cout << "object " << obj_id << ": loading or building its view model" << std::endl;
     m.view_model = std::make_shared<const ViewModel>(
         ViewModel::loadOrBuild(mesh, {}, cache_file, &why, [] { return stopRequested(); }));
     if (!quiet_ && !why.empty())

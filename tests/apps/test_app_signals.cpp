@@ -106,12 +106,12 @@ fs::path interruptedSequence(const fs::path& root) {
 TEST(AppSignals, SynthLocalizeAndTrackKeepWhatTheyDidAndExitWith128PlusTheSignal) {
   const fs::path dir = poseservo::test::scratchDir();
   const fs::path root = interruptedSequence(dir / "dataset");
-  // A signal while the object's view model is built (seconds, before the first frame) stops the
+  // A signal as the object's view model starts to be built (seconds, before the first frame) stops the
   // build within a second, writes no cache file and exits with 128 + the signal.
   const fs::path cold_cache = dir / "cold_cache";
   const auto [cold_code, cold_seconds] = runAndInterrupt(
       {POSESERVO_LOCALIZE, "--dataset", root.string(), "--every", "1000", "--cache", cold_cache.string()},
-      0.5, SIGINT);
+      0.0, SIGINT, "loading or building its view model");
   EXPECT_EQ(cold_code, 130);
   EXPECT_LT(cold_seconds, 1.0);
   std::size_t cached_models = 0;
