@@ -126,3 +126,6 @@ endif()
 if(POSESERVO_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()
+
+# The fuzz targets replaying their seed corpora and regressions.
+add_subdirectory(fuzz)

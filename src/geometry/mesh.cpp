@@ -104,6 +104,25 @@ std::string plyTextureComment(const std::string& path) {
 
 }  // namespace
 
+namespace {
+/// Every face of every mesh has at least one index and each names one of its mesh's vertices.
+void checkImportedFaces(const aiScene& scene, const std::string& path) {
+  for (unsigned m = 0; m < scene.mNumMeshes; ++m) {
+    const aiMesh* sub = scene.mMeshes[m];
+    if (sub == nullptr || (sub->mNumFaces > 0 && sub->mFaces == nullptr)) fail(path, "mesh without faces");
+    for (unsigned f = 0; f < sub->mNumFaces; ++f) {
+      const aiFace& face = sub->mFaces[f];
+      if (face.mNumIndices == 0 || face.mIndices == nullptr)
+        fail(path, detail::concat("face ", f, " has no vertex indices"));
+      for (unsigned k = 0; k < face.mNumIndices; ++k)
+        if (face.mIndices[k] >= sub->mNumVertices)
+          fail(path,
+               detail::concat("face ", f, " names vertex ", face.mIndices[k], " of ", sub->mNumVertices));
+    }
+  }
+}
+}  // namespace
+
 TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) fail(path, "mesh file not found");
@@ -115,7 +134,13 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
   importer.SetPropertyBool(AI_CONFIG_IMPORT_COLLADA_IGNORE_UP_DIRECTION, true);
   const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_SortByPType |
                          aiProcess_PreTransformVertices | aiProcess_ValidateDataStructure;
-  const aiScene* scene = importer.ReadFile(path, flags);
+  // Read first without post-processing and check what the file gave: assimp's steps assert (and
+  // abort the process) on faces without indices or indices beyond the vertices (found by fuzz_ply).
+  const aiScene* scene = importer.ReadFile(path, 0);
+  if (scene == nullptr || scene->mRootNode == nullptr)
+    fail(path, detail::concat("cannot read mesh: ", importer.GetErrorString()));
+  checkImportedFaces(*scene, path);
+  scene = importer.ApplyPostProcessing(flags);
   if (scene == nullptr || scene->mRootNode == nullptr)
     fail(path, detail::concat("cannot read mesh: ", importer.GetErrorString()));
 

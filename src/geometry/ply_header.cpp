@@ -1,9 +1,11 @@
 #include "ply_header.hpp"
 
+#include <cctype>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -34,7 +36,15 @@ void checkPlyHeader(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, -1, "cannot open file");
   std::string line;
-  if (!std::getline(in, line) || (line != "ply" && line != "ply\r")) return;  // not a PLY: assimp decides
+  std::getline(in, line);
+  // assimp reads a file as PLY when it is named .ply or starts with "ply"; such a file whose first
+  // line is not exactly "ply" sent assimp's parser into a loop (found by fuzz_ply).
+  std::string extension = std::filesystem::path(path).extension().string();
+  for (char& c : extension) c = char(std::tolower(static_cast<unsigned char>(c)));
+  const bool plain_ply = line == "ply" || line == "ply\r";
+  if (!plain_ply && (extension == ".ply" || line.rfind("ply", 0) == 0))
+    fail(path, 1, "not a PLY file: the first line must be 'ply', got '" + line.substr(0, 40) + "'");
+  if (!plain_ply) return;  // another format: assimp decides
   constexpr std::size_t kMaxHeaderBytes = 1 << 16;
   std::size_t header_bytes = line.size() + 1;
   bool binary = false, ended = false;
@@ -43,19 +53,31 @@ void checkPlyHeader(const std::string& path) {
     std::uint64_t count = 0;
     std::uint64_t min_bytes = 0;  ///< the least one element can take
     int line = 0;
+    std::set<std::string> properties;
   };
   std::vector<Element> elements;
   for (int line_no = 2; std::getline(in, line); ++line_no) {
     header_bytes += line.size() + 1;
     if (header_bytes > kMaxHeaderBytes) fail(path, line_no, "PLY header longer than 64 KiB (no end_header)");
     if (!line.empty() && line.back() == '\r') line.pop_back();
+    // Only spaces separate words for assimp's tokeniser: a vertical tab after end_header made it
+    // search the body for the header's end for ever (found by fuzz_ply).
+    for (const char c : line)
+      if (static_cast<unsigned char>(c) < 0x20 && c != '\t')
+        fail(path, line_no, detail::concat("PLY header line with control character ", int(c)));
     std::istringstream words(line);
     std::string keyword;
     words >> keyword;
     if (keyword == "end_header") {
+      if (line.find_first_not_of(" \t", line.find("end_header") + 10) != std::string::npos)
+        fail(path, line_no, "PLY end_header must end its line");
       ended = true;
       break;
     }
+    if (keyword == "comment" || keyword == "obj_info" || keyword.empty()) continue;
+    if (keyword != "format" && keyword != "element" && keyword != "property")
+      fail(path, line_no, "PLY header line with an unknown keyword: '" + line.substr(0, 40) + "'");
+    if (keyword == "property" && elements.empty()) fail(path, line_no, "PLY property before any element");
     if (keyword == "format") {
       std::string format;
       words >> format;
@@ -86,6 +108,9 @@ void checkPlyHeader(const std::string& path) {
       std::string count_type, item_type, name;
       if (type == "list") words >> count_type >> item_type;
       words >> name;
+      if (name.empty() || (type == "list" && item_type.empty()))
+        fail(path, line_no, "PLY property line is incomplete: '" + line.substr(0, 40) + "'");
+      elements.back().properties.insert(name);
       // assimp reads an unknown type as nothing and leaves the coordinate 0: refused instead.
       for (const std::string* t : {&type, &count_type, &item_type})
         if (!t->empty() && *t != "list" && binarySize(*t) == 0)
@@ -100,6 +125,12 @@ void checkPlyHeader(const std::string& path) {
     }
   }
   if (!ended) fail(path, -1, "PLY header has no end_header");
+  // assimp aborts in its post-processing on vertices without all three coordinates.
+  for (const Element& e : elements)
+    if (e.name == "vertex")
+      for (const char* axis : {"x", "y", "z"})
+        if (!e.properties.count(axis))
+          fail(path, e.line, std::string("PLY vertex element has no '") + axis + "' property");
   std::error_code ec;
   const std::uint64_t file_size = std::filesystem::file_size(path, ec);
   const std::uint64_t body = ec || file_size < header_bytes ? 0 : file_size - header_bytes;

@@ -278,10 +278,32 @@ int lineBeyondNesting(const std::string& xml, int limit) {
   }
   return 0;
 }
+/// The line of the first byte that is not part of a well-formed UTF-8 sequence, or 0. TinyXML
+/// 2.6 skips a multi-byte sequence by its lead byte's length, so a truncated one at the end of
+/// the text made it read past the buffer (found by fuzz_urdf under ASan).
+int lineOfInvalidUtf8(const std::string& xml) {
+  int line = 1;
+  for (std::size_t i = 0; i < xml.size();) {
+    const auto byte = static_cast<unsigned char>(xml[i]);
+    if (byte == '\n') ++line;
+    const std::size_t length = byte < 0x80           ? 1
+                               : (byte >> 5) == 0x6  ? 2
+                               : (byte >> 4) == 0xe  ? 3
+                               : (byte >> 3) == 0x1e ? 4
+                                                     : 0;
+    if (length == 0 || byte == 0 || i + length > xml.size()) return line;
+    for (std::size_t k = 1; k < length; ++k)
+      if ((static_cast<unsigned char>(xml[i + k]) >> 6) != 0x2) return line;
+    i += length;
+  }
+  return 0;
+}
 }  // namespace
 
 RobotDescription parseUrdfString(const std::string& xml, const std::string& source) {
   if (xml.find_first_not_of(" \t\r\n") == std::string::npos) throw InputError({source, -1, {}}, "empty URDF");
+  if (const int line = lineOfInvalidUtf8(xml))
+    throw InputError({source, line, {}}, "not valid UTF-8 text (or a NUL byte)");
   // The XML parser recurses once per nesting level: refuse what no robot description needs.
   if (const int line = lineBeyondNesting(xml, 64))
     throw InputError({source, line, {}}, "XML nested deeper than 64 elements");

@@ -220,6 +220,9 @@ std::vector<HostileCase> urdfCases() {
   cases.push_back({"URDF", "robot.urdf", "<robot name=\"x\"", read, "", {}, 0});
   cases.push_back({"URDF", "robot.urdf", "", read, "", {}, 0});
   cases.push_back({"URDF", "robot.urdf", "<foo/>", read, "", {}, 0});
+  cases.push_back({"URDF", "robot.urdf", std::string(kValidUrdf) + "<a\xc2", read, "", {"UTF-8"}, 0});
+  cases.push_back(
+      {"URDF", "robot.urdf", replaced(kValidUrdf, "two_links", "two\xff"), read, "", {"UTF-8"}, 2});
   std::string deep = "<robot name=\"x\">";
   for (int i = 0; i < 200000; ++i) deep += "<a>";
   cases.push_back({"URDF", "robot.urdf", deep, read, "", {"nested deeper"}, 0});
@@ -254,14 +257,22 @@ std::vector<HostileCase> plyCases() {
       {"element face 1", "element face 500"},
       {"3 0 1 2", "3 0 1 7"},
       {"3 0 1 2", "3 0 1 -1"},
+      {"3 0 1 2", "0"},
       {"0.1 0 0\n", "nan 0 0\n"},
       {"0.1 0 0\n", "inf 0 0\n"},
       {"end_header\n", ""},
+      {"end_header\n", "end_header\v"},
+      {"end_header\n", "end_header 0 0 0\n"},
       {"format ascii 1.0", "format binary_little_endian 1.0"},
       {"format ascii 1.0", "format foo 1.0"},
       {"property float y", "property quux y"},
       {"0 0.1 0\n3 0 1 2\n", ""},
       {"ply\n", "plx\n"},
+      {"ply\n", "ply\xff\xff\n"},
+      {"property float z", "propert1 float z"},
+      {"property float z", "property float w"},
+      {"property float z", "property float"},
+      {"property list uchar int vertex_indices", "property list uchar vertex_indices"},
   };
   std::vector<HostileCase> cases;
   auto read = [](const std::string& p) { (void)loadMesh(p); };
