@@ -24,6 +24,8 @@ else()
     add_test(NAME fuzz_replay_${target}
              COMMAND fuzz_replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target}
                      ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${target})
-    set_tests_properties(fuzz_replay_${target} PROPERTIES LABELS fuzz ENVIRONMENT "TMPDIR=${CMAKE_CURRENT_BINARY_DIR}")
+    # Leaks inside assimp and urdfdom on their error paths are theirs (tests/lsan.supp).
+    set_tests_properties(fuzz_replay_${target} PROPERTIES LABELS fuzz ENVIRONMENT
+                         "TMPDIR=${CMAKE_CURRENT_BINARY_DIR};LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp")
   endforeach()
 endif()
