@@ -58,7 +58,7 @@ std::vector<std::pair<std::string, json>> badValues(Kind kind) {
       specific = {{"-10", -10}, {"1.5", 1.5}, {"2^32", 4294967296LL}};
       break;
     case Kind::side:
-      specific = {{"0", 0}, {"-640", -640}, {"4294967936", 4294967936LL}, {"100000", 100000}, {"1.5", 1.5}};
+      specific = {{"0", 0}, {"-640", -640}, {"4294968000", 4294968000LL}, {"100000", 100000}, {"1.5", 1.5}};
       break;
     case Kind::rotation:
       specific = {{"zeros", json(std::vector<double>(9, 0.0))},

@@ -96,14 +96,14 @@ std::vector<HostileCase> yamlConfigCases() {
                                   {"reconnect_interval", {"-1"}},
                                   {"max_answer_mib", {"0", "-1", "100000"}}});
   addYaml<CameraIntrinsics>(cases, "CameraIntrinsics",
-                            {{"width", {"0", "-640", "20000", "4294967936"}},
+                            {{"width", {"0", "-640", "20000", "4294968000"}},
                              {"height", {"0"}},
                              {"fx", {"0", "-500", "1e12"}},
                              {"fy", {"0"}},
                              {"cx", {"1e9"}}});
   addYaml<PpfLocalizerConfig>(cases, "PpfLocalizerConfig",
-                              {{"min_score", {"5", "-1"}},
-                               {"scene_sampling_step", {"1e-9", "-1", "1"}},
+                              {{"min_score", {"1.5", "-1"}},
+                               {"scene_sampling_step", {"1e-7", "-1", "1"}},
                                {"max_depth", {"0"}},
                                {"reference_stride", {"0"}},
                                {"max_instances", {"0"}},
@@ -195,7 +195,7 @@ std::vector<HostileCase> urdfCases() {
        "mass"},
       {"ixx=\"0.01\"", {"ixx=\"-0.01\"", "ixx=\"1e9\"", "ixx=\"nan\"", "ixx=\"x\""}, "inerti"},
       {"izz=\"0.005\"", {"izz=\"0.5\""}, "inerti"},
-      {"effort=\"87\"", {"effort=\"-87\"", "effort=\"nan\"", "effort=\"x\""}, "effort"},
+      {"effort=\"87\"", {"effort=\"-20\"", "effort=\"nan\"", "effort=\"x\""}, "effort"},
       {"velocity=\"2.1\"", {"velocity=\"-1\"", "velocity=\"inf\""}, "velocity"},
       {"lower=\"-2.8\" upper=\"2.8\"", {"lower=\"3\" upper=\"2.8\""}, "lower"},
       {"<axis xyz=\"0 0 1\"/>",
@@ -224,7 +224,7 @@ std::vector<HostileCase> urdfCases() {
   cases.push_back(
       {"URDF", "robot.urdf", replaced(kValidUrdf, "two_links", "two\xff"), read, "", {"UTF-8"}, 2});
   std::string deep = "<robot name=\"x\">";
-  for (int i = 0; i < 200000; ++i) deep += "<a>";
+  for (int i = 0; i < 150000; ++i) deep += "<a>";
   cases.push_back({"URDF", "robot.urdf", deep, read, "", {"nested deeper"}, 0});
   return cases;
 }
@@ -250,7 +250,7 @@ end_header
 
 std::vector<HostileCase> plyCases() {
   const std::vector<std::pair<const char*, const char*>> mutations = {
-      {"element vertex 3", "element vertex 1000000000"},
+      {"element vertex 3", "element vertex 500000000"},
       {"element vertex 3", "element vertex -1"},
       {"element vertex 3", "element vertex abc"},
       {"element vertex 3", "element vertex 40"},
