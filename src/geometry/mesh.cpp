@@ -1,6 +1,7 @@
 #include "poseservo/geometry/mesh.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -102,6 +103,25 @@ std::string plyTextureComment(const std::string& path) {
   return {};
 }
 
+/// OBJ material libraries (`mtllib`) that are not beside the mesh: assimp drops them without a
+/// word and the mesh comes out grey; the caller warns, as for a missing texture.
+std::vector<std::string> missingMaterialLibraries(const std::string& path) {
+  std::vector<std::string> missing;
+  std::ifstream in(path);
+  std::string line;
+  for (int line_no = 0; std::getline(in, line) && line_no < 100000; ++line_no) {
+    if (line.rfind("mtllib", 0) != 0 || line.size() < 7 || !std::isspace(static_cast<unsigned char>(line[6])))
+      continue;
+    std::string name = line.substr(7);
+    while (!name.empty() && std::isspace(static_cast<unsigned char>(name.back()))) name.pop_back();
+    while (!name.empty() && std::isspace(static_cast<unsigned char>(name.front()))) name.erase(name.begin());
+    std::error_code ec;
+    if (!name.empty() && !fs::is_regular_file(fs::path(path).parent_path() / name, ec))
+      missing.push_back(name);
+  }
+  return missing;
+}
+
 }  // namespace
 
 namespace {
@@ -127,6 +147,11 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) fail(path, "mesh file not found");
   geometry_detail::checkPlyHeader(path);  // before assimp allocates what the header claims
+  std::string extension = fs::path(path).extension().string();
+  for (char& c : extension) c = char(std::tolower(static_cast<unsigned char>(c)));
+  if (extension == ".obj")
+    for (const std::string& library : missingMaterialLibraries(path))
+      log::warn(path, ": material library '", library, "' (mtllib) is missing; the mesh has no materials");
 
   Assimp::Importer importer;
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);

@@ -136,6 +136,20 @@ TEST(MeshIo, PlyRoundTripInMillimetres) {
     }
 }
 
+TEST(MeshIo, ObjWithMissingMaterialLibraryWarns) {
+  const auto dir = test::scratchDir();
+  writeText(dir / "grey.obj", "mtllib  gone.mtl \nusemtl red\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  std::string warnings;
+  const auto previous = log::setSink([&](log::Level level, std::string_view message) {
+    if (level == log::Level::warn) warnings += std::string(message) + "\n";
+  });
+  const TriangleMesh mesh = loadMesh((dir / "grey.obj").string());
+  log::setSink(previous);
+  EXPECT_NE(warnings.find("material library 'gone.mtl' (mtllib) is missing"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("grey.obj"), std::string::npos) << warnings;
+  EXPECT_EQ(mesh.triangleCount(), 1);
+}
+
 TEST(MeshIo, ObjWithMissingTextureWarnsAndFallsBack) {
   const auto dir = test::scratchDir();
   writeText(dir / "tri.mtl", "newmtl red\nKd 0.9 0.1 0.1\nmap_Kd missing.png\n");
