@@ -35,10 +35,7 @@ inline std::string viewModelCacheDir(const std::string& option) {
 inline std::vector<int> sceneIds(const std::string& dataset, const std::string& split,
                                  const std::vector<int>& filter) {
   namespace fs = std::filesystem;
-  std::vector<int> scenes = filter;
-  if (scenes.empty())
-    for (const auto& entry : fs::directory_iterator(fs::path(dataset) / split))
-      if (entry.is_directory()) scenes.push_back(std::stoi(entry.path().filename().string()));
+  std::vector<int> scenes = filter.empty() ? bop::listSceneIds(dataset, split) : filter;
   std::sort(scenes.begin(), scenes.end());
   if (scenes.empty()) throw InputError({(fs::path(dataset) / split).string(), -1, {}}, "no scenes");
   return scenes;

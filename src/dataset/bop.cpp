@@ -1,5 +1,6 @@
 #include "poseservo/dataset/bop.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -641,6 +642,28 @@ std::string maskName(int im_id, int instance) {
   return name;
 }
 }  // namespace
+
+std::vector<int> listSceneIds(const std::string& root, const std::string& split) {
+  const std::filesystem::path dir = std::filesystem::path(root) / split;
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec))
+    fail(dir.string(), {}, "no such folder (expected <dataset>/<split>)");
+  std::vector<int> ids;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+    if (!entry.is_directory()) continue;
+    const std::string name = entry.path().filename().string();
+    const bool digits = !name.empty() && name.size() <= 9 &&
+                        std::all_of(name.begin(), name.end(), [](char c) { return c >= '0' && c <= '9'; });
+    if (!digits)
+      fail(
+          entry.path().string(), {},
+          "not a scene folder (BOP names them by id: 000001, ...); move it away or choose scenes explicitly");
+    ids.push_back(std::stoi(name));
+  }
+  if (ec) fail(dir.string(), {}, "cannot list the folder: " + ec.message());
+  std::sort(ids.begin(), ids.end());
+  return ids;
+}
 
 std::string ScenePaths::rgb(int im_id) const { return dir + "/rgb/" + imageName(im_id) + ".png"; }
 std::string ScenePaths::depth(int im_id) const { return dir + "/depth/" + imageName(im_id) + ".png"; }

@@ -180,6 +180,20 @@ TEST(Bop, FrameImagesMustMatchTheCameraAndEachOther) {
   EXPECT_NE(depth_size.find(paths.depth(0)), std::string::npos) << depth_size;
 }
 
+TEST(Bop, SceneFoldersAreListedByIdAndAStrayFolderIsNamed) {
+  const auto dir = test::scratchDir();
+  for (const char* name : {"000002", "000010", "000001"})
+    std::filesystem::create_directories(dir / "test" / name);
+  writeText(dir / "test" / "notes.txt", "a file beside the scenes is ignored");
+  EXPECT_EQ(listSceneIds(dir.string(), "test"), (std::vector<int>{1, 2, 10}));
+  std::filesystem::create_directories(dir / "test" / "backup");
+  const std::string stray = test::inputErrorOf([&] { listSceneIds(dir.string(), "test"); });
+  EXPECT_NE(stray.find((dir / "test" / "backup").string()), std::string::npos) << stray;
+  EXPECT_NE(stray.find("not a scene folder"), std::string::npos) << stray;
+  const std::string missing = test::inputErrorOf([&] { listSceneIds(dir.string(), "val"); });
+  EXPECT_NE(missing.find((dir / "val").string()), std::string::npos) << missing;
+}
+
 TEST(Bop, MalformedFilesNameFileAndKey) {
   const auto dir = test::scratchDir();
   const auto path = (dir / "scene_camera.json").string();

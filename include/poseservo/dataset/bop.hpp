@@ -138,6 +138,9 @@ struct ScenePaths {
   std::string sceneGtInfo() const { return dir + "/scene_gt_info.json"; }
 };
 ScenePaths scenePaths(const std::string& root, const std::string& split, int scene_id);
+/// The ids of the scene folders under <root>/<split>, ascending. InputError naming the folder
+/// when it does not exist or holds a folder whose name is not a scene id (000001, ...).
+std::vector<int> listSceneIds(const std::string& root, const std::string& split);
 
 /// Depth PNG (16-bit, value = depth_mm / depth_scale) from metres; throws if out of range.
 void writeDepthPng(const std::string& path, const cv::Mat& depth_m, double depth_scale);
