@@ -91,7 +91,8 @@ class DatasetModels {
     const std::string file = ppfModelCacheFile(cache_, *m.mesh, config);
     const auto start = std::chrono::steady_clock::now();
     std::string why;
-    auto model = std::make_shared<const PpfModel>(PpfModel::loadOrBuild(*m.mesh, config, file, &why));
+    auto model = std::make_shared<const PpfModel>(
+        PpfModel::loadOrBuild(*m.mesh, config, file, &why, [] { return stopRequested(); }));
     if (!quiet_ && !why.empty())
       std::cout << "built the PPF model of object " << obj_id << " (" << model->points().cols() << " points, "
                 << model->pairCount() << " pairs) in "

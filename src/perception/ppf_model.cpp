@@ -271,7 +271,8 @@ void subsampleByVoxel(const std::vector<SurfaceSample>& samples, double cluster_
 
 }  // namespace
 
-PpfModel PpfModel::build(const TriangleMesh& mesh, const PpfModelConfig& c) {
+PpfModel PpfModel::build(const TriangleMesh& mesh, const PpfModelConfig& c,
+                         const ViewModel::CancelCheck& cancelled) {
   validateMesh(mesh, "PpfModel::build(" + mesh.name + ")");
   require(c.sampling_step > 0.005 && c.sampling_step <= 0.5,
           "PpfModelConfig.sampling_step must be in (0.005, 0.5], got ", c.sampling_step);
@@ -303,18 +304,24 @@ PpfModel PpfModel::build(const TriangleMesh& mesh, const PpfModelConfig& c) {
   model.normals_.resize(3, n);
   for (Eigen::Index i = 0; i < n; ++i)
     model.points_.col(i) = points[std::size_t(i)], model.normals_.col(i) = normals[std::size_t(i)];
-  model.buildPairTable(points, normals);
+  model.buildPairTable(points, normals, cancelled);
   return model;
 }
 
 // Hash table of all ordered pairs (compressed rows: offsets per feature key, then entries).
 void PpfModel::buildPairTable(const std::vector<Eigen::Vector3f>& points,
-                              const std::vector<Eigen::Vector3f>& normals) {
+                              const std::vector<Eigen::Vector3f>& normals,
+                              const ViewModel::CancelCheck& cancelled) {
   const auto n = Eigen::Index(points.size());
+  auto stopIfCancelled = [&](Eigen::Index i) {
+    if (i % 64 == 0 && cancelled && cancelled())
+      throw Cancelled(detail::concat("PpfModel::build: cancelled at model point ", i, " of ", n));
+  };
   const int keys = distance_bins_ * angle_bins_ * angle_bins_ * angle_bins_;
   std::vector<int> pair_key(std::size_t(n * n), -1);
   table_offsets_.assign(std::size_t(keys) + 1, 0);
-  for (Eigen::Index i = 0; i < n; ++i)
+  for (Eigen::Index i = 0; i < n; ++i) {
+    stopIfCancelled(i);
     for (Eigen::Index j = 0; j < n; ++j) {
       if (i == j) continue;
       const int key = featureKey(points[std::size_t(i)], normals[std::size_t(i)], points[std::size_t(j)],
@@ -322,6 +329,7 @@ void PpfModel::buildPairTable(const std::vector<Eigen::Vector3f>& points,
       pair_key[std::size_t(i * n + j)] = key;
       if (key >= 0) ++table_offsets_[std::size_t(key) + 1];
     }
+  }
   // Over-full keys keep an evenly spread subset: every k-th of their pairs.
   std::vector<std::uint32_t> full(table_offsets_.begin() + 1, table_offsets_.end());
   const auto cap =
@@ -331,6 +339,7 @@ void PpfModel::buildPairTable(const std::vector<Eigen::Vector3f>& points,
   table_.resize(table_offsets_.back());
   std::vector<std::uint32_t> seen(std::size_t(keys), 0), kept(std::size_t(keys), 0);
   for (Eigen::Index i = 0; i < n; ++i) {
+    stopIfCancelled(i);
     const Eigen::Matrix3f R = ppf_detail::alignToX(normals[std::size_t(i)]);
     for (Eigen::Index j = 0; j < n; ++j) {
       const int key = pair_key[std::size_t(i * n + j)];
@@ -430,7 +439,8 @@ std::optional<PpfModel> PpfModel::read(const std::string& path, std::uint64_t ke
 }
 
 PpfModel PpfModel::loadOrBuild(const TriangleMesh& mesh, const PpfModelConfig& config,
-                               const std::string& cache_path, std::string* rebuilt) {
+                               const std::string& cache_path, std::string* rebuilt,
+                               const ViewModel::CancelCheck& cancelled) {
   const std::uint64_t key = cacheKey(mesh, config);
   std::string why;
   if (auto cached = read(cache_path, key, &why)) {
@@ -438,7 +448,7 @@ PpfModel PpfModel::loadOrBuild(const TriangleMesh& mesh, const PpfModelConfig& c
     return std::move(*cached);
   }
   log::info("PPF model cache ", cache_path, ": ", why, "; rebuilding");
-  PpfModel model = build(mesh, config);
+  PpfModel model = build(mesh, config, cancelled);
   model.write(cache_path);
   if (rebuilt) *rebuilt = why;
   return model;

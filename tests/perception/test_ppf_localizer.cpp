@@ -109,6 +109,23 @@ TEST(PpfModel, ShapeSymmetriesOfABoxACanAndAnAsymmetricShape) {
   EXPECT_FALSE(PpfModel::build(flat).textured());
 }
 
+TEST(PpfModel, ACancelledBuildStopsWithinItsPairTableAndWritesNoCache) {
+  const TriangleMesh mesh = loadObject("labelled_can");
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("ppf_cancel_" + std::to_string(::getpid()) + ".psppf"))
+          .string();
+  std::filesystem::remove(path);
+  int polls = 0;
+  try {
+    (void)PpfModel::loadOrBuild(mesh, {}, path, nullptr, [&] { return ++polls > 2; });
+    ADD_FAILURE() << "expected Cancelled";
+  } catch (const Cancelled& e) {
+    EXPECT_NE(std::string(e.what()).find("cancelled at model point 128 of"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(polls, 3);
+  EXPECT_FALSE(std::filesystem::exists(path));
+}
+
 TEST(PpfModel, CacheRoundTripAndRebuildsWhenStaleOrCorrupt) {
   const TriangleMesh mesh = loadObject("labelled_can");
   const std::string path =

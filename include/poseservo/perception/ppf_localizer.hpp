@@ -44,12 +44,17 @@ void readConfig(ConfigMap& map, PpfModelConfig& config);
 /// Points with normals of one object and the hash table of their point pair features.
 class PpfModel {
  public:
-  /// Throws InvalidArgument for a mesh that fails validation or has no area.
-  static PpfModel build(const TriangleMesh& mesh, const PpfModelConfig& config = {});
+  /// Throws InvalidArgument for a mesh that fails validation or has no area. `cancelled` (may be
+  /// empty) is polled every 64 model points of the pair table (milliseconds apart); true throws
+  /// Cancelled.
+  static PpfModel build(const TriangleMesh& mesh, const PpfModelConfig& config = {},
+                        const ViewModel::CancelCheck& cancelled = {});
   /// Reads `cache_path` if it holds this mesh's model for this config, intact; otherwise builds
-  /// and writes it (`rebuilt`, if given, is empty after a cache hit and says why otherwise).
+  /// and writes it (`rebuilt`, if given, is empty after a cache hit and says why otherwise). A
+  /// cancelled build writes no cache.
   static PpfModel loadOrBuild(const TriangleMesh& mesh, const PpfModelConfig& config,
-                              const std::string& cache_path, std::string* rebuilt = nullptr);
+                              const std::string& cache_path, std::string* rebuilt = nullptr,
+                              const ViewModel::CancelCheck& cancelled = {});
   static std::uint64_t cacheKey(const TriangleMesh& mesh, const PpfModelConfig& config);
   void write(const std::string& path) const;
   /// nullopt with `why` when missing, of another version or key, truncated or corrupt.
@@ -100,8 +105,8 @@ class PpfModel {
   std::vector<std::uint8_t> cos_bins_;  // feature angle bin of a cosine, by table lookup
   int angle_bins_ = 1, distance_bins_ = 1;
   void prepareQuantizer();
-  void buildPairTable(const std::vector<Eigen::Vector3f>& points,
-                      const std::vector<Eigen::Vector3f>& normals);
+  void buildPairTable(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
+                      const ViewModel::CancelCheck& cancelled);
 };
 
 namespace ppf_detail {
