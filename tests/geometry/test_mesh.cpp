@@ -136,15 +136,26 @@ TEST(MeshIo, PlyRoundTripInMillimetres) {
     }
 }
 
+/// loadMesh, collecting the warnings it logs (one a line) into `warnings`.
+TriangleMesh loadMeshWarning(const std::string& path, std::string& warnings) {
+  const auto previous = log::setSink([&](log::Level level, std::string_view message) {
+    if (level == log::Level::warn) warnings += std::string(message) + "\n";
+  });
+  try {
+    TriangleMesh mesh = loadMesh(path);
+    log::setSink(previous);
+    return mesh;
+  } catch (...) {
+    log::setSink(previous);
+    throw;
+  }
+}
+
 TEST(MeshIo, ObjWithMissingMaterialLibraryWarns) {
   const auto dir = test::scratchDir();
   writeText(dir / "grey.obj", "mtllib  gone.mtl \nusemtl red\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
   std::string warnings;
-  const auto previous = log::setSink([&](log::Level level, std::string_view message) {
-    if (level == log::Level::warn) warnings += std::string(message) + "\n";
-  });
-  const TriangleMesh mesh = loadMesh((dir / "grey.obj").string());
-  log::setSink(previous);
+  const TriangleMesh mesh = loadMeshWarning((dir / "grey.obj").string(), warnings);
   EXPECT_NE(warnings.find("material library 'gone.mtl' (mtllib) is missing"), std::string::npos) << warnings;
   EXPECT_NE(warnings.find("grey.obj"), std::string::npos) << warnings;
   EXPECT_EQ(mesh.triangleCount(), 1);
@@ -157,11 +168,7 @@ TEST(MeshIo, ObjWithMissingTextureWarnsAndFallsBack) {
             "mtllib tri.mtl\nusemtl red\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 0 1\n"
             "f 1/1 3/3 2/2\nf 1/1 2/2 4/3\nf 1/1 4/3 3/2\nf 2/2 3/3 4/1\n");
   std::string warnings;
-  const auto previous = log::setSink([&](log::Level level, std::string_view message) {
-    if (level == log::Level::warn) warnings += std::string(message) + "\n";
-  });
-  const TriangleMesh mesh = loadMesh((dir / "tri.obj").string());
-  log::setSink(previous);
+  const TriangleMesh mesh = loadMeshWarning((dir / "tri.obj").string(), warnings);
   EXPECT_NE(warnings.find("missing.png"), std::string::npos) << warnings;
   EXPECT_FALSE(mesh.hasTexture());
   EXPECT_TRUE(mesh.material.diffuse.isApprox(Eigen::Vector3f(0.9f, 0.1f, 0.1f)));
