@@ -108,6 +108,12 @@ void checkPlyHeader(const std::string& path) {
       std::string count_type, item_type, name;
       if (type == "list") words >> count_type >> item_type;
       words >> name;
+      // assimp builds faces from these lists wherever they are; on the vertex element a huge
+      // value made it allocate 26 GB (found by fuzz_ply).
+      if (type == "list" && elements.back().name != "face" && elements.back().name != "tristrips")
+        fail(path, line_no,
+             "PLY list property '" + name.substr(0, 40) + "' on element '" +
+                 elements.back().name.substr(0, 40) + "' (lists belong to face elements)");
       if (name.empty() || (type == "list" && item_type.empty()))
         fail(path, line_no, "PLY property line is incomplete: '" + line.substr(0, 40) + "'");
       elements.back().properties.insert(name);
