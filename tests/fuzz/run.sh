@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Runs every fuzz target of a POSESERVO_FUZZ build (cmake --preset fuzz) from its seed corpus
 # and fails on the first finding. Usage: tests/fuzz/run.sh [build dir] [seconds per target]
-# By default a run is reproducible: seed 1 and a fixed number of executions per target (about
-# 15 s each on a 2-core machine), stopped earlier by the time limit on a slower one, so CI meets
-# only inputs that were run before it landed. FUZZ_RUNS=0 lifts the execution bound and
+# By default a run is bounded: seed 1 and a fixed number of executions per target (about 15 s
+# each on a 2-core machine), stopped earlier by the time limit on a slower one. Runs still differ
+# (code changes alter the inputs tried), so CI can meet a new input. FUZZ_RUNS=0 lifts the bound and
 # FUZZ_SEED=0 picks a random seed: a campaign, e.g. FUZZ_RUNS=0 FUZZ_SEED=0 run.sh build/fuzz 3600.
 # Prints one line per target: executions, coverage (edges) and corpus size, for docs/RELIABILITY.md.
 set -euo pipefail
