@@ -734,12 +734,6 @@ void checkSize(const std::string& path, const char* what, cv::Size size, cv::Siz
 }
 }  // namespace
 
-std::optional<PngHeader> readPngHeader(const std::string& path) {
-  PngHeader header;
-  if (!pngHeader(path, header)) return std::nullopt;
-  return header;
-}
-
 cv::Mat readDepthPng(const std::string& path, double depth_scale, cv::Size expected) {
   if (!(depth_scale > 0) || !std::isfinite(depth_scale))
     throw InvalidArgument(
@@ -752,7 +746,8 @@ cv::Mat readDepthPng(const std::string& path, double depth_scale, cv::Size expec
     fail(path, {},
          detail::concat("depth image is not 16-bit grey (bit depth ", int(header.bit_depth), ", colour type ",
                         int(header.color_type), ")"));
-  checkSize(path, "depth image", header.size, expected, "the camera");
+  // `expected` is camera.json's size or, from readFrameImages, the colour image's.
+  checkSize(path, "depth image", header.size, expected, "the caller (camera.json or the colour image)");
   const cv::Mat png = cv::imread(path, cv::IMREAD_ANYDEPTH);
   if (png.empty()) fail(path, {}, "cannot decode the depth image");
   if (png.type() != CV_16U) fail(path, {}, "depth image is not 16-bit");

@@ -150,9 +150,6 @@ struct PngHeader {
   int bit_depth = 0;
   int color_type = 0;  ///< 0 grey, 2 RGB, 3 palette, 4 grey + alpha, 6 RGBA
 };
-/// The header of a PNG file without decoding it; nullopt when the file is not a PNG. Throws
-/// InputError when it cannot be opened, has no IHDR, or declares a side outside [1, 16384].
-std::optional<PngHeader> readPngHeader(const std::string& path);
 /// CV_32F metres from a 16-bit grey depth PNG (value = depth_mm / depth_scale). The header is
 /// checked before decoding: a PNG, 16-bit grey, and `expected` in size (empty: any size).
 cv::Mat readDepthPng(const std::string& path, double depth_scale, cv::Size expected = {});
