@@ -14,10 +14,14 @@ namespace poseservo {
 
 void readConfig(ConfigMap& map, ColorSensorConfig& c) {
   map.field("exposure", c.exposure, Range::closed(0, 1000))
+      .field("exposure_jitter", c.exposure_jitter, Range::closed(0, 0.9))
+      .field("white_balance", c.white_balance, Range::closed(0, 10))
       .field("gamma", c.gamma, Range::positive(10))
-      .field("noise_stddev", c.noise_stddev, Range::closed(0, 1))
+      .field("noise_stddev", c.noise_stddev, Range::closed(0, 255))
       .field("blur_samples", c.blur_samples, Range::closed(1, 1024))
       .field("shutter_fraction", c.shutter_fraction, Range::unit());
+  if (c.white_balance.size() != 3)
+    map.fail("white_balance", detail::concat("needs 3 gains (R, G, B), got ", c.white_balance.size()));
 }
 
 void readConfig(ConfigMap& map, DepthSensorConfig& c) {
@@ -61,14 +65,26 @@ void applyColorSensor(cv::Mat& bgr, const ColorSensorConfig& c, std::uint64_t se
   require(bgr.type() == CV_8UC3, "applyColorSensor: expected a CV_8UC3 image");
   require(c.exposure > 0.0 && c.gamma > 0.0 && c.noise_stddev >= 0.0,
           "applyColorSensor: exposure and gamma must be ", "positive and noise_stddev >= 0");
+  require(c.exposure_jitter >= 0.0 && c.exposure_jitter < 1.0,
+          "applyColorSensor: exposure_jitter must be in [0, 1), got ", c.exposure_jitter);
+  require(c.white_balance.size() == 3 && c.white_balance[0] >= 0 && c.white_balance[1] >= 0 &&
+              c.white_balance[2] >= 0,
+          "applyColorSensor: white_balance needs 3 gains >= 0");
   Noise noise(seed);
-  uchar lut[256];
-  for (int i = 0; i < 256; ++i)
-    lut[i] = cv::saturate_cast<uchar>(255.0 * std::pow(std::min(1.0, c.exposure * i / 255.0), 1.0 / c.gamma));
+  // Drawn only when the jitter is on, so that images without it keep their pixels.
+  const double jitter = c.exposure_jitter > 0.0 ? c.exposure_jitter * (2.0 * noise.uniform() - 1.0) : 0.0;
+  uchar lut[3][256];  // per channel in B, G, R order
+  for (int channel = 0; channel < 3; ++channel) {
+    const double gain = c.exposure * (1.0 + jitter) * c.white_balance[std::size_t(2 - channel)];
+    for (int i = 0; i < 256; ++i)
+      lut[channel][i] =
+          cv::saturate_cast<uchar>(255.0 * std::pow(std::min(1.0, gain * i / 255.0), 1.0 / c.gamma));
+  }
   for (int y = 0; y < bgr.rows; ++y) {
     auto* row = bgr.ptr<uchar>(y);
     for (int k = 0; k < 3 * bgr.cols; ++k) {
-      const double value = lut[row[k]] + (c.noise_stddev > 0.0 ? c.noise_stddev * noise.normal() : 0.0);
+      const double value =
+          lut[k % 3][row[k]] + (c.noise_stddev > 0.0 ? c.noise_stddev * noise.normal() : 0.0);
       row[k] = cv::saturate_cast<uchar>(value);
     }
   }

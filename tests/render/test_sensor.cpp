@@ -1,6 +1,8 @@
 // Sensor models: noise statistics against their parameters, dropouts, quantisation, determinism,
 // gamma/exposure golden values, and image motion + blur against closed forms.
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -119,6 +121,36 @@ TEST(ColorSensor, NoiseGammaAndExposure) {
   cv::Mat image(2, 2, CV_8UC3, cv::Scalar::all(64));
   applyColorSensor(image, config, 5);
   EXPECT_EQ(image.at<cv::Vec3b>(0, 0)[1], int(std::lround(255.0 * std::pow(1.5 * 64 / 255.0, 1 / 2.2))));
+}
+
+TEST(ColorSensor, WhiteBalanceAndExposureJitter) {
+  ColorSensorConfig config;
+  config.noise_stddev = 0.0;
+  config.white_balance = {1.2, 1.0, 0.5};  // R, G, B
+  cv::Mat image(2, 2, CV_8UC3, cv::Scalar::all(100));
+  applyColorSensor(image, config, 5);
+  const cv::Vec3b bgr = image.at<cv::Vec3b>(1, 1);
+  EXPECT_EQ(int(bgr[0]), 50);
+  EXPECT_EQ(int(bgr[1]), 100);
+  EXPECT_EQ(int(bgr[2]), 120);
+  // Jitter: one gain per frame drawn from the seed, within exposure (1 +- j).
+  config.white_balance = {1, 1, 1};
+  config.exposure_jitter = 0.3;
+  std::vector<int> levels;
+  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+    cv::Mat frame(4, 4, CV_8UC3, cv::Scalar::all(100));
+    applyColorSensor(frame, config, seed);
+    const cv::Vec3b p = frame.at<cv::Vec3b>(0, 0);
+    EXPECT_EQ(p[0], p[1]);
+    EXPECT_EQ(frame.at<cv::Vec3b>(3, 3), p) << "one gain for the whole frame";
+    EXPECT_GE(int(p[0]), 70);
+    EXPECT_LE(int(p[0]), 130);
+    levels.push_back(p[0]);
+  }
+  EXPECT_GT(*std::max_element(levels.begin(), levels.end()) - *std::min_element(levels.begin(), levels.end()),
+            20);
+  config.exposure_jitter = 1.0;
+  EXPECT_THROW(applyColorSensor(image, config, 1), InvalidArgument);
 }
 
 TEST(MotionBlur, CameraTranslationGivesUniformMotionAndARamp) {

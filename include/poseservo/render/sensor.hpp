@@ -16,10 +16,13 @@ class ConfigMap;
 
 /// Colour camera model; readConfig keys = field names.
 struct ColorSensorConfig {
-  double exposure = 1.0;          ///< gain on the rendered intensity
-  double gamma = 1.0;             ///< out = 255 (gain in / 255)^(1 / gamma)
-  double noise_stddev = 2.0;      ///< Gaussian noise per channel, 8-bit levels
-  int blur_samples = 8;           ///< samples along the motion (<= 1: no blur)
+  double exposure = 1.0;  ///< gain on the rendered intensity
+  double exposure_jitter =
+      0.0;  ///< per frame the gain is exposure (1 + j u), u uniform in [-1, 1] (auto-exposure hunting)
+  std::vector<double> white_balance{1.0, 1.0, 1.0};  ///< R, G, B gains on top of the exposure (a colour cast)
+  double gamma = 1.0;                                ///< out = 255 (gain in / 255)^(1 / gamma)
+  double noise_stddev = 2.0;                         ///< Gaussian noise per channel, 8-bit levels
+  int blur_samples = 8;                              ///< samples along the motion (<= 1: no blur)
   double shutter_fraction = 0.5;  ///< exposure time / frame period: part of the frame's motion smeared
 };
 void readConfig(ConfigMap& map, ColorSensorConfig& config);
@@ -38,7 +41,8 @@ struct DepthSensorConfig {
 };
 void readConfig(ConfigMap& map, DepthSensorConfig& config);
 
-/// Applies exposure, gamma, then noise to a CV_8UC3 image in place. Same seed, same pixels.
+/// Applies exposure (with its per-frame jitter drawn from `seed`), white balance, gamma, then noise
+/// to a CV_8UC3 image in place. Same seed, same pixels.
 void applyColorSensor(cv::Mat& bgr, const ColorSensorConfig& config, std::uint64_t seed);
 
 /// Applies dropouts, noise, range limits and quantisation to a CV_32F depth image (metres) in
