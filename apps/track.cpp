@@ -24,6 +24,7 @@
 #include "command_line.hpp"
 #include "dataset_models.hpp"
 #include "poseservo/core/atomic_file.hpp"
+#include "poseservo/core/config.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
 #include "poseservo/eval/pose_error.hpp"
@@ -73,7 +74,7 @@ Frame loadFrame(const bop::ScenePaths& paths, const bop::SceneGt& gt, const bop:
 int main(int argc, char** argv) try {
   std::string dataset, split = "test", mode = "rgbd", results_path, json_path, cache_option;
   std::vector<int> scene_filter;
-  std::string frames_path;
+  std::string frames_path, config_path;
   bool basin = false, quiet = false, reset_lost = false;
   apps::OptionTable options(
       "usage: poseservo-track --dataset DIR [options]\n"
@@ -82,6 +83,7 @@ int main(int argc, char** argv) try {
       .text("--split", split, "split folder (test)")
       .numbers("--scenes", scene_filter, "scene ids (all)")
       .text("--mode", mode, "rgbd | rgb | depth (rgbd)")
+      .text("--config", config_path, "a TrackerConfig YAML (the defaults otherwise)", "FILE")
       .text("--results", results_path, "write the estimates as a BOP results CSV", "FILE")
       .text("--json", json_path, "write the summary as JSON", "FILE")
       .text("--frames-csv", frames_path,
@@ -97,7 +99,7 @@ int main(int argc, char** argv) try {
   for (const std::string& out : {results_path, json_path, frames_path})
     if (!out.empty()) requireWritableParent(out);
   installStopSignalHandler();  // Ctrl-C / SIGTERM: summarise the frames done, write, exit 130 / 143
-  TrackerConfig config;
+  TrackerConfig config = config_path.empty() ? TrackerConfig{} : loadConfig<TrackerConfig>(config_path);
   if (mode == "rgb")
     config.depth.enabled = false;
   else if (mode == "depth")
@@ -125,7 +127,8 @@ int main(int argc, char** argv) try {
   std::ostringstream frames_csv;
   const bool write_frames = !frames_path.empty();
   if (write_frames) {
-    frames_csv << "scene_id,im_id,obj_id,quality,lost,region_support,depth_support,visible_fraction,adds_"
+    frames_csv << "scene_id,im_id,obj_id,quality,lost,region_support,depth_support,visible_fraction,"
+                  "silhouette_support,adds_"
                   "over_diameter,"
                   "motion_mm,time_ms\n";
   }
@@ -186,7 +189,8 @@ int main(int argc, char** argv) try {
           frames_csv << scene_id << ',' << it->first << ',' << f.gt[k].obj_id << ',' << poses[k].quality
                      << ',' << poses[k].lost << ',' << poses[k].region_support << ','
                      << poses[k].depth_support << ',' << poses[k].visible_fraction << ','
-                     << e_adds / m.diameter << ',' << motion << ',' << t.total_ms / n_objects << '\n';
+                     << poses[k].silhouette_support << ',' << e_adds / m.diameter << ',' << motion << ','
+                     << t.total_ms / n_objects << '\n';
         previous_gt[k] = X_CO_gt;
         previous_correct[k] = correct;
         if (reset_lost && !correct) tracker.initialize(int(k), X_CO_gt, f.rgbd), previous_correct[k] = true;

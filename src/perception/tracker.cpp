@@ -4,6 +4,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 #include <Eigen/Cholesky>
 
@@ -56,7 +57,19 @@ void readConfig(ConfigMap& map, TrackQualityConfig& c) {
   map.field("depth_inlier_distance", c.depth_inlier_distance, Range::positive(1))
       .field("contour_inlier_distance", c.contour_inlier_distance, Range::positive(1000))
       .field("lost_threshold", c.lost_threshold, Range::unit())
+      .field("learning_threshold", c.learning_threshold, Range::unit())
       .field("min_visible_fraction", c.min_visible_fraction, Range::unit());
+}
+
+void readConfig(ConfigMap& map, MotionPriorConfig& c) {
+  map.field("velocity_factor", c.velocity_factor, Range::closed(0, 1.5))
+      .field("max_gap", c.max_gap, Range::positive(3600))
+      .field("min_motion_px", c.min_motion_px, Range::atLeast(0))
+      .field("wide_search_px", c.wide_search_px, Range::atLeast(0))
+      .field("wide_scale", c.wide_scale, Range::closed(1, 32))
+      .field("wide_standard_deviation", c.wide_standard_deviation, Range::positive(100))
+      .field("wide_considered_distance", c.wide_considered_distance, Range::positive(10))
+      .field("wide_depth_standard_deviation", c.wide_depth_standard_deviation, Range::positive(100));
 }
 
 void readConfig(ConfigMap& map, TrackerConfig& c) {
@@ -66,7 +79,8 @@ void readConfig(ConfigMap& map, TrackerConfig& c) {
       .field("tikhonov_translation", c.tikhonov_translation, Range::atLeast(0))
       .field("region", c.region)
       .field("depth", c.depth)
-      .field("quality", c.quality);
+      .field("quality", c.quality)
+      .field("motion", c.motion);
 }
 
 void checkFrame(const RgbdFrame& frame, const PinholeCamerad& camera, bool need_color, bool need_depth,
@@ -152,6 +166,15 @@ struct ObjectState {
   std::vector<float> hist_f, hist_b;  // normalised
   std::vector<float> posterior;       // per bin: p_f / (p_f + p_b)
   TrackedPose result;
+  // Motion prior: the last two poses of frames that were not lost (count of them, at most 2).
+  SE3d X_CO_last, X_CO_before;
+  double time_last = 0, time_before = 0;
+  int known_poses = 0;
+  void rememberPose(const SE3d& X_CO_now, double time) {
+    X_CO_before = X_CO_last, time_before = time_last;
+    X_CO_last = X_CO_now, time_last = time;
+    known_poses = std::min(known_poses + 1, 2);
+  }
 };
 
 }  // namespace
@@ -197,6 +220,14 @@ struct Tracker::Impl {
     require(c.tikhonov_rotation >= 0 && c.tikhonov_translation >= 0,
             "TrackerConfig: Tikhonov weights must be >= 0");
     require(r.enabled || d.enabled, "TrackerConfig: enable the region or the depth modality (or both)");
+    const auto& mp = c.motion;
+    require(mp.velocity_factor >= 0 && mp.velocity_factor <= 1.5,
+            "TrackerConfig.motion.velocity_factor must be in [0, 1.5], got ", mp.velocity_factor);
+    require(mp.max_gap > 0 && mp.min_motion_px >= 0 && mp.wide_search_px >= 0 && mp.wide_scale >= 1 &&
+                mp.wide_scale <= 32 && mp.wide_standard_deviation > 0 && mp.wide_considered_distance > 0 &&
+                mp.wide_depth_standard_deviation > 0,
+            "TrackerConfig.motion: max_gap, the wide standard deviations and distance must be > 0, "
+            "min_motion_px and wide_search_px >= 0, wide_scale in [1, 32]");
     bins = r.histogram_bins;
     for (int u = 0; u < camera.width(); ++u) ray_x_.push_back(float((u - camera.cx()) / camera.fx()));
     for (int v = 0; v < camera.height(); ++v) ray_y_.push_back(float((v - camera.cy()) / camera.fy()));
@@ -465,8 +496,8 @@ struct Tracker::Impl {
 
   // Depth support at the final pose: of the front-facing points with an unoccluded measurement,
   // the fraction whose measured depth is within the inlier distance. Returns {support, usable, front}.
-  std::array<double, 3> depthPass(const ObjectState& o, const SparseView& view,
-                                  const RgbdFrame& frame) const {
+  std::array<double, 3> depthPass(const ObjectState& o, const SparseView& view, const RgbdFrame& frame,
+                                  double inlier_distance) const {
     const Eigen::Matrix3d R = o.X_CO.rotationMatrix();
     const Eigen::Vector3d& t = o.X_CO.translation();
     int front = 0, usable = 0, agree = 0;
@@ -480,77 +511,187 @@ struct Tracker::Impl {
       const float d = frame.depth.ptr<float>(v)[u];
       if (!validDepth(d) || double(d) < p_C.z() - config.depth.occlusion_offset) continue;
       ++usable;
-      if (std::abs(double(d) - p_C.z()) < config.quality.depth_inlier_distance) ++agree;
+      if (std::abs(double(d) - p_C.z()) < inlier_distance) ++agree;
     }
     return {usable > 0 ? double(agree) / usable : 0.0, double(usable), double(std::max(front, 1))};
+  }
+
+  // One correspondence iteration: lines and depth pairs at the given scale / window, then the
+  // Newton updates. Returns false when nothing was measured.
+  bool correspondenceIteration(ObjectState& o, const RgbdFrame& frame, bool use_region, bool use_depth,
+                               int scale, double line_sigma, double depth_radius, double depth_sigma) {
+    const SparseView& view = viewOf(o);
+    auto start = Clock::now();
+    lines.clear(), pairs.clear();
+    if (use_region) makeLines(o, view, frame, scale, line_sigma);
+    timing.region_ms += msSince(start);
+    start = Clock::now();
+    if (use_depth) makePairs(o, view, frame, depth_radius, depth_sigma);
+    timing.depth_ms += msSince(start);
+    if (lines.empty() && pairs.empty()) return false;
+    for (int update = 0; update < config.update_iterations; ++update) {
+      Matrix6 H = Matrix6::Zero();
+      Vector6 g = Vector6::Zero();
+      start = Clock::now();
+      addLineTerms(o, view, H, g);
+      timing.region_ms += msSince(start);
+      start = Clock::now();
+      addDepthTerms(o, view, H, g);
+      timing.depth_ms += msSince(start);
+      start = Clock::now();
+      H.diagonal().head<3>().array() += config.tikhonov_translation;
+      H.diagonal().tail<3>().array() += config.tikhonov_rotation;
+      const Vector6 theta = H.ldlt().solve(g);
+      if (theta.allFinite() && theta.tail<3>().norm() < 1.0) o.X_CO = o.X_CO * SE3d::exp(theta);
+      timing.solve_ms += msSince(start);
+    }
+    return true;
+  }
+
+  // The pose a track's last inter-frame motion predicts (MotionPriorConfig), or nothing.
+  std::optional<SE3d> predict(const ObjectState& o, double time) const {
+    const MotionPriorConfig& mp = config.motion;
+    if (o.known_poses < 2 || mp.velocity_factor <= 0) return std::nullopt;
+    double ratio = 1.0;
+    const double gap = time - o.time_last, last_gap = o.time_last - o.time_before;
+    if (gap > 0 && last_gap > 0) {
+      if (gap > mp.max_gap) return std::nullopt;
+      ratio = std::min(gap / last_gap, 3.0);
+    }
+    const Vector6 xi = (o.X_CO_last * o.X_CO_before.inverse()).log();
+    const SE3d X_CO_predicted = SE3d::exp(mp.velocity_factor * ratio * xi) * o.X_CO;
+    if (!X_CO_predicted.allFinite() || X_CO_predicted.translation().z() < 0.05) return std::nullopt;
+    return X_CO_predicted;
+  }
+
+  // Largest image motion (px) of the view's contour points between two poses.
+  double imageMotion(const ObjectState& o, const SE3d& X_CO_a, const SE3d& X_CO_b) const {
+    double largest = 0.0;
+    for (const ContourPoint& cp : viewOf(o).contour) {
+      const Eigen::Vector3d p_O = cp.p_O.cast<double>();
+      const Eigen::Vector3d a = X_CO_a * p_O, b = X_CO_b * p_O;
+      if (a.z() < 0.01 || b.z() < 0.01) continue;
+      largest = std::max(largest, (camera.project(a) - camera.project(b)).norm());
+    }
+    return largest;
+  }
+
+  // How well the frame agrees with the model at the object's current pose, loosely (a start pose
+  // is expected to be some way off): region support times depth support within 3x the inlier
+  // distance.
+  double startScore(ObjectState& o, const RgbdFrame& frame, bool use_region, bool use_depth) {
+    const SparseView& view = viewOf(o);
+    const double depth =
+        use_depth ? depthPass(o, view, frame, 3.0 * config.quality.depth_inlier_distance)[0] : 1.0;
+    const double region = use_region ? regionPass(o, view, frame)[0] : 1.0;
+    return region * depth;
+  }
+
+  // Picks the start of the frame's iterations: the last pose or the motion prior's prediction,
+  // whichever the frame agrees with more. Returns the image motion (px) between the two: how
+  // uncertain the start is, whichever was chosen (0 without a prediction).
+  double chooseStart(ObjectState& o, const RgbdFrame& frame, bool use_region, bool use_depth) {
+    const std::optional<SE3d> predicted = predict(o, frame.time);
+    if (!predicted) return 0.0;
+    const SE3d X_CO_last = o.X_CO;
+    const double motion_px = imageMotion(o, X_CO_last, *predicted);
+    if (motion_px < config.motion.min_motion_px) return motion_px;
+    const double last_score = startScore(o, frame, use_region, use_depth);
+    o.X_CO = *predicted;
+    const double predicted_score = startScore(o, frame, use_region, use_depth);
+    if (predicted_score < last_score) o.X_CO = X_CO_last;
+    return motion_px;
+  }
+
+  // Silhouette support at the final pose, from depth alone (it holds under blur, exposure and
+  // colour casts): of the contour points with measurements on both sides, the fraction where the
+  // depth just inside agrees with the model (within the occlusion offset) and the depth just
+  // outside lies behind it by more than that or is missing. Returns {support, judged lines}.
+  std::array<double, 2> silhouettePass(const ObjectState& o, const SparseView& view,
+                                       const RgbdFrame& frame) const {
+    const Eigen::Matrix3d R = o.X_CO.rotationMatrix();
+    const Eigen::Vector3d& t = o.X_CO.translation();
+    const double offset = config.depth.occlusion_offset, step_px = 4.0;
+    const cv::Mat& depth = frame.depth;
+    int judged = 0, agree = 0;
+    for (const ContourPoint& cp : view.contour) {
+      const Eigen::Vector3d p_C = R * cp.p_O.cast<double>() + t;
+      if (p_C.z() < 0.01) continue;
+      Eigen::Matrix<double, 2, 3> J;
+      const Eigen::Vector2d c = camera.project(p_C, &J);
+      Eigen::Vector2d n = J * (R * cp.normal_O.cast<double>());
+      if (!(n.norm() > 1e-9)) continue;
+      n.normalize();
+      const Eigen::Vector2d in = c - step_px * n, out = c + step_px * n;
+      if (!camera.isInImage(in) || !camera.isInImage(out)) continue;
+      const float d_in = depth.ptr<float>(int(in.y() + 0.5))[int(in.x() + 0.5)];
+      const float d_out = depth.ptr<float>(int(out.y() + 0.5))[int(out.x() + 0.5)];
+      if (!validDepth(d_in)) continue;
+      if (double(d_in) < p_C.z() - offset) continue;  // occluded: says nothing about the pose
+      ++judged;
+      const bool inside_agrees = std::abs(double(d_in) - p_C.z()) < offset;
+      const bool outside_behind = !validDepth(d_out) || double(d_out) > p_C.z() + offset;
+      if (inside_agrees && outside_behind) ++agree;
+    }
+    return {judged > 0 ? double(agree) / judged : 0.0, double(judged)};
   }
 
   void trackObject(ObjectState& o, const RgbdFrame& frame, bool use_region, bool use_depth) {
     const auto& rc = config.region;
     const auto& dc = config.depth;
+    const MotionPriorConfig& mp = config.motion;
     TrackedPose& out = o.result;
-    int usable_lines = 0;
+    const double predicted_px = chooseStart(o, frame, use_region, use_depth);
+    if (predicted_px > mp.wide_search_px)
+      correspondenceIteration(o, frame, use_region, use_depth, mp.wide_scale, mp.wide_standard_deviation,
+                              mp.wide_considered_distance, mp.wide_depth_standard_deviation);
     for (int iteration = 0; iteration < config.correspondence_iterations; ++iteration) {
-      const SparseView& view = viewOf(o);
-      auto start = Clock::now();
-      lines.clear(), pairs.clear();
-      if (use_region) {
-        const std::size_t s = std::min<std::size_t>(std::size_t(iteration), rc.scales.size() - 1);
-        usable_lines = makeLines(o, view, frame, rc.scales[s], rc.standard_deviations[s]);
-      }
-      timing.region_ms += msSince(start);
-      start = Clock::now();
-      if (use_depth) {
-        const std::size_t s =
-            std::min<std::size_t>(std::size_t(iteration), dc.considered_distances.size() - 1);
-        makePairs(o, view, frame, dc.considered_distances[s], dc.standard_deviations[s]);
-      }
-      timing.depth_ms += msSince(start);
-      if (lines.empty() && pairs.empty()) break;
-      for (int update = 0; update < config.update_iterations; ++update) {
-        Matrix6 H = Matrix6::Zero();
-        Vector6 g = Vector6::Zero();
-        start = Clock::now();
-        addLineTerms(o, view, H, g);
-        timing.region_ms += msSince(start);
-        start = Clock::now();
-        addDepthTerms(o, view, H, g);
-        timing.depth_ms += msSince(start);
-        start = Clock::now();
-        H.diagonal().head<3>().array() += config.tikhonov_translation;
-        H.diagonal().tail<3>().array() += config.tikhonov_rotation;
-        const Vector6 theta = H.ldlt().solve(g);
-        if (theta.allFinite() && theta.tail<3>().norm() < 1.0) o.X_CO = o.X_CO * SE3d::exp(theta);
-        timing.solve_ms += msSince(start);
-      }
+      const std::size_t s = std::min<std::size_t>(std::size_t(iteration), rc.scales.size() - 1);
+      const std::size_t d = std::min<std::size_t>(std::size_t(iteration), dc.considered_distances.size() - 1);
+      if (!correspondenceIteration(o, frame, use_region, use_depth, rc.scales[s], rc.standard_deviations[s],
+                                   dc.considered_distances[d], dc.standard_deviations[d]))
+        break;
     }
-    (void)usable_lines;
     // Quality at the final pose; histograms learn only from frames that look right.
     const auto start = Clock::now();
+    out = score(o, frame, use_region, use_depth);
+    const double quality = out.quality;
+    // A track that drifts off keeps a middling score while the histograms learn its wrong
+    // surroundings; learning only from confident frames keeps them from following it.
+    if (use_region && quality >= config.quality.learning_threshold)
+      learnHistograms(o, rc.histogram_learning_rate);
+    if (out.lost)
+      o.known_poses = 0;  // a lost track's motion predicts nothing
+    else
+      o.rememberPose(o.X_CO, frame.time);
+    timing.quality_ms += msSince(start);
+  }
+
+  // The quality score of the object at its current pose (TrackQualityConfig); the colours
+  // regionPass collects stay in new_f / new_b for learnHistograms.
+  TrackedPose score(const ObjectState& o, const RgbdFrame& frame, bool use_region, bool use_depth) {
+    TrackedPose out;
+    out.X_CO = o.X_CO;
     const SparseView& view = viewOf(o);
-    double quality = 1.0, visible = 1.0;
-    out.region_support = out.depth_support = 0.0;
-    std::array<double, 3> depth_stats{0, 0, 1};
+    double visible = 1.0;
     if (use_depth) {
-      depth_stats = depthPass(o, view, frame);
+      const auto depth_stats = depthPass(o, view, frame, config.quality.depth_inlier_distance);
       out.depth_support = depth_stats[0];
       visible = depth_stats[1] / depth_stats[2];
+      out.silhouette_support = silhouettePass(o, view, frame)[0];
     }
     if (use_region) {
       const auto region_stats = regionPass(o, view, frame);
       out.region_support = region_stats[0];
       if (!use_depth) visible = region_stats[1] / std::max(1.0, region_stats[2]);
     }
-    quality = use_region && use_depth ? std::sqrt(out.region_support * out.depth_support)
-              : use_region            ? out.region_support
-                                      : out.depth_support;
+    out.quality = use_region && use_depth ? std::sqrt(out.region_support * out.depth_support)
+                  : use_region            ? out.region_support
+                                          : out.depth_support;
     out.visible_fraction = visible;
-    if (visible < config.quality.min_visible_fraction) quality = 0.0;
-    out.quality = quality;
-    out.lost = quality < config.quality.lost_threshold;
-    if (use_region && !out.lost) learnHistograms(o, rc.histogram_learning_rate);
-    out.X_CO = o.X_CO;
-    timing.quality_ms += msSince(start);
+    if (visible < config.quality.min_visible_fraction) out.quality = 0.0;
+    out.lost = out.quality < config.quality.lost_threshold;
+    return out;
   }
 };
 
@@ -582,6 +723,8 @@ void Tracker::initialize(int object, const SE3d& X_CO, const RgbdFrame& frame) {
   ObjectState& o = impl_->objects[std::size_t(object)];
   checkFrame(frame, impl_->camera, false, false, "Tracker::initialize(" + o.name + ")");
   o.has_histograms = false;
+  o.known_poses = 0;
+  o.rememberPose(X_CO, frame.time);
   if (impl_->config.region.enabled && !frame.color.empty())
     impl_->regionPass(o, impl_->viewOf(o), frame), impl_->learnHistograms(o, 1.0);
 }
@@ -592,6 +735,7 @@ void Tracker::setPose(int object, const SE3d& X_CO) {
   ObjectState& o = impl_->objects[std::size_t(object)];
   o.X_CO = X_CO;
   o.result.X_CO = X_CO;
+  o.known_poses = 0;  // the motion prior starts afresh from a pose set from outside
   impl_->results[std::size_t(object)] = o.result;
 }
 
@@ -610,6 +754,22 @@ void Tracker::setActive(int object, bool active) {
   impl_->objects[std::size_t(object)].active = active;
 }
 
+TrackedPose Tracker::evaluate(int object, const SE3d& X_CO, const RgbdFrame& frame) {
+  Impl& m = *impl_;
+  require(object >= 0 && object < objectCount(), "Tracker::evaluate: no object ", object);
+  X_CO.requireFinite("Tracker::evaluate: X_CO");
+  checkFrame(frame, m.camera, false, false, "Tracker::evaluate");
+  ObjectState& o = m.objects[std::size_t(object)];
+  const bool use_region = m.config.region.enabled && !frame.color.empty() && o.has_histograms;
+  const bool use_depth = m.config.depth.enabled && !frame.depth.empty();
+  if (!use_region && !use_depth) return {X_CO, 0.0, true, 0, 0, 0, 0};
+  const SE3d X_CO_kept = o.X_CO;
+  o.X_CO = X_CO;
+  const TrackedPose result = m.score(o, frame, use_region, use_depth);
+  o.X_CO = X_CO_kept;
+  return result;
+}
+
 const std::vector<TrackedPose>& Tracker::track(const RgbdFrame& frame) {
   Impl& m = *impl_;
   const auto start = Clock::now();
@@ -626,7 +786,7 @@ const std::vector<TrackedPose>& Tracker::track(const RgbdFrame& frame) {
     const bool use_region = m.config.region.enabled && have_color && o.has_histograms;
     const bool use_depth = m.config.depth.enabled && have_depth;
     if (!use_region && !use_depth) {
-      o.result = {o.X_CO, 0.0, true, 0, 0, 0};
+      o.result = {o.X_CO, 0.0, true, 0, 0, 0, 0};
     } else {
       m.trackObject(o, frame, use_region, use_depth);
     }

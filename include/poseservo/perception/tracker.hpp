@@ -58,9 +58,29 @@ struct TrackQualityConfig {
   double depth_inlier_distance = 0.01;   ///< m, |measured - model depth| of a supporting point
   double contour_inlier_distance = 3.0;  ///< px, final-scale contour location error of a supporting line
   double lost_threshold = 0.35;          ///< quality below this = lost
-  double min_visible_fraction = 0.1;     ///< of model points / lines inside the image and unoccluded
+  double learning_threshold =
+      0.35;  ///< the colour histograms learn only from frames of at least this quality
+  double min_visible_fraction = 0.1;  ///< of model points / lines inside the image and unoccluded
 };
 void readConfig(ConfigMap& map, TrackQualityConfig& config);
+
+/// Constant-velocity motion prior and a wider first search for fast motion. Before a frame, a
+/// track that was not lost in its last two frames is moved forward by the last inter-frame motion
+/// in the camera frame, X_CO <- exp(f r log(X_CO X_CO,prev^-1)) X_CO (f = velocity_factor,
+/// r = ratio of the frame gaps when the frames carry times, else 1). When that prediction moves
+/// the object's centre by more than wide_search_px in the image (an uncertain start), the first
+/// correspondence iteration is repeated at wide_scale / wide_considered_distance first.
+struct MotionPriorConfig {
+  double velocity_factor = 1.0;  ///< [0, 1.5]; 0 = no prediction
+  double max_gap = 0.5;          ///< s: a longer gap between frames (when timed) drops the prediction
+  double min_motion_px = 8.0;    ///< px: a smaller predicted image motion is not applied (it adds noise)
+  double wide_search_px = 20.0;  ///< px of predicted image motion that triggers the wide first search
+  int wide_scale = 10;           ///< px per segment of the wide region iteration
+  double wide_standard_deviation = 25.0;  ///< px, its weight (as region.standard_deviations)
+  double wide_considered_distance = 0.1;  ///< m, its depth search window (as depth.considered_distances)
+  double wide_depth_standard_deviation = 0.08;  ///< m, its depth weight
+};
+void readConfig(ConfigMap& map, MotionPriorConfig& config);
 
 struct TrackerConfig {
   int correspondence_iterations = 4;
@@ -70,6 +90,7 @@ struct TrackerConfig {
   RegionModalityConfig region{};
   DepthModalityConfig depth{};
   TrackQualityConfig quality{};
+  MotionPriorConfig motion{};
 };
 void readConfig(ConfigMap& map, TrackerConfig& config);
 
@@ -81,6 +102,8 @@ struct TrackedPose {
   double region_support = 0;    ///< [0, 1] fraction of contour lines that agree (0 when not used)
   double depth_support = 0;     ///< [0, 1] fraction of surface points that agree (0 when not used)
   double visible_fraction = 0;  ///< of the view's points: inside the image and not occluded
+  double silhouette_support =
+      0;  ///< [0, 1] fraction of contour points whose measured depth steps at the contour (0 without depth)
 };
 
 /// Wall time of the last track() call per part, in ms (all objects together).
@@ -109,6 +132,10 @@ class Tracker {
   /// Disables / enables tracking of one object (a disabled one keeps its pose and is skipped).
   void setActive(int object, bool active);
 
+  /// Scores `X_CO` for `object` on `frame` as track() scores its result (supports, quality, lost)
+  /// with this tracker's histograms, without moving the object or learning: two candidate poses
+  /// judged on the same frame by the same measure (OLT's arbitration between a track and a correction).
+  TrackedPose evaluate(int object, const SE3d& X_CO, const RgbdFrame& frame);
   /// Tracks every active object in the frame. Throws InvalidArgument on images that do not match
   /// the camera or a mode (RGB-only, depth-only) whose image is missing; never returns a NaN pose.
   const std::vector<TrackedPose>& track(const RgbdFrame& frame);
