@@ -17,6 +17,7 @@
 #include "poseservo/perception/socket_localizer.hpp"
 #include "poseservo/perception/tracker.hpp"
 #include "poseservo/render/renderer.hpp"
+#include "poseservo/render/sensor.hpp"
 #include "poseservo/robot/model.hpp"
 #include "poseservo/runtime/servo_runtime.hpp"
 
@@ -78,7 +79,13 @@ std::vector<HostileCase> yamlConfigCases() {
                           {"depth.max_search_samples", {"0"}},
                           {"quality.lost_threshold", {"1.5", "-1"}},
                           {"quality.min_visible_fraction", {"2"}},
-                          {"quality.depth_inlier_distance", {"0"}}});
+                          {"quality.depth_inlier_distance", {"0"}},
+                          {"quality.learning_threshold", {"1.01"}},
+                          {"motion.velocity_factor", {"-0.5", "2", ".nan"}},
+                          {"motion.max_gap", {"0"}},
+                          {"motion.min_motion_px", {"-1"}},
+                          {"motion.wide_scale", {"0", "33"}},
+                          {"motion.wide_considered_distance", {"0"}}});
   addYaml<OltConfig>(cases, "OltConfig",
                      {{"frame_history", {"0", "-5", "1000000"}},
                       {"max_catch_up_frames", {"-1"}},
@@ -131,6 +138,10 @@ std::vector<HostileCase> yamlConfigCases() {
                            {"ambient", {"-1"}},
                            {"background_color", {"[2, 0, 0]", "[0, 0]"}},
                            {"key_light.intensity", {"-1"}}});
+  addYaml<ColorSensorConfig>(cases, "ColorSensorConfig",
+                             {{"exposure_jitter", {"0.95", "-0.1"}},
+                              {"white_balance", {"[1, 1]", "[1, -1, 1]"}},
+                              {"noise_stddev", {"-1", "300"}}});
   // The documents themselves.
   auto read = [](const std::string& p) { (void)loadConfig<TrackerConfig>(p); };
   const std::string name = "TrackerConfig.yaml";

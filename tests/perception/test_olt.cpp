@@ -76,5 +76,44 @@ TEST(OltVirtualTime, SameOutputEveryRunAndBetterThanHeldLocalizations) {
   EXPECT_GT(no_tracker, 3.0 * olt);  // the view turns 2 degrees per frame: held poses fall behind
 }
 
+// Arbitration between a track and a correction, both scored on the corrected frame by the main
+// tracker: a worse or flipped localization does not replace a good track; a right one replaces a
+// track that has drifted while still scoring above the lost threshold.
+struct Arbitration {
+  std::shared_ptr<const ViewModel> model = test::boxModel(*BoxScene().mesh);
+  OltMain<Tracker> main{Tracker(PinholeCamerad(CameraIntrinsics{})), [this](int) { return model; },
+                        OltConfig{}};
+  const Orbit& o = orbit();
+  Arbitration() {
+    main.applyCorrection({1, 0, 0, {{1, o.truth[0], 1.0}}}, *o.frames[0]);  // starts the track
+    OltOutput out;
+    main.track({1, o.frames[1]}, 0.0, out);
+  }
+  void correct(const SE3d& X_CO) { main.applyCorrection({2, 1, 1, {{1, X_CO, 0.99}}}, *o.frames[1]); }
+  SE3d pose() { return main.tracker().poses()[0].X_CO; }
+};
+
+TEST(OltArbitration, AWorseOrFlippedCorrectionLeavesAGoodTrack) {
+  Arbitration a;
+  const SE3d tracked = a.pose();
+  a.correct(SE3d::fromTranslation({0.03, 0.0, 0.0}) * a.o.truth[1]);
+  a.correct(a.o.truth[1] * SE3d(SO3d::exp(Eigen::Vector3d(0, 0, M_PI)), Eigen::Vector3d::Zero()));
+  EXPECT_EQ(a.main.kept(), 2);
+  EXPECT_EQ(a.main.replaced(), 1);  // the first correction, which started the track
+  EXPECT_TRUE(a.pose().isApprox(tracked, 1e-15));
+}
+
+TEST(OltArbitration, ARightCorrectionReplacesADriftedButConfidentTrack) {
+  Arbitration a;
+  const SE3d drifted = SE3d::fromTranslation({0.012, 0.0, 0.0}) * a.o.truth[1];
+  a.main.tracker().setPose(0, drifted);
+  const TrackedPose drifted_score = a.main.tracker().evaluate(0, drifted, *a.o.frames[1]);
+  ASSERT_FALSE(drifted_score.lost) << "quality " << drifted_score.quality;  // the case the old rule kept
+  a.correct(a.o.truth[1]);
+  EXPECT_EQ(a.main.replaced(), 2);
+  EXPECT_EQ(a.main.kept(), 0);
+  EXPECT_LT(test::translationError(a.pose(), a.o.truth[1]), 1e-12);
+}
+
 }  // namespace
 }  // namespace poseservo

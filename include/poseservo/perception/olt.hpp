@@ -38,12 +38,14 @@ struct OltConfig {
   int max_misses = 3;                 ///< localizer answers without a lost track before it is dropped
   double min_detection_score = 0.0;
   bool reset_histograms = true;  ///< re-learn colour histograms at the corrected pose (else keep them)
-  /// false: a correction replaces a track only when the track is lost, or when the corrected
-  /// pose's quality beats the track's by `replace_margin` and it is turned less than
-  /// `max_replace_rotation` from it; true: always (the paper's OLT).
+  /// false: a correction replaces a track when the track is lost, or when, both scored on the
+  /// corrected frame by the main tracker (Tracker::evaluate), the correction's quality or depth
+  /// support beats the track's by `replace_margin` (twice that when it is turned more than
+  /// `max_replace_rotation` from the track: a near-symmetric flip must be clearly better);
+  /// true: always (the paper's OLT).
   bool always_reinitialize = false;
-  double replace_margin = 0.1;
-  double max_replace_rotation = 0.35;  ///< rad: a good track is never replaced by a pose turned further
+  double replace_margin = 0.05;
+  double max_replace_rotation = 0.35;  ///< rad
   bool refine_localization = true;     ///< the corrector first tracks the localized frame itself
   double localizer_timeout = 5.0;      ///< s: a slower answer is discarded as stale
 };
@@ -87,6 +89,10 @@ class IdentityTracker {
   void setPose(int object, const SE3d& X_CO);
   void setActive(int, bool) {}
   const std::vector<TrackedPose>& track(const RgbdFrame&) { return poses_; }
+  /// Without a tracker nothing judges a pose: every pose scores 0 (lost), so corrections always win.
+  TrackedPose evaluate(int, const SE3d& X_CO, const RgbdFrame&) const {
+    return {X_CO, 0.0, true, 0, 0, 0, 0};
+  }
   const std::vector<TrackedPose>& poses() const { return poses_; }
 
  private:
@@ -123,6 +129,8 @@ class OltMain {
   long kept() const { return kept_; }
 
  private:
+  /// The arbitration of applyCorrection: true when the track at `object` beats detection `d`.
+  bool keepTrack(int object, const Detection& d, const RgbdFrame& corrected_frame);
   struct Track {
     int obj_id = 0, misses = 0;
     bool active = true;

@@ -56,13 +56,14 @@ void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& co
     Track& track = tracks_[std::size_t(best)];
     matched[std::size_t(best)] = true;
     track.misses = 0;
-    // A good track is not traded for a worse localization (the quality says which is better).
-    // Nor for one turned far away from it: a good track against a localization that disagrees by
-    // more than max_replace_rotation is most likely a near-symmetric flip of the localizer.
+    // Arbitration: both candidates are scored on the corrected frame by the main tracker's measure
+    // (its histograms, TrackQualityConfig). A good track is kept unless the correction explains
+    // that frame better, by replace_margin in quality or in depth support (the term its colour
+    // histograms cannot bias when they have learnt a drifted track's surroundings); a correction
+    // turned further than max_replace_rotation from a good track must beat it too.
     const TrackedPose& current = tracker_.poses()[std::size_t(best)];
-    const double turn = (current.X_CO.rotation().inverse() * d.X_CO.rotation()).log().norm();
     if (track.active && !config_.always_reinitialize && !current.lost &&
-        (d.score <= current.quality + config_.replace_margin || turn > config_.max_replace_rotation)) {
+        keepTrack(best, d, corrected_frame)) {
       ++kept_;
       continue;
     }
@@ -83,6 +84,19 @@ void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& co
       tracker_.setActive(int(i), false);
     }
   }
+}
+
+template <class TrackerT>
+bool OltMain<TrackerT>::keepTrack(int object, const Detection& d, const RgbdFrame& corrected_frame) {
+  const SE3d X_CO_track = tracker_.poses()[std::size_t(object)].X_CO;
+  const TrackedPose mine = tracker_.evaluate(object, X_CO_track, corrected_frame);
+  if (mine.lost) return false;
+  const TrackedPose theirs = tracker_.evaluate(object, d.X_CO, corrected_frame);
+  const double turn = (X_CO_track.rotation().inverse() * d.X_CO.rotation()).log().norm();
+  const double margin = config_.replace_margin * (turn > config_.max_replace_rotation ? 2.0 : 1.0);
+  const bool better =
+      theirs.quality > mine.quality + margin || theirs.depth_support > mine.depth_support + margin;
+  return !better;
 }
 
 template <class TrackerT>
