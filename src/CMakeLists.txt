@@ -57,6 +57,7 @@ poseservo_add_layer(perception
   SOURCES perception/localizer.cpp perception/olt.cpp perception/ppf_localizer.cpp perception/ppf_model.cpp
           perception/ppf_verification.cpp
           perception/rgb_localizer.cpp perception/socket_localizer.cpp perception/tracker.cpp
+          perception/tracker_modalities.cpp
           perception/view_model.cpp
   BELOW render geometry core PRIVATE nlohmann_json::nlohmann_json)
 poseservo_add_layer(eval SOURCES eval/bop_evaluation.cpp eval/pose_error.cpp
