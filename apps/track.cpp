@@ -127,10 +127,8 @@ int main(int argc, char** argv) try {
   std::ostringstream frames_csv;
   const bool write_frames = !frames_path.empty();
   if (write_frames) {
-    frames_csv << "scene_id,im_id,obj_id,quality,lost,region_support,depth_support,visible_fraction,"
-                  "silhouette_support,adds_"
-                  "over_diameter,"
-                  "motion_mm,time_ms\n";
+    frames_csv << "scene_id,im_id,obj_id,quality,lost,region_support,depth_support,visible_fraction,adds_"
+                  "over_diameter,motion_mm,time_ms\n";
   }
 
   for (int scene_id : scenes) {
@@ -189,8 +187,7 @@ int main(int argc, char** argv) try {
           frames_csv << scene_id << ',' << it->first << ',' << f.gt[k].obj_id << ',' << poses[k].quality
                      << ',' << poses[k].lost << ',' << poses[k].region_support << ','
                      << poses[k].depth_support << ',' << poses[k].visible_fraction << ','
-                     << poses[k].silhouette_support << ',' << e_adds / m.diameter << ',' << motion << ','
-                     << t.total_ms / n_objects << '\n';
+                     << e_adds / m.diameter << ',' << motion << ',' << t.total_ms / n_objects << '\n';
         previous_gt[k] = X_CO_gt;
         previous_correct[k] = correct;
         if (reset_lost && !correct) tracker.initialize(int(k), X_CO_gt, f.rgbd), previous_correct[k] = true;

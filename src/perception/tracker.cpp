@@ -305,7 +305,6 @@ TrackedPose Tracker::Impl::score(const ObjectState& o, const RgbdFrame& frame, b
     const auto depth_stats = depthPass(o, view, frame, config.quality.depth_inlier_distance);
     out.depth_support = depth_stats[0];
     visible = depth_stats[1] / depth_stats[2];
-    out.silhouette_support = silhouettePass(o, view, frame)[0];
   }
   if (use_region) {
     const auto region_stats = regionPass(o, view, frame);
@@ -388,7 +387,7 @@ TrackedPose Tracker::evaluate(int object, const SE3d& X_CO, const RgbdFrame& fra
   ObjectState& o = m.objects[std::size_t(object)];
   const bool use_region = m.config.region.enabled && !frame.color.empty() && o.has_histograms;
   const bool use_depth = m.config.depth.enabled && !frame.depth.empty();
-  if (!use_region && !use_depth) return {X_CO, 0.0, true, 0, 0, 0, 0};
+  if (!use_region && !use_depth) return {X_CO, 0.0, true, 0, 0, 0};
   const SE3d X_CO_kept = o.X_CO;
   o.X_CO = X_CO;
   const TrackedPose result = m.score(o, frame, use_region, use_depth);
@@ -412,7 +411,7 @@ const std::vector<TrackedPose>& Tracker::track(const RgbdFrame& frame) {
     const bool use_region = m.config.region.enabled && have_color && o.has_histograms;
     const bool use_depth = m.config.depth.enabled && have_depth;
     if (!use_region && !use_depth) {
-      o.result = {o.X_CO, 0.0, true, 0, 0, 0, 0};
+      o.result = {o.X_CO, 0.0, true, 0, 0, 0};
     } else {
       m.trackObject(o, frame, use_region, use_depth);
     }

@@ -157,13 +157,6 @@ struct Tracker::Impl {
   // uncertain the start is, whichever was chosen (0 without a prediction).
   double chooseStart(ObjectState& o, const RgbdFrame& frame, bool use_region, bool use_depth);
 
-  // Silhouette support at the final pose, from depth alone (it holds under blur, exposure and
-  // colour casts): of the contour points with measurements on both sides, the fraction where the
-  // depth just inside agrees with the model (within the occlusion offset) and the depth just
-  // outside lies behind it by more than that or is missing. Returns {support, judged lines}.
-  std::array<double, 2> silhouettePass(const ObjectState& o, const SparseView& view,
-                                       const RgbdFrame& frame) const;
-
   void trackObject(ObjectState& o, const RgbdFrame& frame, bool use_region, bool use_depth);
 
   // The quality score of the object at its current pose (TrackQualityConfig); the colours

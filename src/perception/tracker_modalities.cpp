@@ -263,37 +263,4 @@ std::array<double, 3> Tracker::Impl::depthPass(const ObjectState& o, const Spars
   return {usable > 0 ? double(agree) / usable : 0.0, double(usable), double(std::max(front, 1))};
 }
 
-// Silhouette support at the final pose, from depth alone (it holds under blur, exposure and
-// colour casts): of the contour points with measurements on both sides, the fraction where the
-// depth just inside agrees with the model (within the occlusion offset) and the depth just
-// outside lies behind it by more than that or is missing. Returns {support, judged lines}.
-std::array<double, 2> Tracker::Impl::silhouettePass(const ObjectState& o, const SparseView& view,
-                                                    const RgbdFrame& frame) const {
-  const Eigen::Matrix3d R = o.X_CO.rotationMatrix();
-  const Eigen::Vector3d& t = o.X_CO.translation();
-  const double offset = config.depth.occlusion_offset, step_px = 4.0;
-  const cv::Mat& depth = frame.depth;
-  int judged = 0, agree = 0;
-  for (const ContourPoint& cp : view.contour) {
-    const Eigen::Vector3d p_C = R * cp.p_O.cast<double>() + t;
-    if (p_C.z() < 0.01) continue;
-    Eigen::Matrix<double, 2, 3> J;
-    const Eigen::Vector2d c = camera.project(p_C, &J);
-    Eigen::Vector2d n = J * (R * cp.normal_O.cast<double>());
-    if (!(n.norm() > 1e-9)) continue;
-    n.normalize();
-    const Eigen::Vector2d in = c - step_px * n, out = c + step_px * n;
-    if (!camera.isInImage(in) || !camera.isInImage(out)) continue;
-    const float d_in = depth.ptr<float>(int(in.y() + 0.5))[int(in.x() + 0.5)];
-    const float d_out = depth.ptr<float>(int(out.y() + 0.5))[int(out.x() + 0.5)];
-    if (!validDepth(d_in)) continue;
-    if (double(d_in) < p_C.z() - offset) continue;  // occluded: says nothing about the pose
-    ++judged;
-    const bool inside_agrees = std::abs(double(d_in) - p_C.z()) < offset;
-    const bool outside_behind = !validDepth(d_out) || double(d_out) > p_C.z() + offset;
-    if (inside_agrees && outside_behind) ++agree;
-  }
-  return {judged > 0 ? double(agree) / judged : 0.0, double(judged)};
-}
-
 }  // namespace poseservo

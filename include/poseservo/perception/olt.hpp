@@ -90,9 +90,7 @@ class IdentityTracker {
   void setActive(int, bool) {}
   const std::vector<TrackedPose>& track(const RgbdFrame&) { return poses_; }
   /// Without a tracker nothing judges a pose: every pose scores 0 (lost), so corrections always win.
-  TrackedPose evaluate(int, const SE3d& X_CO, const RgbdFrame&) const {
-    return {X_CO, 0.0, true, 0, 0, 0, 0};
-  }
+  TrackedPose evaluate(int, const SE3d& X_CO, const RgbdFrame&) const { return {X_CO, 0.0, true, 0, 0, 0}; }
   const std::vector<TrackedPose>& poses() const { return poses_; }
 
  private:

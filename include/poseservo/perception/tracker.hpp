@@ -102,8 +102,6 @@ struct TrackedPose {
   double region_support = 0;    ///< [0, 1] fraction of contour lines that agree (0 when not used)
   double depth_support = 0;     ///< [0, 1] fraction of surface points that agree (0 when not used)
   double visible_fraction = 0;  ///< of the view's points: inside the image and not occluded
-  double silhouette_support =
-      0;  ///< [0, 1] fraction of contour points whose measured depth steps at the contour (0 without depth)
 };
 
 /// Wall time of the last track() call per part, in ms (all objects together).
