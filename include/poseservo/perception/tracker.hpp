@@ -58,23 +58,24 @@ struct TrackQualityConfig {
   double depth_inlier_distance = 0.01;   ///< m, |measured - model depth| of a supporting point
   double contour_inlier_distance = 3.0;  ///< px, final-scale contour location error of a supporting line
   double lost_threshold = 0.35;          ///< quality below this = lost
-  double learning_threshold =
-      0.35;  ///< the colour histograms learn only from frames of at least this quality
-  double min_visible_fraction = 0.1;  ///< of model points / lines inside the image and unoccluded
+  double learning_threshold = 0.35;      ///< histograms learn only from frames of this quality or more
+  double min_visible_fraction = 0.1;     ///< of model points / lines inside the image and unoccluded
 };
 void readConfig(ConfigMap& map, TrackQualityConfig& config);
 
 /// Constant-velocity motion prior and a wider first search for fast motion. Before a frame, a
-/// track that was not lost in its last two frames is moved forward by the last inter-frame motion
-/// in the camera frame, X_CO <- exp(f r log(X_CO X_CO,prev^-1)) X_CO (f = velocity_factor,
-/// r = ratio of the frame gaps when the frames carry times, else 1). When that prediction moves
-/// the object's centre by more than wide_search_px in the image (an uncertain start), the first
-/// correspondence iteration is repeated at wide_scale / wide_considered_distance first.
+/// track that was not lost in its last two frames gets a predicted start, its last inter-frame
+/// motion in the camera frame applied again: X_CO <- exp(f r log(X_CO X_CO,prev^-1)) X_CO
+/// (f = velocity_factor, r = ratio of the frame gaps when the frames carry times, else 1). When
+/// the prediction moves the view's contour by at least min_motion_px, the frame scores both starts
+/// (region support x depth support within 3x the inlier distance) and the iterations begin at the
+/// better one; when the two starts are more than wide_search_px apart, one correspondence
+/// iteration at wide_scale / wide_considered_distance runs before the usual ones.
 struct MotionPriorConfig {
   double velocity_factor = 1.0;  ///< [0, 1.5]; 0 = no prediction
   double max_gap = 0.5;          ///< s: a longer gap between frames (when timed) drops the prediction
-  double min_motion_px = 8.0;    ///< px: a smaller predicted image motion is not applied (it adds noise)
-  double wide_search_px = 20.0;  ///< px of predicted image motion that triggers the wide first search
+  double min_motion_px = 8.0;    ///< px: a smaller predicted contour motion is not applied (it adds noise)
+  double wide_search_px = 20.0;  ///< px between the two starts that trigger the wide first iteration
   int wide_scale = 10;           ///< px per segment of the wide region iteration
   double wide_standard_deviation = 25.0;  ///< px, its weight (as region.standard_deviations)
   double wide_considered_distance = 0.1;  ///< m, its depth search window (as depth.considered_distances)
