@@ -20,8 +20,6 @@ void readConfig(ConfigMap& map, ColorSensorConfig& c) {
       .field("noise_stddev", c.noise_stddev, Range::closed(0, 255))
       .field("blur_samples", c.blur_samples, Range::closed(1, 1024))
       .field("shutter_fraction", c.shutter_fraction, Range::unit());
-  if (c.white_balance.size() != 3)
-    map.fail("white_balance", detail::concat("needs 3 gains (R, G, B), got ", c.white_balance.size()));
 }
 
 void readConfig(ConfigMap& map, DepthSensorConfig& c) {
@@ -67,9 +65,8 @@ void applyColorSensor(cv::Mat& bgr, const ColorSensorConfig& c, std::uint64_t se
           "applyColorSensor: exposure and gamma must be ", "positive and noise_stddev >= 0");
   require(c.exposure_jitter >= 0.0 && c.exposure_jitter < 1.0,
           "applyColorSensor: exposure_jitter must be in [0, 1), got ", c.exposure_jitter);
-  require(c.white_balance.size() == 3 && c.white_balance[0] >= 0 && c.white_balance[1] >= 0 &&
-              c.white_balance[2] >= 0,
-          "applyColorSensor: white_balance needs 3 gains >= 0");
+  require(c.white_balance[0] >= 0 && c.white_balance[1] >= 0 && c.white_balance[2] >= 0,
+          "applyColorSensor: white_balance needs gains >= 0");
   Noise noise(seed);
   // Drawn only when the jitter is on, so that images without it keep their pixels.
   const double jitter = c.exposure_jitter > 0.0 ? c.exposure_jitter * (2.0 * noise.uniform() - 1.0) : 0.0;

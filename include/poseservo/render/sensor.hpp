@@ -2,6 +2,7 @@
 /// Seeded models of an RGB-D sensor applied to rendered images: colour noise, exposure, gamma and
 /// motion blur along the image-space motion; depth noise growing with distance squared, dropouts
 /// at depth discontinuities and grazing angles, quantisation. Invalid depth is 0.
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -17,12 +18,13 @@ class ConfigMap;
 /// Colour camera model; readConfig keys = field names.
 struct ColorSensorConfig {
   double exposure = 1.0;  ///< gain on the rendered intensity
-  double exposure_jitter =
-      0.0;  ///< per frame the gain is exposure (1 + j u), u uniform in [-1, 1] (auto-exposure hunting)
-  std::vector<double> white_balance{1.0, 1.0, 1.0};  ///< R, G, B gains on top of the exposure (a colour cast)
-  double gamma = 1.0;                                ///< out = 255 (gain in / 255)^(1 / gamma)
-  double noise_stddev = 2.0;                         ///< Gaussian noise per channel, 8-bit levels
-  int blur_samples = 8;                              ///< samples along the motion (<= 1: no blur)
+  /// Per frame the gain is exposure (1 + j u), u uniform in [-1, 1] (auto-exposure hunting).
+  double exposure_jitter = 0.0;
+  /// R, G, B gains on top of the exposure (a colour cast).
+  std::array<double, 3> white_balance{1.0, 1.0, 1.0};
+  double gamma = 1.0;             ///< out = 255 (gain in / 255)^(1 / gamma)
+  double noise_stddev = 2.0;      ///< Gaussian noise per channel, 8-bit levels
+  int blur_samples = 8;           ///< samples along the motion (<= 1: no blur)
   double shutter_fraction = 0.5;  ///< exposure time / frame period: part of the frame's motion smeared
 };
 void readConfig(ConfigMap& map, ColorSensorConfig& config);
