@@ -385,12 +385,11 @@ TrackedPose Tracker::evaluate(int object, const SE3d& X_CO, const RgbdFrame& fra
   X_CO.requireFinite("Tracker::evaluate: X_CO");
   checkFrame(frame, m.camera, false, false, "Tracker::evaluate");
   ObjectState& o = m.objects[std::size_t(object)];
-  const bool use_region = m.config.region.enabled && !frame.color.empty() && o.has_histograms;
-  const bool use_depth = m.config.depth.enabled && !frame.depth.empty();
-  if (!use_region && !use_depth) return {X_CO, 0.0, true, 0, 0, 0};
+  const Impl::Usable use = m.usable(o, frame);
+  if (!use.region && !use.depth) return Impl::unjudged(X_CO);
   const SE3d X_CO_kept = o.X_CO;
   o.X_CO = X_CO;
-  const TrackedPose result = m.score(o, frame, use_region, use_depth);
+  const TrackedPose result = m.score(o, frame, use.region, use.depth);
   o.X_CO = X_CO_kept;
   return result;
 }
@@ -408,13 +407,11 @@ const std::vector<TrackedPose>& Tracker::track(const RgbdFrame& frame) {
   for (std::size_t i = 0; i < m.objects.size(); ++i) {
     ObjectState& o = m.objects[i];
     if (!o.active) continue;
-    const bool use_region = m.config.region.enabled && have_color && o.has_histograms;
-    const bool use_depth = m.config.depth.enabled && have_depth;
-    if (!use_region && !use_depth) {
-      o.result = {o.X_CO, 0.0, true, 0, 0, 0};
-    } else {
-      m.trackObject(o, frame, use_region, use_depth);
-    }
+    const Impl::Usable use = m.usable(o, frame);
+    if (!use.region && !use.depth)
+      o.result = Impl::unjudged(o.X_CO);
+    else
+      m.trackObject(o, frame, use.region, use.depth);
     m.results[i] = o.result;
   }
   m.timing.total_ms = msSince(start);

@@ -97,6 +97,17 @@ struct Tracker::Impl {
     return o.model->views()[o.model->closestView(camera_in_O)];
   }
 
+  // The modalities that can judge `o` in `frame`: the region one needs colour and learnt histograms.
+  struct Usable {
+    bool region = false, depth = false;
+  };
+  Usable usable(const ObjectState& o, const RgbdFrame& frame) const {
+    return {config.region.enabled && !frame.color.empty() && o.has_histograms,
+            config.depth.enabled && !frame.depth.empty()};
+  }
+  // What is said of a pose that no modality can judge: quality 0, lost.
+  static TrackedPose unjudged(const SE3d& X_CO) { return {X_CO, 0.0, true, 0, 0, 0}; }
+
   // Measured depth just inside the contour (the smallest of three pixels), or 0.
   static float depthInside(const cv::Mat& depth, const Eigen::Vector2d& c, const Eigen::Vector2d& n) {
     float best = 0.f;
