@@ -15,15 +15,10 @@ struct Orbit {
 
 const Orbit& orbit() {
   static const Orbit data = [] {
-    BoxScene s;
+    test::RenderedOrbit rendered = test::renderOrbit(2.0, 45);  // 30 Hz, 2 degrees per frame
     Orbit o;
-    for (int k = 0; k < 45; ++k) {  // 30 Hz, the camera orbits 2 degrees per frame
-      SE3d X_CO;
-      RgbdFrame f = s.render(BoxScene::cameraPose(2.0 * k * M_PI / 180.0, 0.5), &X_CO);
-      f.time = k / 30.0;
-      o.frames.push_back(std::make_shared<const RgbdFrame>(std::move(f)));
-      o.truth.push_back(X_CO);
-    }
+    for (RgbdFrame& f : rendered.frames) o.frames.push_back(std::make_shared<const RgbdFrame>(std::move(f)));
+    o.truth = std::move(rendered.truth);
     return o;
   }();
   return data;

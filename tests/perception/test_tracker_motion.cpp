@@ -13,27 +13,10 @@ namespace {
 
 using test::boxModel;
 using test::BoxScene;
+using test::RenderedOrbit;
+using test::renderOrbit;
 using test::rotationErrorDeg;
 using test::translationError;
-
-struct FastOrbit {
-  std::vector<RgbdFrame> frames;
-  std::vector<SE3d> truth;
-};
-
-// The camera orbits the box at `degrees_per_frame` of azimuth, 30 Hz.
-FastOrbit fastOrbit(double degrees_per_frame, int frames) {
-  BoxScene s;
-  FastOrbit o;
-  for (int k = 0; k < frames; ++k) {
-    SE3d X_CO;
-    RgbdFrame f = s.render(BoxScene::cameraPose(degrees_per_frame * k * M_PI / 180.0, 0.5), &X_CO);
-    f.time = k / 30.0;
-    o.frames.push_back(std::move(f));
-    o.truth.push_back(X_CO);
-  }
-  return o;
-}
 
 const std::shared_ptr<const ViewModel>& model() {
   static const auto m = boxModel(*BoxScene().mesh);
@@ -41,7 +24,7 @@ const std::shared_ptr<const ViewModel>& model() {
 }
 
 // Worst translation (m) and rotation (deg) error over the frames after the first three.
-std::pair<double, double> follow(const FastOrbit& o, const TrackerConfig& config) {
+std::pair<double, double> follow(const RenderedOrbit& o, const TrackerConfig& config) {
   Tracker tracker(BoxScene().camera, config);
   const int id = tracker.addObject("box", model());
   tracker.initialize(id, o.truth[0], o.frames[0]);
@@ -58,7 +41,7 @@ std::pair<double, double> follow(const FastOrbit& o, const TrackerConfig& config
 TEST(TrackerMotionPrior, FollowsStepsTwiceTheOneFrameBasin) {
   // 10 degrees of azimuth per frame (the one-frame basin is about 5 degrees, docs/TRACKING.md):
   // the box turns 10 degrees and its near corners move ~40 mm between frames.
-  const FastOrbit o = fastOrbit(10.0, 16);
+  const RenderedOrbit o = renderOrbit(10.0, 16);
   TrackerConfig without;
   without.motion.velocity_factor = 0.0;
   const auto [t_without, r_without] = follow(o, without);
@@ -72,7 +55,7 @@ TEST(TrackerMotionPrior, FollowsStepsTwiceTheOneFrameBasin) {
 TEST(TrackerMotionPrior, NoPredictionFromAPoseSetFromOutside) {
   // A pose set from outside (a correction) carries no velocity: tracking a still frame from it
   // gives the same result as a tracker that never saw motion.
-  const FastOrbit o = fastOrbit(6.0, 4);
+  const RenderedOrbit o = renderOrbit(6.0, 4);
   Tracker moving(BoxScene().camera), fresh(BoxScene().camera);
   const int a = moving.addObject("box", model()), b = fresh.addObject("box", model());
   moving.initialize(a, o.truth[0], o.frames[0]);
@@ -87,7 +70,7 @@ TEST(TrackerMotionPrior, NoPredictionFromAPoseSetFromOutside) {
 }
 
 TEST(TrackerEvaluate, ScoresCandidatesWithoutMovingTheTrack) {
-  const FastOrbit o = fastOrbit(1.0, 3);
+  const RenderedOrbit o = renderOrbit(1.0, 3);
   Tracker tracker(BoxScene().camera);
   const int id = tracker.addObject("box", model());
   tracker.initialize(id, o.truth[0], o.frames[0]);

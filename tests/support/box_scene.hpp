@@ -3,6 +3,7 @@
 // orbiting camera; the sparse view model tests use for it; pose error helpers.
 #include <cmath>
 #include <memory>
+#include <vector>
 
 #include "poseservo/geometry/primitives.hpp"
 #include "poseservo/perception/rgbd_frame.hpp"
@@ -48,6 +49,25 @@ struct BoxScene {
     return {0.0, images.color, images.depth};
   }
 };
+
+// An orbit of the box scene at 30 Hz: frame k seen from azimuth k * degrees_per_frame, elevation
+// 0.5 rad, time k / 30 s, with the box's true pose in the camera.
+struct RenderedOrbit {
+  std::vector<RgbdFrame> frames;
+  std::vector<SE3d> truth;
+};
+inline RenderedOrbit renderOrbit(double degrees_per_frame, int frames) {
+  BoxScene s;
+  RenderedOrbit o;
+  for (int k = 0; k < frames; ++k) {
+    SE3d X_CO;
+    RgbdFrame f = s.render(BoxScene::cameraPose(degrees_per_frame * k * M_PI / 180.0, 0.5), &X_CO);
+    f.time = k / 30.0;
+    o.frames.push_back(std::move(f));
+    o.truth.push_back(X_CO);
+  }
+  return o;
+}
 
 inline std::shared_ptr<const ViewModel> boxModel(const TriangleMesh& mesh) {
   ViewModelConfig c;
