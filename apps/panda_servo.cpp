@@ -110,7 +110,7 @@ ServoRunConfig virtualConfig(const Options& o, const apps::OptionTable& given) {
   vc.scene.object.motion =                             // the step response unless a motion is asked for
       !given.given("--motion") && !vc.scene.perception ? "still" : o.motion;
   const ServoRuntimeConfig runtime = runtimeConfig(o, given);
-  vc.controller = runtime.controller, vc.target = runtime.target;
+  vc.controller = runtime.controller, vc.target = runtime.target, vc.olt = runtime.olt;
   vc.plant.mass_scale = o.mass_scale;
   vc.camera_rate = o.camera_rate, vc.camera_latency = o.camera_latency;
   return vc;

@@ -151,7 +151,7 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
           const auto it = recent.find(k);
           return scene.answer(k, it == recent.end() ? nullptr : it->second.get());
         },
-        [camera] { return Tracker(camera); }, scene.viewModels(), OltConfig{},
+        [camera] { return Tracker(camera); }, scene.viewModels(), config.olt,
         VirtualTimeCosts{config.scene.localizer_latency, 0.003, 0.001});
   }
   ServoTarget target(config.target, X_OC_start);

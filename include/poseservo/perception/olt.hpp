@@ -40,8 +40,10 @@ struct OltConfig {
   bool reset_histograms = true;  ///< re-learn colour histograms at the corrected pose (else keep them)
   /// false: a correction replaces a track when the track is lost, or when, both scored on the
   /// corrected frame by the main tracker (Tracker::evaluate), the correction's quality or depth
-  /// support beats the track's by `replace_margin` (twice that when it is turned more than
-  /// `max_replace_rotation` from the track: a near-symmetric flip must be clearly better);
+  /// support beats the track's by `replace_margin`; a correction turned more than
+  /// `max_replace_rotation` from the track must beat it by twice that, and also beat its own
+  /// position with the track's rotation (else the frame cannot see the turn: a near-symmetric flip
+  /// of a track that is a little off, which must not turn the object round);
   /// true: always (the paper's OLT).
   bool always_reinitialize = false;
   double replace_margin = 0.05;

@@ -93,10 +93,18 @@ bool OltMain<TrackerT>::keepTrack(int object, const Detection& d, const RgbdFram
   if (mine.lost) return false;
   const TrackedPose theirs = tracker_.evaluate(object, d.X_CO, corrected_frame);
   const double turn = (X_CO_track.rotation().inverse() * d.X_CO.rotation()).log().norm();
-  const double margin = config_.replace_margin * (turn > config_.max_replace_rotation ? 2.0 : 1.0);
-  const bool better =
-      theirs.quality > mine.quality + margin || theirs.depth_support > mine.depth_support + margin;
-  return !better;
+  const bool turned = turn > config_.max_replace_rotation;
+  const double margin = config_.replace_margin * (turned ? 2.0 : 1.0);
+  const auto beats = [margin](const TrackedPose& a, const TrackedPose& b) {
+    return a.quality > b.quality + margin || a.depth_support > b.depth_support + margin;
+  };
+  if (!beats(theirs, mine)) return true;
+  if (!turned) return false;
+  // A turned correction may win only on its position (a near-symmetric flip of a track that is a
+  // little off). Its position with the track's rotation tells: if that scores as well, the frame
+  // cannot see the turn, and the track's rotation stays.
+  const SE3d X_CO_hybrid(X_CO_track.rotation(), d.X_CO.translation());
+  return !beats(theirs, tracker_.evaluate(object, X_CO_hybrid, corrected_frame));
 }
 
 template <class TrackerT>

@@ -12,6 +12,7 @@
 
 #include "poseservo/control/servo.hpp"
 #include "poseservo/core/se3.hpp"
+#include "poseservo/perception/olt.hpp"
 #include "poseservo/robot/model.hpp"
 #include "poseservo/runtime/servo_target.hpp"
 #include "poseservo/runtime/torque_law.hpp"
@@ -71,6 +72,7 @@ struct ServoRunConfig {
   double camera_rate = 30.0;    ///< Hz
   double camera_latency = 0.0;  ///< s from a frame's capture until its estimate reaches the MPC
   ServoTargetConfig target{};   ///< between the object estimates and the MPC (gate, motion filter, integral)
+  OltConfig olt{};              ///< the OLT scheduler's rules, as in the real-time runtime
   static ServoSceneConfig knownObjectScene() {
     ServoSceneConfig c;
     c.perception = false;
