@@ -95,6 +95,7 @@ std::vector<HostileCase> yamlConfigCases() {
                       {"min_detection_score", {"5", "-0.5"}},
                       {"replace_margin", {"2"}},
                       {"max_replace_rotation", {"4"}},
+                      {"turn_quality", {"1.5", "-0.1"}},
                       {"localizer_timeout", {"0", "yes"}}});
   addYaml<SocketLocalizerConfig>(cases, "SocketLocalizerConfig",
                                  {{"port", {"-1", "70000", "http"}},

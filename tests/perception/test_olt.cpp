@@ -111,8 +111,8 @@ TEST(OltArbitration, ARightCorrectionReplacesADriftedButConfidentTrack) {
 }
 
 // The case that turned a servoed box round: the track a few millimetres off, the localizer's
-// flip in the right place scores clearly better, but so does the track's rotation there.
-TEST(OltArbitration, AFlipOfATrackALittleOffKeepsTheTracksRotation) {
+// flip in the right place scores clearly better; the track is good, so it keeps its rotation.
+TEST(OltArbitration, AFlipOfAGoodTrackALittleOffKeepsTheTracksRotation) {
   Arbitration a;
   const SE3d off = SE3d::fromTranslation({0.006, 0.0, 0.0}) * a.o.truth[1];
   const SE3d flip = a.o.truth[1] * SE3d(SO3d::exp(Eigen::Vector3d(0, 0, M_PI)), Eigen::Vector3d::Zero());
@@ -121,14 +121,14 @@ TEST(OltArbitration, AFlipOfATrackALittleOffKeepsTheTracksRotation) {
   const TrackedPose flip_score = a.main.tracker().evaluate(0, flip, *a.o.frames[1]);
   ASSERT_FALSE(off_score.lost);
   ASSERT_GT(flip_score.depth_support, off_score.depth_support + 0.1);  // the margin alone would flip it
+  ASSERT_GE(off_score.quality, OltConfig{}.turn_quality);
   a.correct(flip);
   EXPECT_EQ(a.main.kept(), 1);
   EXPECT_LT(test::rotationErrorDeg(a.pose(), a.o.truth[1]), 1e-9);
 }
 
-// A track turned more than max_replace_rotation but still above the lost threshold: the frame
-// sees the turn (the right position with the track's rotation scores worse than the correction),
-// so the right correction replaces it.
+// A track turned more than max_replace_rotation, still above the lost threshold but doubtful
+// (quality below turn_quality): the right correction turns it back.
 TEST(OltArbitration, ARightCorrectionReplacesATrackTurnedVisiblyWrong) {
   Arbitration a;
   const SE3d turned =
@@ -136,6 +136,7 @@ TEST(OltArbitration, ARightCorrectionReplacesATrackTurnedVisiblyWrong) {
   a.main.tracker().setPose(0, turned);
   const TrackedPose turned_score = a.main.tracker().evaluate(0, turned, *a.o.frames[1]);
   ASSERT_FALSE(turned_score.lost) << "quality " << turned_score.quality;  // not the lost path
+  ASSERT_LT(turned_score.quality, OltConfig{}.turn_quality);
   a.correct(a.o.truth[1]);
   EXPECT_EQ(a.main.replaced(), 2);
   EXPECT_LT(test::rotationErrorDeg(a.pose(), a.o.truth[1]), 1e-9);

@@ -41,13 +41,14 @@ struct OltConfig {
   /// false: a correction replaces a track when the track is lost, or when, both scored on the
   /// corrected frame by the main tracker (Tracker::evaluate), the correction's quality or depth
   /// support beats the track's by `replace_margin`; a correction turned more than
-  /// `max_replace_rotation` from the track must beat it by twice that, and also beat its own
-  /// position with the track's rotation (else the frame cannot see the turn: a near-symmetric flip
-  /// of a track that is a little off, which must not turn the object round);
+  /// `max_replace_rotation` from the track must beat it by twice that, and replaces only a track
+  /// whose quality is below `turn_quality` (a near-symmetric flip of the localizer beats a good
+  /// track that is slightly off, and must not turn the object round);
   /// true: always (the paper's OLT).
   bool always_reinitialize = false;
   double replace_margin = 0.05;
   double max_replace_rotation = 0.35;  ///< rad
+  double turn_quality = 0.8;           ///< a turned correction replaces only a track scored below this
   bool refine_localization = true;     ///< the corrector first tracks the localized frame itself
   double localizer_timeout = 5.0;      ///< s: a slower answer is discarded as stale
 };

@@ -99,12 +99,11 @@ bool OltMain<TrackerT>::keepTrack(int object, const Detection& d, const RgbdFram
     return a.quality > b.quality + margin || a.depth_support > b.depth_support + margin;
   };
   if (!beats(theirs, mine)) return true;
-  if (!turned) return false;
-  // A turned correction may win only on its position (a near-symmetric flip of a track that is a
-  // little off). Its position with the track's rotation tells: if that scores as well, the frame
-  // cannot see the turn, and the track's rotation stays.
-  const SE3d X_CO_hybrid(X_CO_track.rotation(), d.X_CO.translation());
-  return !beats(theirs, tracker_.evaluate(object, X_CO_hybrid, corrected_frame));
+  // A turned correction that scores better turns only a doubtful track round. The frame does not
+  // tell a near-symmetric flip from the right pose: the flip, caught up by the corrector, beats a
+  // good track that is a millimetre or a degree off, and turning the object round swings an arm
+  // that servos on it.
+  return turned && mine.quality >= config_.turn_quality;
 }
 
 template <class TrackerT>
