@@ -35,7 +35,7 @@ struct Options {
   std::string config;  ///< YAML ServoRuntimeConfig (controller, target, olt, ...); options override it
   std::pair<double, double> outage{-1, -1}, occlusion{-1, -1};
   std::string object = "textured_box", motion = "drift", out = "panda_servo_results", cache,
-              localizer = "replay";
+              localizer = "replay", sim = "own";
   bool virtual_time = false, no_perception = false, no_frames = false, quiet = false, no_prediction = false;
 };
 
@@ -61,6 +61,8 @@ apps::OptionTable optionTable(Options& o) {
       .number("--latency", o.latency, "s per replayed localization (0.25)")
       .number("--step", o.step_deg, "--virtual: step of the desired view, deg (30)")
       .number("--mass-scale", o.mass_scale, "plant link masses x this (1.02)")
+      .text("--sim", o.sim,
+            "the arm's simulator: own (RK4 on the project's dynamics) | mujoco (1 kHz mj_step)")
       .number("--camera-latency", o.camera_latency, "s from capture to delivery (0)")
       .range("--localizer-outage", o.outage, "s: the localizer finds nothing on frames captured then")
       .range("--occlusion", o.occlusion, "s: a bar sweeps between camera and object")
@@ -111,7 +113,7 @@ ServoRunConfig virtualConfig(const Options& o, const apps::OptionTable& given) {
       !given.given("--motion") && !vc.scene.perception ? "still" : o.motion;
   const ServoRuntimeConfig runtime = runtimeConfig(o, given);
   vc.controller = runtime.controller, vc.target = runtime.target, vc.olt = runtime.olt;
-  vc.plant.mass_scale = o.mass_scale;
+  vc.plant.mass_scale = o.mass_scale, vc.plant.engine = o.sim;
   vc.camera_rate = o.camera_rate, vc.camera_latency = o.camera_latency;
   return vc;
 }
@@ -201,7 +203,7 @@ int main(int argc, char** argv) try {
   if (config.perception && !o.quiet) std::cout << "loading (or building once) the object's models...\n";
   ServoScene scene(model, camera_frame, q0, sceneConfig(o, apps::viewModelCacheDir(o.cache)));
   PlantConfig plant;
-  plant.mass_scale = o.mass_scale;
+  plant.mass_scale = o.mass_scale, plant.engine = o.sim;
   SimulatedRobot robot(model, plant, q0);
   RenderedHandCamera camera(scene, model, camera_frame, robot.truth(),
                             {o.camera_rate, o.camera_latency, o.occlusion.first, o.occlusion.second});
@@ -238,6 +240,7 @@ int main(int argc, char** argv) try {
   nlohmann::json extra = {{"object", o.object},
                           {"motion", o.motion},
                           {"mass_scale", o.mass_scale},
+                          {"sim", o.sim},
                           {"camera_latency_s", o.camera_latency},
                           {"localizer", o.localizer},
                           {"localizer_outage_s", {o.outage.first, o.outage.second}},
@@ -257,8 +260,9 @@ int main(int argc, char** argv) try {
                          "estimated object position error", "mm", series.perception_t,
                          {{"OLT", series.estimate_mm}});
   apps::writeMjpegAvi((fs::path(o.out) / "camera.avi").string(), overlays, o.camera_rate);
-  std::printf("panda_servo: %.1f s of a simulated Panda following a %s %s%s\n", r.duration, o.motion.c_str(),
-              o.object.c_str(), config.perception ? " seen through OLT" : " (object pose known)");
+  std::printf("panda_servo: %.1f s of a simulated Panda (%s) following a %s %s%s\n", r.duration,
+              o.sim == "mujoco" ? "MuJoCo" : "own simulator", o.motion.c_str(), o.object.c_str(),
+              config.perception ? " seen through OLT" : " (object pose known)");
   std::cout << summary.text();
   std::printf("results in %s: log.csv, perception.csv, error.png, torques.png%s, summary.json%s\n",
               o.out.c_str(), config.perception ? ", perception_error.png" : "",

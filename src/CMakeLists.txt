@@ -67,10 +67,18 @@ poseservo_add_layer(runtime
           runtime/servo_log.cpp runtime/servo_runtime.cpp runtime/servo_target.cpp
           runtime/stop_signal.cpp runtime/torque_law.cpp runtime/video_camera.cpp
   BELOW perception control robot dataset render geometry core PRIVATE opencv_videoio nlohmann_json::nlohmann_json)
+if(POSESERVO_HAVE_MUJOCO)
+  set(POSESERVO_MUJOCO_SOURCE sim/mujoco_panda.cpp)
+else()
+  set(POSESERVO_MUJOCO_SOURCE sim/mujoco_panda_unavailable.cpp)
+endif()
 poseservo_add_layer(sim
-  SOURCES sim/hand_camera.cpp sim/panda_servo.cpp sim/servo_scene.cpp sim/simulated_robot.cpp
-          sim/synthetic_sequence.cpp
+  SOURCES sim/hand_camera.cpp sim/mujoco_mjcf.cpp ${POSESERVO_MUJOCO_SOURCE} sim/panda_servo.cpp sim/servo_scene.cpp
+          sim/simulated_robot.cpp sim/synthetic_sequence.cpp
   BELOW runtime perception control robot dataset render geometry core PRIVATE nlohmann_json::nlohmann_json)
+if(POSESERVO_HAVE_MUJOCO)
+  target_include_directories(poseservo_sim SYSTEM PRIVATE ${POSESERVO_MUJOCO_INCLUDE_DIR})
+endif()
 
 # SuiteSparse (UMFPACK) for the sparse KKT reference solver; Debian 12 ships no CMake package.
 # UMFPACK is GPL-2.0+: binaries linked with it are covered by the GPL. OFF falls back to
@@ -100,6 +108,9 @@ target_link_libraries(poseservo
   PRIVATE yaml-cpp urdfdom::urdfdom_model assimp::assimp embree nlohmann_json::nlohmann_json opencv_videoio)
 if(POSESERVO_WITH_UMFPACK)
   target_link_libraries(poseservo PRIVATE ${UMFPACK_LIBRARY})
+endif()
+if(POSESERVO_HAVE_MUJOCO)
+  target_link_libraries(poseservo PRIVATE ${POSESERVO_MUJOCO_LIBRARY})
 endif()
 set_target_properties(poseservo PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}

@@ -43,6 +43,10 @@ poseservo_add_test(test_robot_model SOURCES robot/test_robot_model.cpp LABELS ro
 poseservo_add_test(test_kinematics SOURCES robot/test_kinematics.cpp LABELS robot)
 poseservo_add_test(test_dynamics SOURCES robot/test_dynamics.cpp LABELS robot)
 poseservo_add_test(test_derivatives SOURCES robot/test_derivatives.cpp LABELS robot)
+if(POSESERVO_HAVE_MUJOCO)
+  poseservo_add_test(test_mujoco_dynamics SOURCES robot/test_mujoco_dynamics.cpp LABELS robot LIBS poseservo_mujoco)
+  poseservo_add_test(test_mujoco_panda SOURCES sim/test_mujoco_panda.cpp LABELS sim LIBS poseservo_mujoco)
+endif()
 
 poseservo_add_test(test_costs_actions SOURCES control/test_costs_actions.cpp LABELS control)
 poseservo_add_test(test_fddp SOURCES control/test_fddp.cpp LABELS control)

@@ -22,10 +22,14 @@
 #include "poseservo/robot/dynamics.hpp"
 #include "poseservo/robot/kinematics.hpp"
 #include "poseservo/runtime/servo_log.hpp"
+#include "poseservo/sim/mujoco_panda.hpp"
 
 namespace poseservo {
 
 void readConfig(ConfigMap& map, PlantConfig& c) {
+  map.field("engine", c.engine);
+  if (c.engine != "own" && c.engine != "mujoco")
+    throw InputError(map.location("engine"), "unknown plant engine '" + c.engine + "' (known: own, mujoco)");
   map.field("mass_scale", c.mass_scale, Range::positive(100))
       .field("damping", c.damping, Range::atLeast(0))
       .field("coulomb_friction", c.coulomb_friction, Range::atLeast(0))
@@ -93,6 +97,14 @@ void SimulatedPanda::step(const Eigen::VectorXd& tau) {
   time_ += h;
 }
 
+std::unique_ptr<Plant> makePlant(const robot::Modeld& nominal, const PlantConfig& config,
+                                 const Eigen::VectorXd& q0) {
+  if (config.engine == "own") return std::make_unique<SimulatedPanda>(nominal, config, q0);
+  if (config.engine == "mujoco") return std::make_unique<MujocoPanda>(nominal, config, q0);
+  throw InputError({"", -1, "plant.engine"},
+                   "unknown plant engine '" + config.engine + "' (known: own, mujoco)");
+}
+
 Eigen::VectorXd SimulatedPanda::state() const {
   Eigen::VectorXd x(q_.size() + v_.size());
   x << q_, v_;
@@ -126,7 +138,8 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
   x_rest.head(model.nq) = q0;
   control::ServoProblem servo(model, config.controller.ocp, x_rest);
   control::MpcController mpc(servo, {}, config.controller.mpc_iterations);
-  SimulatedPanda plant(model, config.plant, q0);
+  const std::unique_ptr<Plant> plant_ptr = makePlant(model, config.plant, q0);
+  Plant& plant = *plant_ptr;
   TorqueLaw law(servo.model(), config.controller, q0);
   robot::Datad data(servo.model());
   auto cameraPose = [&](const Eigen::VectorXd& q) {
@@ -272,6 +285,7 @@ void writeVirtualServoLog(const std::string& dir, const ServoRunConfig& config, 
       {"perception", config.scene.perception},
       {"camera_latency_s", config.camera_latency},
       {"motion", config.scene.object.motion},
+      {"sim", config.plant.engine},
       {"frames", r.frames},
       {"lost_frames", r.lost_frames},
       {"rejected_estimate_jumps", r.gate_held},

@@ -10,8 +10,8 @@ namespace poseservo {
 
 SimulatedRobot::SimulatedRobot(const robot::Modeld& nominal, const PlantConfig& config,
                                const Eigen::VectorXd& q0)
-    : config_(config), plant_(nominal, config, q0) {
-  const Eigen::VectorXd x = plant_.state();
+    : config_(config), plant_(makePlant(nominal, config, q0)) {
+  const Eigen::VectorXd x = plant_->state();
   truth_.write(RobotState{0.0, x.head(dof()), x.tail(dof()), 0});
 }
 
@@ -35,12 +35,12 @@ void SimulatedRobot::control(const ControlCallback& callback) {
     const double late = std::chrono::duration<double>(SteadyClock::now() - due).count();
     if (lateness_us_.size() < lateness_us_.capacity()) lateness_us_.push_back(1e6 * late);
     if (late > config_.dt) ++state.missed_deadlines;
-    x = plant_.state();
+    x = plant_->state();
     state.time = double(k) * config_.dt;  // the robot's clock
     state.q = x.head(n), state.dq = x.tail(n);
     if (!callback(state, tau)) break;
-    plant_.step(tau);
-    x = plant_.state();
+    plant_->step(tau);
+    x = plant_->state();
     truth_.writeWith([&](RobotState& s) {
       s.time = state.time + config_.dt, s.q = x.head(n), s.dq = x.tail(n);
       s.missed_deadlines = state.missed_deadlines;

@@ -20,3 +20,6 @@ add_executable(bench_perception bench_perception.cpp)
 target_link_libraries(bench_perception PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
 # The orbiting camera of the perception tests' scene (tests/support/box_scene.hpp).
 target_include_directories(bench_perception PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+
+add_executable(bench_sim bench_sim.cpp)
+target_link_libraries(bench_sim PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)

@@ -5,6 +5,7 @@
 /// OLT) with the runtime's TorqueLaw and EstimateGate. The threaded loop is `ServoRuntime`
 /// (runtime/) over `SimulatedRobot` and `RenderedHandCamera`.
 #include <cmath>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,9 @@ class ConfigMap;
 
 /// Where the simulated arm differs from the controller's model.
 struct PlantConfig {
+  /// Which simulator integrates the arm: "own" (ABA, RK4, below) or "mujoco" (MuJoCo's
+  /// mj_step on the same URDF, sim/mujoco_panda.hpp; needs a build with libmujoco-dev).
+  std::string engine = "own";
   double mass_scale = 1.02;  ///< every link's mass and inertia times this (the controller assumes 1)
   double damping = 0.3;      ///< N m s / rad viscous damping per joint (the controller models the URDF's)
   double coulomb_friction = 0.1;  ///< N m, smoothed over 0.01 rad/s
@@ -32,16 +36,35 @@ struct PlantConfig {
 };
 void readConfig(ConfigMap& map, PlantConfig& config);
 
-/// The simulated Panda behind a robot interface: torques in, state out.
-class SimulatedPanda {
+/// A simulated arm: torques in, state out, one period per step. The nominal model's joint order.
+class Plant {
+ public:
+  virtual ~Plant() = default;
+  /// Applies `tau` (nv, N m), saturated to the effort limits, for one period. Throws
+  /// InvalidArgument on a wrong size or a NaN torque (the caller's bug).
+  virtual void step(const Eigen::VectorXd& tau) = 0;
+  virtual Eigen::VectorXd state() const = 0;  ///< (q, v)
+  virtual double time() const = 0;            ///< s since the start
+  virtual const Eigen::VectorXd& appliedTorque() const = 0;
+  virtual int dof() const = 0;
+};
+
+/// The plant `config.engine` names, for the nominal Panda (loadPanda()) starting at rest at q0.
+/// Throws InputError for an unknown engine, or "mujoco" in a build without MuJoCo.
+std::unique_ptr<Plant> makePlant(const robot::Modeld& nominal, const PlantConfig& config,
+                                 const Eigen::VectorXd& q0);
+
+/// The own simulated Panda: ABA with the plant's masses, RK4.
+class SimulatedPanda final : public Plant {
  public:
   SimulatedPanda(const robot::Modeld& nominal, const PlantConfig& config, const Eigen::VectorXd& q0);
   /// Applies `tau`, saturated to the effort limits, for one dt (RK4). A joint reaching a position
-  /// limit stops there. Throws InvalidArgument on a NaN torque (the caller's bug).
-  void step(const Eigen::VectorXd& tau);
-  Eigen::VectorXd state() const;  ///< (q, v)
-  double time() const { return time_; }
-  const Eigen::VectorXd& appliedTorque() const { return applied_; }
+  /// limit stops there.
+  void step(const Eigen::VectorXd& tau) override;
+  Eigen::VectorXd state() const override;  ///< (q, v)
+  double time() const override { return time_; }
+  const Eigen::VectorXd& appliedTorque() const override { return applied_; }
+  int dof() const override { return plant_.nv; }
   const robot::Modeld& model() const { return plant_; }
 
  private:
