@@ -7,7 +7,7 @@ packages=(
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev libopencv-videoio-dev
   liburdfdom-dev libassimp-dev libsuitesparse-dev libembree-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libmujoco-dev  # the dynamics cross-checks against MuJoCo (tests only; skipped without it)
+  libmujoco-dev libegl-dev libegl-mesa0 libgl1-mesa-dri  # MuJoCo's plant and headless camera (optional)
   clang libclang-rt-14-dev  # the fuzz targets (libFuzzer); not needed to build or use the library
 )
 missing=()

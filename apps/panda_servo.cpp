@@ -62,7 +62,8 @@ apps::OptionTable optionTable(Options& o) {
       .number("--step", o.step_deg, "--virtual: step of the desired view, deg (30)")
       .number("--mass-scale", o.mass_scale, "plant link masses x this (1.02)")
       .text("--sim", o.sim,
-            "the arm's simulator: own (RK4 on the project's dynamics) | mujoco (1 kHz mj_step)")
+            "the arm's simulator and camera: own (RK4 on the project's dynamics, ray-cast images) | mujoco "
+            "(1 kHz mj_step, images rendered by MuJoCo)")
       .number("--camera-latency", o.camera_latency, "s from capture to delivery (0)")
       .range("--localizer-outage", o.outage, "s: the localizer finds nothing on frames captured then")
       .range("--occlusion", o.occlusion, "s: a bar sweeps between camera and object")
@@ -95,6 +96,7 @@ ServoSceneConfig sceneConfig(const Options& o, const std::string& cache_dir) {
   c.object_name = o.object, c.object.motion = o.motion, c.perception = !o.no_perception;
   c.localizer = o.localizer, c.localizer_latency = o.latency, c.outage_from = o.outage.first,
   c.outage_to = o.outage.second;
+  if (c.perception) c.renderer = o.sim;  // MuJoCo's arm is seen through MuJoCo's camera
   if (c.perception) {
     const TriangleMesh mesh = loadObject(o.object);
     c.view_model_cache = apps::viewModelCacheFile(cache_dir, mesh),

@@ -72,12 +72,20 @@ if(POSESERVO_HAVE_MUJOCO)
 else()
   set(POSESERVO_MUJOCO_SOURCE sim/mujoco_panda_unavailable.cpp)
 endif()
+if(POSESERVO_HAVE_MUJOCO_RENDERING)
+  list(APPEND POSESERVO_MUJOCO_SOURCE sim/mujoco_camera.cpp)
+else()
+  list(APPEND POSESERVO_MUJOCO_SOURCE sim/mujoco_camera_unavailable.cpp)
+endif()
 poseservo_add_layer(sim
   SOURCES sim/hand_camera.cpp sim/mujoco_mjcf.cpp ${POSESERVO_MUJOCO_SOURCE} sim/panda_servo.cpp sim/servo_scene.cpp
           sim/simulated_robot.cpp sim/synthetic_sequence.cpp
   BELOW runtime perception control robot dataset render geometry core PRIVATE nlohmann_json::nlohmann_json)
 if(POSESERVO_HAVE_MUJOCO)
   target_include_directories(poseservo_sim SYSTEM PRIVATE ${POSESERVO_MUJOCO_INCLUDE_DIR})
+endif()
+if(POSESERVO_HAVE_MUJOCO_RENDERING)
+  target_include_directories(poseservo_sim SYSTEM PRIVATE ${POSESERVO_EGL_INCLUDE_DIR})
 endif()
 
 # SuiteSparse (UMFPACK) for the sparse KKT reference solver; Debian 12 ships no CMake package.
@@ -111,6 +119,9 @@ if(POSESERVO_WITH_UMFPACK)
 endif()
 if(POSESERVO_HAVE_MUJOCO)
   target_link_libraries(poseservo PRIVATE ${POSESERVO_MUJOCO_LIBRARY})
+endif()
+if(POSESERVO_HAVE_MUJOCO_RENDERING)
+  target_link_libraries(poseservo PRIVATE ${POSESERVO_EGL_LIBRARY})
 endif()
 set_target_properties(poseservo PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}

@@ -46,6 +46,9 @@ poseservo_add_test(test_derivatives SOURCES robot/test_derivatives.cpp LABELS ro
 if(POSESERVO_HAVE_MUJOCO)
   poseservo_add_test(test_mujoco_dynamics SOURCES robot/test_mujoco_dynamics.cpp LABELS robot LIBS poseservo_mujoco)
   poseservo_add_test(test_mujoco_panda SOURCES sim/test_mujoco_panda.cpp LABELS sim LIBS poseservo_mujoco)
+  if(POSESERVO_HAVE_MUJOCO_RENDERING)
+    poseservo_add_test(test_mujoco_camera SOURCES sim/test_mujoco_camera.cpp LABELS sim)
+  endif()
 endif()
 
 poseservo_add_test(test_costs_actions SOURCES control/test_costs_actions.cpp LABELS control)

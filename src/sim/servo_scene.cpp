@@ -67,6 +67,8 @@ ServoScene::ServoScene(const robot::Modeld& model, const std::string& camera_fra
           config.object_distance);
   require(config.localizer == "replay" || config.localizer == "ppf",
           "ServoSceneConfig.localizer must be replay or ppf, got '", config.localizer, "'");
+  require(config.renderer == "own" || config.renderer == "mujoco",
+          "ServoSceneConfig.renderer must be own or mujoco, got '", config.renderer, "'");
   robot::Datad data(model);
   robot::forwardKinematics(model, data, q0);
   X_BC0_ = robot::updateFramePlacement(model, data, model.frameId(camera_frame));
@@ -77,9 +79,8 @@ ServoScene::ServoScene(const robot::Modeld& model, const std::string& camera_fra
   mesh_ = std::make_shared<const TriangleMesh>(loadObject(config.object_name));
   object_instance_ = scene_.addInstance(scene_.addMesh(mesh_), X_BO0_);
   // A grey bar that can pass between the camera and the object.
-  occluder_ = scene_.addInstance(
-      scene_.addMesh(std::make_shared<const TriangleMesh>(makeBox(Eigen::Vector3f(0.05f, 0.4f, 0.05f)))),
-      SE3d());
+  bar_ = std::make_shared<const TriangleMesh>(makeBox(Eigen::Vector3f(0.05f, 0.4f, 0.05f)));
+  occluder_ = scene_.addInstance(scene_.addMesh(bar_), SE3d());
   scene_.setVisible(occluder_, false);
   BackgroundPlane table;
   table.offset = X_BO0_.translation().z() + double(mesh_->vertices.row(2).minCoeff());
@@ -88,6 +89,7 @@ ServoScene::ServoScene(const robot::Modeld& model, const std::string& camera_fra
   table.material.texture = makeTexture(wood);
   scene_.setBackgroundPlane(table);
   scene_.commit();
+  if (config.renderer == "mujoco") buildMujocoScene(table);
   if (!config.perception) return;
   view_model_ = std::make_shared<const ViewModel>(
       config.view_model_cache.empty()
@@ -116,16 +118,26 @@ ViewModelLookup ServoScene::viewModels() const {
   return [model](int obj_id) { return obj_id == 1 ? model : nullptr; };
 }
 
+void ServoScene::buildMujocoScene(const BackgroundPlane& table) {
+  mujoco_ = std::make_unique<MujocoRenderer>(
+      camera_, std::vector<const TriangleMesh*>{mesh_.get(), bar_.get()}, MujocoRendererConfig{}, &table);
+}
+
 void ServoScene::render(double t, const SE3d& X_BC, std::uint64_t frame_seed, bool occluded,
                         double occlusion_phase, RenderImages& images) {
-  scene_.setPose(object_instance_, objectPose(t));
   // The bar sweeps across the view at 0.25 m from the camera.
-  scene_.setVisible(occluder_, occluded);
-  if (occluded)
-    scene_.setPose(occluder_,
-                   X_BC * SE3d::fromTranslation({0.15 * (2.0 * occlusion_phase - 1.0), 0.0, 0.25}));
-  scene_.commit();
-  renderer_.render(scene_, camera_, X_BC, {true, false, false, true}, images);
+  const SE3d X_B_bar = occluded
+                           ? X_BC * SE3d::fromTranslation({0.15 * (2.0 * occlusion_phase - 1.0), 0.0, 0.25})
+                           : X_BC * SE3d::fromTranslation({0.0, 0.0, -100.0});  // behind the camera
+  if (mujoco_) {
+    mujoco_->render(X_BC, {objectPose(t), X_B_bar}, images.color, images.depth);
+  } else {
+    scene_.setPose(object_instance_, objectPose(t));
+    scene_.setVisible(occluder_, occluded);
+    if (occluded) scene_.setPose(occluder_, X_B_bar);
+    scene_.commit();
+    renderer_.render(scene_, camera_, X_BC, {true, false, false, true}, images);
+  }
   applyColorSensor(images.color, ColorSensorConfig{}, frame_seed);
   applyDepthSensor(images.depth, cv::Mat(), camera_, DepthSensorConfig{}, frame_seed);
 }

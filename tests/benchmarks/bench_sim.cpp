@@ -1,6 +1,6 @@
 // The simulated arm's cost per 1 ms step: the own plant (ABA, RK4) and MuJoCo's mj_step on the
 // same Panda (RK4, frictionloss and limit constraints), one core. A swinging torque keeps it
-// moving.
+// moving. And one hand-camera frame from the project's renderer and from MuJoCo's.
 // Run: build/release/tests/benchmarks/bench_sim --benchmark_repetitions=5
 // --benchmark_report_aggregates_only=true
 #include <cmath>
@@ -11,6 +11,7 @@
 #include "poseservo/robot/dynamics.hpp"
 #include "poseservo/sim/mujoco_panda.hpp"
 #include "poseservo/sim/panda_servo.hpp"
+#include "poseservo/sim/servo_scene.hpp"
 
 namespace {
 
@@ -40,6 +41,35 @@ void BM_Plant_Step_Mujoco(benchmark::State& state) {
   stepPlant(state, "mujoco");
 }
 BENCHMARK(BM_Plant_Step_Mujoco)->Unit(benchmark::kMicrosecond);
+
+// One hand-camera frame of panda_servo's scene (320 x 240: the box, the table, the bar in view),
+// colour and depth, sensor models included, rendered by the project's ray caster or by MuJoCo
+// (Mesa's llvmpipe on the CPU here). Wall time: llvmpipe renders on threads of its own.
+void renderFrame(benchmark::State& state, const std::string& renderer) {
+  const robot::Modeld model = loadPanda();
+  ServoSceneConfig config;
+  config.perception = false, config.renderer = renderer;
+  ServoScene scene(model, "camera_optical_frame", pandaReadyPose(), config);
+  RenderImages images;
+  std::uint64_t k = 0;
+  for (auto _ : state) {
+    scene.render(0.001 * double(k), scene.X_BC0(), k + 1, true, 0.3, images);
+    ++k;
+  }
+  benchmark::DoNotOptimize(images.depth.data);
+}
+
+void BM_CameraFrame_Own(benchmark::State& state) { renderFrame(state, "own"); }
+BENCHMARK(BM_CameraFrame_Own)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_CameraFrame_Mujoco(benchmark::State& state) {
+  try {
+    renderFrame(state, "mujoco");
+  } catch (const std::exception& e) {
+    state.SkipWithError(e.what());
+  }
+}
+BENCHMARK(BM_CameraFrame_Mujoco)->Unit(benchmark::kMillisecond)->UseRealTime();  // Mesa's threads too
 
 }  // namespace
 

@@ -19,6 +19,7 @@
 #include "poseservo/perception/view_model.hpp"
 #include "poseservo/render/renderer.hpp"
 #include "poseservo/robot/model.hpp"
+#include "poseservo/sim/mujoco_camera.hpp"
 
 namespace poseservo {
 
@@ -43,6 +44,9 @@ struct ServoSceneConfig {
   CameraIntrinsics camera = smallCamera();
   bool perception = true;            ///< build the view model and the localizer
   std::string localizer = "replay";  ///< "replay": ground truth + recorded errors; "ppf": mesh-only
+  /// Who renders the camera's images: "own" (render/renderer.hpp) or "mujoco" (sim/mujoco_camera.hpp:
+  /// the same object, bar and table in MuJoCo, headless through EGL); the sensor models apply to both.
+  std::string renderer = "own";
   double localizer_latency = 0.25;  ///< s per replayed localization (slept in real time, modelled in virtual)
   std::string localizer_errors{};   ///< ycbv_keyframe_poses folder; empty: defaultLocalizerErrors()
   double outage_from = -1, outage_to = -1;  ///< s: the localizer finds nothing on frames captured then
@@ -91,6 +95,7 @@ class ServoScene {
 
  private:
   class Chosen;
+  void buildMujocoScene(const BackgroundPlane& table);
   ServoSceneConfig config_;
   SE3d X_BC0_, X_BO0_, X_OC0_;
   PinholeCamerad camera_;
@@ -98,6 +103,8 @@ class ServoScene {
   std::shared_ptr<const ViewModel> view_model_;
   RenderScene scene_;
   Renderer renderer_;
+  std::unique_ptr<MujocoRenderer> mujoco_;  ///< when config.renderer == "mujoco"
+  std::shared_ptr<const TriangleMesh> bar_;
   int object_instance_ = -1, occluder_ = -1;
   std::unique_ptr<ReplayLocalizer> replay_;
   std::unique_ptr<PpfLocalizer> ppf_;
