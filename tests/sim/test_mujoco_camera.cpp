@@ -139,7 +139,9 @@ TEST(MujocoCameraTexture, TexturesLandWhereTheProjectRendererPutsThem) {
   for (int r = 0; r < both.rows; ++r)
     for (int c = 0; c < both.cols; ++c)
       if (both.at<unsigned char>(r, c))
-        sum += (grey_ours.at<unsigned char>(r, c) - mean_a[0]) * (grey_theirs.at<unsigned char>(r, c) - mean_b[0]), ++n;
+        sum += (grey_ours.at<unsigned char>(r, c) - mean_a[0]) *
+               (grey_theirs.at<unsigned char>(r, c) - mean_b[0]),
+            ++n;
   const double correlation = sum / (n * sd_a[0] * sd_b[0]);
   std::printf("grey-level correlation on %d pixels: %.3f\n", n, correlation);
   EXPECT_GT(n, 3000);
