@@ -47,14 +47,7 @@ mjModel* compileMjcf(const std::string& xml, const std::string& source) {
 
 MujocoPanda::MujocoPanda(const robot::Modeld& nominal, const PlantConfig& config, const Eigen::VectorXd& q0)
     : impl_(std::make_unique<Impl>()), applied_(Eigen::VectorXd::Zero(nominal.nv)) {
-  require(config.mass_scale > 0 && config.damping >= 0 && config.coulomb_friction >= 0 && config.dt > 0,
-          "PlantConfig: mass_scale > 0, damping >= 0, coulomb_friction >= 0 and dt > 0 are required");
-  require(q0.size() == nominal.nq && q0.allFinite(), "MujocoPanda: q0 must have ", nominal.nq,
-          " finite entries");
-  require(config.disturbance.size() == 0 ||
-              (config.disturbance.size() == nominal.nv && config.disturbance.allFinite()),
-          "PlantConfig: disturbance must be empty or have ", nominal.nv, " finite entries, got ",
-          config.disturbance.size());
+  checkPlantArguments("MujocoPanda", config, nominal, q0);
   const std::string urdf = dataPath("panda.urdf");
   MujocoModelOptions options;
   options.locked_joints = {{"panda_finger_joint1", 0.02}, {"panda_finger_joint2", 0.02}};

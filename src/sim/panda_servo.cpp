@@ -37,6 +37,17 @@ void readConfig(ConfigMap& map, PlantConfig& c) {
       .field("disturbance", c.disturbance);
 }
 
+void checkPlantArguments(const char* plant, const PlantConfig& config, const robot::Modeld& nominal,
+                         const Eigen::VectorXd& q0) {
+  require(config.mass_scale > 0 && config.damping >= 0 && config.coulomb_friction >= 0 && config.dt > 0,
+          plant, ": PlantConfig needs mass_scale > 0, damping >= 0, coulomb_friction >= 0 and dt > 0");
+  require(q0.size() == nominal.nq && q0.allFinite(), plant, ": q0 must have ", nominal.nq, " finite entries");
+  require(config.disturbance.size() == 0 ||
+              (config.disturbance.size() == nominal.nv && config.disturbance.allFinite()),
+          plant, ": PlantConfig.disturbance must be empty or have ", nominal.nv, " finite entries, got ",
+          config.disturbance.size());
+}
+
 // ---- SimulatedPanda ----------------------------------------------------------------------------
 
 namespace {
@@ -53,14 +64,7 @@ robot::Modeld scaledPlant(robot::Modeld model, double mass_scale) {
 SimulatedPanda::SimulatedPanda(const robot::Modeld& nominal, const PlantConfig& config,
                                const Eigen::VectorXd& q0)
     : plant_(scaledPlant(nominal, config.mass_scale)), data_(plant_), config_(config) {
-  require(config.mass_scale > 0 && config.damping >= 0 && config.coulomb_friction >= 0 && config.dt > 0,
-          "PlantConfig: mass_scale > 0, damping >= 0, coulomb_friction >= 0 and dt > 0 are required");
-  require(q0.size() == plant_.nq && q0.allFinite(), "SimulatedPanda: q0 must have ", plant_.nq,
-          " finite entries");
-  require(config.disturbance.size() == 0 ||
-              (config.disturbance.size() == plant_.nv && config.disturbance.allFinite()),
-          "PlantConfig: disturbance must be empty or have ", plant_.nv, " finite entries, got ",
-          config.disturbance.size());
+  checkPlantArguments("SimulatedPanda", config, nominal, q0);
   if (config_.disturbance.size() == 0) config_.disturbance = Eigen::VectorXd::Zero(plant_.nv);
   q_ = q0, v_ = Eigen::VectorXd::Zero(plant_.nv), applied_ = Eigen::VectorXd::Zero(plant_.nv);
 }

@@ -35,6 +35,9 @@ struct PlantConfig {
   Eigen::VectorXd disturbance{};  ///< N m, a constant torque added at each joint (empty: none)
 };
 void readConfig(ConfigMap& map, PlantConfig& config);
+/// Checks a plant's config and start pose against the nominal model; InvalidArgument naming `plant`.
+void checkPlantArguments(const char* plant, const PlantConfig& config, const robot::Modeld& nominal,
+                         const Eigen::VectorXd& q0);
 
 /// A simulated arm: torques in, state out, one period per step. The nominal model's joint order.
 class Plant {
