@@ -26,12 +26,6 @@ SO3d alignZWith(const Eigen::Vector3d& axis) {
   return SO3d::exp(n * std::acos(cos_angle));
 }
 
-/// The motion of a joint of the description at position q, in its own (URDF) joint frame.
-SE3d jointMotion(const JointDescription& j, double q) {
-  if (j.kind == JointKind::prismatic) return SE3d::fromTranslation(j.axis * q);
-  return SE3d(SO3d::exp(j.axis * q), Eigen::Vector3d::Zero());
-}
-
 struct Builder {
   const RobotDescription& description;
   const BuildOptions& options;
@@ -106,6 +100,11 @@ Eigen::VectorXd toVector(const std::vector<double>& v) {
 }
 
 }  // namespace
+
+SE3d jointMotion(const JointDescription& j, double q) {
+  if (j.kind == JointKind::prismatic) return SE3d::fromTranslation(j.axis * q);
+  return SE3d(SO3d::exp(j.axis * q), Eigen::Vector3d::Zero());
+}
 
 Modeld buildModel(const RobotDescription& description, const BuildOptions& options) {
   validate(description);

@@ -4,7 +4,6 @@
 #include <EGL/eglext.h>
 
 #include <cmath>
-#include <cstring>
 #include <sstream>
 #include <string>
 
@@ -13,6 +12,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "mujoco_files.hpp"
 #include "poseservo/core/error.hpp"
 
 namespace poseservo {
@@ -115,7 +115,6 @@ struct MujocoRenderer::Impl {
   PinholeCamerad camera;
   MujocoRendererConfig config;
   EglContext egl;
-  std::unique_ptr<mjVFS> vfs = std::make_unique<mjVFS>();
   mjModel* m = nullptr;
   mjData* d = nullptr;
   mjvScene scene;
@@ -129,7 +128,6 @@ struct MujocoRenderer::Impl {
   Impl(const PinholeCamerad& cam, const std::vector<const TriangleMesh*>& list, const MujocoRendererConfig& c,
        const BackgroundPlane* plane)
       : camera(cam), config(c) {
-    mj_defaultVFS(vfs.get());
     mjv_defaultScene(&scene), mjv_defaultOption(&option), mjv_defaultCamera(&view),
         mjr_defaultContext(&context);
     compile(list, plane);
@@ -146,27 +144,24 @@ struct MujocoRenderer::Impl {
     mjv_freeScene(&scene);
     if (d) mj_deleteData(d);
     if (m) mj_deleteModel(m);
-    mj_deleteVFS(vfs.get());
     egl.release();
   }
-  void addFile(const std::string& name, const std::string& bytes) {
-    if (mj_makeEmptyFileVFS(vfs.get(), name.c_str(), int(bytes.size())) != 0)
-      throw Error("MujocoRenderer: MuJoCo's virtual file system is full at " + name);
-    std::memcpy(vfs->filedata[mj_findFileVFS(vfs.get(), name.c_str())], bytes.data(), bytes.size());
-  }
   void compile(const std::vector<const TriangleMesh*>& list, const BackgroundPlane* plane);
-  std::string planeGeom(const BackgroundPlane& plane, std::ostream& assets);
-  std::string materialOf(const std::string& name, const Material& material, bool textured,
-                         std::ostream& assets, const std::string& texture_options = "");
 };
 
+namespace {
+
+void addFile(detail::MujocoFiles& files, const std::string& name, const std::string& bytes) {
+  if (!files.add(name, bytes)) throw Error("MujocoRenderer: MuJoCo's virtual file system is full at " + name);
+}
+
 // A material (and its texture) in the MJCF assets; returns its name.
-std::string MujocoRenderer::Impl::materialOf(const std::string& name, const Material& material, bool textured,
-                                             std::ostream& assets, const std::string& texture_options) {
+std::string materialOf(detail::MujocoFiles& files, const std::string& name, const Material& material,
+                       bool textured, std::ostream& assets, const std::string& texture_options = "") {
   if (textured) {
     std::vector<unsigned char> png;
     cv::imencode(".png", material.texture, png);  // BGR in, PNG RGB out
-    addFile(name + ".png", std::string(png.begin(), png.end()));
+    addFile(files, name + ".png", std::string(png.begin(), png.end()));
     assets << "<texture name=\"" << name << "\" type=\"2d\" file=\"" << name << ".png\"/>\n"
            << "<material name=\"" << name << "\" texture=\"" << name << "\" specular=\"0\"" << texture_options
            << "/>\n";
@@ -180,7 +175,7 @@ std::string MujocoRenderer::Impl::materialOf(const std::string& name, const Mate
 
 // The background plane: MuJoCo's plane geom through normal * offset, its texture repeated every
 // tile_size along the ray caster's texture axes (the texture's phase is not matched).
-std::string MujocoRenderer::Impl::planeGeom(const BackgroundPlane& plane, std::ostream& assets) {
+std::string planeGeom(detail::MujocoFiles& files, const BackgroundPlane& plane, std::ostream& assets) {
   // 10 m square (MuJoCo's infinite plane maps its texture by the model's extent instead); 2 /
   // tile_size gives the ray caster's period (matched on rendered images: MuJoCo's plane texture
   // spans two units per repetition).
@@ -188,7 +183,7 @@ std::string MujocoRenderer::Impl::planeGeom(const BackgroundPlane& plane, std::o
   std::ostringstream options;
   options << " texuniform=\"true\" texrepeat=\"" << repeat << ' ' << repeat << '"';
   const std::string material =
-      materialOf("plane", plane.material, !plane.material.texture.empty(), assets, options.str());
+      materialOf(files, "plane", plane.material, !plane.material.texture.empty(), assets, options.str());
   // The plane's axes as the ray caster's texture axes: e1 = (x or y) x n, e2 = n x e1.
   const Eigen::Vector3d n = plane.normal_W.normalized();
   const Eigen::Vector3d e1 =
@@ -205,21 +200,24 @@ std::string MujocoRenderer::Impl::planeGeom(const BackgroundPlane& plane, std::o
   return geom.str();
 }
 
+}  // namespace
+
 void MujocoRenderer::Impl::compile(const std::vector<const TriangleMesh*>& list,
                                    const BackgroundPlane* plane) {
   const CameraIntrinsics& in = camera.intrinsics();
+  detail::MujocoFiles files;
   std::ostringstream xml, assets, bodies;
   xml.precision(17), assets.precision(17), bodies.precision(17);
   for (std::size_t i = 0; i < list.size(); ++i) {
     const TriangleMesh& mesh = *list[i];
     const std::string id = std::to_string(i);
-    addFile("mesh" + id + ".msh", mshFile(mesh, mesh.hasTexture()));
+    addFile(files, "mesh" + id + ".msh", mshFile(mesh, mesh.hasTexture()));
     assets << "<mesh name=\"mesh" << id << "\" file=\"mesh" << id << ".msh\"/>\n";
-    const std::string material = materialOf("material" + id, mesh.material, mesh.hasTexture(), assets);
+    const std::string material = materialOf(files, "material" + id, mesh.material, mesh.hasTexture(), assets);
     bodies << "<body name=\"object" << id << "\" mocap=\"true\"><geom type=\"mesh\" mesh=\"mesh" << id
            << "\" material=\"" << material << "\" contype=\"0\" conaffinity=\"0\"/></body>\n";
   }
-  if (plane) bodies << planeGeom(*plane, assets);
+  if (plane) bodies << planeGeom(files, *plane, assets);
   const double fovy = 2.0 * std::atan(in.height / (2.0 * in.fy)) * 180.0 / M_PI;
   xml << "<mujoco>\n<compiler angle=\"degree\"/>\n<statistic extent=\"1\" center=\"0 0 0\"/>\n"
       << "<visual><global offwidth=\"" << in.width << "\" offheight=\"" << in.height << "\"/>"
@@ -231,10 +229,10 @@ void MujocoRenderer::Impl::compile(const std::vector<const TriangleMesh*>& list,
       << "<body name=\"camera\" mocap=\"true\"><camera name=\"optical\" fovy=\"" << fovy
       << "\" quat=\"0 1 0 0\"/></body>\n"  // MuJoCo's camera frame = C turned by pi about x
       << bodies.str() << "</worldbody>\n</mujoco>\n";
-  addFile("scene.xml", xml.str());
-  char error[1000] = "";
-  m = mj_loadXML("scene.xml", vfs.get(), error, sizeof error);
-  if (!m) throw Error(std::string("MujocoRenderer: MuJoCo could not compile the scene: ") + error);
+  addFile(files, "scene.xml", xml.str());
+  std::string error;
+  m = files.compile("scene.xml", error);
+  if (!m) throw Error("MujocoRenderer: MuJoCo could not compile the scene: " + error);
   meshes = list.size();
 }
 

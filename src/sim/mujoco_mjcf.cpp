@@ -34,13 +34,8 @@ struct MjcfWriter {
     if (joint) {
       SE3d X_parent_child = joint->X_parent_joint;
       const auto locked = options.locked_joints.find(joint->name);
-      if (locked != options.locked_joints.end()) {
-        if (joint->kind == robot::JointKind::prismatic)
-          X_parent_child = X_parent_child * SE3d::fromTranslation(joint->axis * locked->second);
-        else if (joint->kind != robot::JointKind::fixed)
-          X_parent_child =
-              X_parent_child * SE3d(SO3d::exp(joint->axis * locked->second), Eigen::Vector3d::Zero());
-      }
+      if (locked != options.locked_joints.end() && joint->kind != robot::JointKind::fixed)
+        X_parent_child = X_parent_child * robot::jointMotion(*joint, locked->second);
       writeVector(out, "pos", X_parent_child.translation());
       writeQuaternion(out, X_parent_child.rotationMatrix());
     }

@@ -1,10 +1,10 @@
 #include "poseservo/sim/mujoco_panda.hpp"
 
-#include <cstring>
 #include <vector>
 
 #include <mujoco/mujoco.h>
 
+#include "mujoco_files.hpp"
 #include "poseservo/core/data_path.hpp"
 #include "poseservo/core/error.hpp"
 
@@ -29,17 +29,13 @@ namespace {
 
 // Compiles MJCF text through MuJoCo's in-memory file system.
 mjModel* compileMjcf(const std::string& xml, const std::string& source) {
-  auto vfs = std::make_unique<mjVFS>();  // ~2 MB: not on the stack
-  mj_defaultVFS(vfs.get());
-  const char* name = "poseservo_panda.xml";
-  if (mj_makeEmptyFileVFS(vfs.get(), name, int(xml.size())) != 0)
+  detail::MujocoFiles files;
+  const std::string name = "poseservo_panda.xml";
+  if (!files.add(name, xml))
     throw InputError({source, -1, ""}, "MuJoCo: could not hold the model in its virtual file system");
-  const int index = mj_findFileVFS(vfs.get(), name);
-  std::memcpy(vfs->filedata[index], xml.data(), xml.size());
-  char error[1000] = "";
-  mjModel* m = mj_loadXML(name, vfs.get(), error, sizeof error);
-  mj_deleteVFS(vfs.get());
-  if (!m) throw InputError({source, -1, ""}, std::string("MuJoCo could not compile the model: ") + error);
+  std::string error;
+  mjModel* m = files.compile(name, error);
+  if (!m) throw InputError({source, -1, ""}, "MuJoCo could not compile the model: " + error);
   return m;
 }
 
@@ -50,7 +46,7 @@ MujocoPanda::MujocoPanda(const robot::Modeld& nominal, const PlantConfig& config
   checkPlantArguments("MujocoPanda", config, nominal, q0);
   const std::string urdf = dataPath("panda.urdf");
   MujocoModelOptions options;
-  options.locked_joints = {{"panda_finger_joint1", 0.02}, {"panda_finger_joint2", 0.02}};
+  options.locked_joints = pandaLockedJoints();
   options.mass_scale = config.mass_scale, options.damping = config.damping;
   options.frictionloss = config.coulomb_friction, options.timestep = config.dt;
   Impl& s = *impl_;

@@ -123,9 +123,15 @@ Eigen::VectorXd pandaReadyPose() {
   return q;
 }
 
+const std::map<std::string, double>& pandaLockedJoints() {
+  static const std::map<std::string, double> fingers{{"panda_finger_joint1", 0.02},
+                                                     {"panda_finger_joint2", 0.02}};
+  return fingers;
+}
+
 robot::Modeld loadPanda() {
   robot::BuildOptions options;
-  options.locked_joints = {{"panda_finger_joint1", 0.02}, {"panda_finger_joint2", 0.02}};
+  options.locked_joints = pandaLockedJoints();
   return robot::buildModelFromUrdf(dataPath("panda.urdf"), options);
 }
 

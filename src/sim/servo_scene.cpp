@@ -89,7 +89,9 @@ ServoScene::ServoScene(const robot::Modeld& model, const std::string& camera_fra
   table.material.texture = makeTexture(wood);
   scene_.setBackgroundPlane(table);
   scene_.commit();
-  if (config.renderer == "mujoco") buildMujocoScene(table);
+  if (config.renderer == "mujoco")
+    mujoco_ = std::make_unique<MujocoRenderer>(
+        camera_, std::vector<const TriangleMesh*>{mesh_.get(), bar_.get()}, MujocoRendererConfig{}, &table);
   if (!config.perception) return;
   view_model_ = std::make_shared<const ViewModel>(
       config.view_model_cache.empty()
@@ -116,11 +118,6 @@ ServoScene::ServoScene(const robot::Modeld& model, const std::string& camera_fra
 ViewModelLookup ServoScene::viewModels() const {
   const std::shared_ptr<const ViewModel> model = view_model_;
   return [model](int obj_id) { return obj_id == 1 ? model : nullptr; };
-}
-
-void ServoScene::buildMujocoScene(const BackgroundPlane& table) {
-  mujoco_ = std::make_unique<MujocoRenderer>(
-      camera_, std::vector<const TriangleMesh*>{mesh_.get(), bar_.get()}, MujocoRendererConfig{}, &table);
 }
 
 void ServoScene::render(double t, const SE3d& X_BC, std::uint64_t frame_seed, bool occluded,

@@ -29,9 +29,9 @@ struct JointDescription {
   JointKind kind = JointKind::fixed;
   std::string parent_link;
   std::string child_link;
-  SE3d X_parent_joint;                               // joint frame in the parent link frame
-  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();   // unit, in the joint frame
-  double lower = -1e300, upper = 1e300;              // position limits (none for continuous)
+  SE3d X_parent_joint;                              // joint frame in the parent link frame
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  // unit, in the joint frame
+  double lower = -1e300, upper = 1e300;             // position limits (none for continuous)
   double velocity_limit = 1e300, effort_limit = 1e300;
   double damping = 0.0, friction = 0.0;
 };
@@ -56,5 +56,9 @@ RobotDescription parseUrdfString(const std::string& xml, const std::string& sour
 /// Checks the description: unique names, a tree with one root and no loops, physical inertias
 /// (mass > 0, inertia positive definite and obeying the triangle inequality), sane limits.
 void validate(const RobotDescription& description);
+
+/// The motion of a movable joint at position q (rad or m), in its own (URDF) joint frame: a turn
+/// about its axis, or a slide along it for a prismatic joint.
+SE3d jointMotion(const JointDescription& joint, double q);
 
 }  // namespace poseservo::robot

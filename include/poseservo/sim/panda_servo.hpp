@@ -5,6 +5,7 @@
 /// OLT) with the runtime's TorqueLaw and EstimateGate. The threaded loop is `ServoRuntime`
 /// (runtime/) over `SimulatedRobot` and `RenderedHandCamera`.
 #include <cmath>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -130,6 +131,8 @@ struct ServoRunResult {
 
 /// The Panda ready pose (q).
 Eigen::VectorXd pandaReadyPose();
+/// The joints loadPanda() locks, and where: both fingers at 0.02 m.
+const std::map<std::string, double>& pandaLockedJoints();
 /// The Panda of data/panda.urdf (with its eye-in-hand camera frame), fingers locked at 0.02 m: 7 DoF.
 robot::Modeld loadPanda();
 ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig& config);

@@ -95,7 +95,6 @@ class ServoScene {
 
  private:
   class Chosen;
-  void buildMujocoScene(const BackgroundPlane& table);
   ServoSceneConfig config_;
   SE3d X_BC0_, X_BO0_, X_OC0_;
   PinholeCamerad camera_;
