@@ -31,6 +31,7 @@
 #include "poseservo/robot/dynamics.hpp"
 #include "poseservo/robot/kinematics.hpp"
 #include "poseservo/robot/model.hpp"
+#include "support/mujoco_fixtures.hpp"
 #include "support/robot_fixtures.hpp"
 
 namespace poseservo::robot {
@@ -74,7 +75,7 @@ class MujocoPanda : public ::testing::Test {
     ASSERT_NE(m_, nullptr) << "MuJoCo could not compile the Panda: " << error;
     m_->opt.disableflags |= mjDSBL_PASSIVE | mjDSBL_LIMIT | mjDSBL_FRICTIONLOSS | mjDSBL_CONTACT;
     d_ = mj_makeData(m_);
-    model_ = buildModel(compiledInertias(parseUrdfFile(dataPath("panda.urdf"))));
+    model_ = buildModel(test::withMujocoInertias(parseUrdfFile(dataPath("panda.urdf")), m_));
     data_ = Datad(model_);
     for (int k = 0; k < 3; ++k) m_->opt.gravity[k] = model_.gravity(k);
     // poseservo's dof i -> MuJoCo's dof, by joint name (both are depth-first, but need not agree).
@@ -90,21 +91,6 @@ class MujocoPanda : public ::testing::Test {
   void TearDown() override {
     if (d_) mj_deleteData(d_);
     if (m_) mj_deleteModel(m_);
-  }
-  /// The description with each link's inertial replaced by the one MuJoCo compiled.
-  RobotDescription compiledInertias(RobotDescription description) const {
-    for (LinkDescription& link : description.links) {
-      const int b = mj_name2id(m_, mjOBJ_BODY, link.name.c_str());
-      if (!link.inertial || b < 0) continue;
-      double R[9];
-      mju_quat2Mat(R, m_->body_iquat + 4 * b);
-      const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> axes(R);
-      const Eigen::Map<const Eigen::Vector3d> principal(m_->body_inertia + 3 * b);
-      link.inertial->mass = m_->body_mass[b];
-      link.inertial->com = Eigen::Map<const Eigen::Vector3d>(m_->body_ipos + 3 * b);
-      link.inertial->inertia_at_com = axes * principal.asDiagonal() * axes.transpose();
-    }
-    return description;
   }
   void setArmature(double armature) {
     model_.armature.setConstant(armature);

@@ -15,6 +15,7 @@
 #include "poseservo/robot/dynamics.hpp"
 #include "poseservo/sim/mujoco_panda.hpp"
 #include "poseservo/sim/panda_servo.hpp"
+#include "support/mujoco_fixtures.hpp"
 #include "support/robot_fixtures.hpp"
 
 namespace poseservo {
@@ -45,18 +46,7 @@ TEST(MujocoMjcf, TheWrittenModelIsTheSameMultibodyAsPoseservos) {
   mjData* d = mj_makeData(m);
   // poseservo's model with the inertias MuJoCo compiled (it diagonalises them to ~1e-8: see
   // tests/robot/test_mujoco_dynamics.cpp), so that the comparison is of the structure alone.
-  robot::RobotDescription same = description;
-  for (robot::LinkDescription& link : same.links) {
-    const int b = mj_name2id(m, mjOBJ_BODY, link.name.c_str());
-    if (!link.inertial || b < 0) continue;
-    double R[9];
-    mju_quat2Mat(R, m->body_iquat + 4 * b);
-    const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> axes(R);
-    link.inertial->mass = m->body_mass[b];
-    link.inertial->com = Eigen::Map<const Eigen::Vector3d>(m->body_ipos + 3 * b);
-    link.inertial->inertia_at_com =
-        axes * Eigen::Map<const Eigen::Vector3d>(m->body_inertia + 3 * b).asDiagonal() * axes.transpose();
-  }
+  const robot::RobotDescription same = test::withMujocoInertias(description, m);
   robot::BuildOptions locked;
   locked.locked_joints = options.locked_joints;
   const robot::Modeld model = robot::buildModel(same, locked);
