@@ -3,7 +3,8 @@
 //   poseservo-synth --out DIR [--config FILE.yaml] [--objects a,b] [--distractors c,d]
 //                   [--motion slow|shake|fast|occluder|leave] [--frames N] [--fps F] [--seed S]
 //                   [--scene-id ID] [--width W --height H] [--distance M] [--threads T]
-//                   [--mesh-unit m|mm] [--no-blur] [--quiet] [--preview FILE.png [--preview-frame N]]
+//                   [--mesh-unit m|mm] [--renderer own|mujoco] [--no-blur] [--quiet]
+//                   [--preview FILE.png [--preview-frame N]]
 // Objects are built-in names (see data/objects/) or mesh paths. Options override the config file.
 // --preview writes colour | depth | visible masks of one written frame side by side, at half size.
 #include <cstdio>
@@ -100,6 +101,7 @@ int main(int argc, char** argv) {
         .number("--distance", config.distance, "camera distance, m")
         .number("--threads", config.threads, "writer threads")
         .text("--mesh-unit", config.mesh_unit, "unit of mesh files given by path: m | mm")
+        .text("--renderer", config.renderer, "who renders colour and depth: own | mujoco")
         .flag("--no-blur", no_blur, "no motion blur")
         .flag("--quiet", quiet, "no progress")
         .text("--preview", preview, "write a preview PNG of one frame", "FILE")

@@ -1,5 +1,7 @@
 #include "poseservo/sim/synthetic_sequence.hpp"
 
+#include "poseservo/sim/mujoco_camera.hpp"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -7,6 +9,7 @@
 #include <exception>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <numbers>
 #include <random>
 #include <thread>
@@ -19,6 +22,7 @@
 #include "poseservo/core/ring_buffer.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/geometry/primitives.hpp"
+#include "poseservo/sim/mujoco_camera.hpp"
 
 namespace poseservo {
 
@@ -66,12 +70,15 @@ void readConfig(ConfigMap& map, SyntheticSequenceConfig& c) {
       .field("render", c.render)
       .field("color_sensor", c.color_sensor)
       .field("depth_sensor", c.depth_sensor)
-      .field("depth_scale", c.depth_scale);
+      .field("depth_scale", c.depth_scale)
+      .field("renderer", c.renderer);
   try {
     parseMotionProfile(c.motion);
   } catch (const InvalidArgument& e) {
     map.fail("motion", e.what());
   }
+  if (c.renderer != "own" && c.renderer != "mujoco")
+    map.fail("renderer", "unknown renderer '" + c.renderer + "' (known: own, mujoco)");
 }
 
 namespace {
@@ -190,13 +197,28 @@ void validateSequenceConfig(const SyntheticSequenceConfig& c) {
   require(c.fps > 0.0, "synthetic sequence: fps must be positive, got ", c.fps);
   require(c.distance > 0.05, "synthetic sequence: distance must be > 0.05 m, got ", c.distance);
   require(c.camera.width > 0 && c.camera.height > 0, "synthetic sequence: bad image size");
+  require(c.renderer == "own" || c.renderer == "mujoco", "synthetic sequence: unknown renderer '", c.renderer,
+          "' (known: own, mujoco)");
 }
 
 struct SequenceScene {
   RenderScene scene;
   std::vector<int> annotated;  // instance ids of the objects, in obj_id order
   int occluder = -1;
+  std::unique_ptr<MujocoRenderer> mujoco;  // renders colour and depth when config.renderer == "mujoco"
 };
+
+// MuJoCo's renderer of every instance of the scene (in instance order) and of its table.
+std::unique_ptr<MujocoRenderer> makeMujocoRenderer(const RenderScene& scene,
+                                                   const PinholeCamera<double>& camera) {
+  std::vector<const TriangleMesh*> meshes;
+  for (int i = 0; i < scene.instanceCount(); ++i) {
+    require(scene.instanceMesh(i) != nullptr, "synthetic sequence: MuJoCo renders meshes only");
+    meshes.push_back(scene.instanceMesh(i));
+  }
+  return std::make_unique<MujocoRenderer>(camera, meshes, MujocoRendererConfig{},
+                                          scene.backgroundPlane() ? &*scene.backgroundPlane() : nullptr);
+}
 
 // A textured table, the objects in a ring (their models written to <root>/models in mm),
 // distractors around them, and the bar of the occluder motion.
@@ -283,6 +305,11 @@ std::shared_ptr<FrameJob> renderFrame(int i, const SyntheticSequenceConfig& c, c
   renderer.render(s.scene, camera, job.X_WC, {true, true, true, true}, images);
   job.color = images.color, job.depth = images.depth, job.normals = images.normals,
   job.instances = images.instances;
+  if (s.mujoco) {
+    std::vector<SE3d> X_WO;
+    for (int k = 0; k < s.scene.instanceCount(); ++k) X_WO.push_back(s.scene.pose(k));
+    s.mujoco->render(job.X_WC, X_WO, job.color, job.depth);
+  }
   const SE3d X_CW = job.X_WC.inverse();
   for (int id : s.annotated) {
     cv::Mat depth_all, mask_all;
@@ -373,6 +400,7 @@ SequenceSummary writeSyntheticSequence(const std::string& root, const SyntheticS
   fs::create_directories(fs::path(root) / "models");
   const SequenceMotion motion{profile, Vec3d::Zero(), c.distance, c.seed};
   SequenceScene scene = buildSequenceScene(root, c, motion);
+  if (c.renderer == "mujoco") scene.mujoco = makeMujocoRenderer(scene.scene, camera);
   RenderSettings settings = c.render;
   settings.threads = std::max(1, c.threads);
   const Renderer renderer(settings);

@@ -10,9 +10,12 @@
 #include <opencv2/imgproc.hpp>
 
 #include "poseservo/core/error.hpp"
+#include "poseservo/eval/pose_error.hpp"
 #include "poseservo/geometry/primitives.hpp"
+#include "poseservo/perception/tracker.hpp"
 #include "poseservo/render/renderer.hpp"
 #include "poseservo/sim/mujoco_camera.hpp"
+#include "support/box_scene.hpp"
 
 namespace poseservo {
 namespace {
@@ -146,6 +149,63 @@ TEST(MujocoCameraTexture, TexturesLandWhereTheProjectRendererPutsThem) {
   std::printf("grey-level correlation on %d pixels: %.3f\n", n, correlation);
   EXPECT_GT(n, 3000);
   EXPECT_GT(correlation, 0.8);
+}
+
+// ADD-S AUC to 10 cm of a track: the mean of max(0, 1 - e / 0.1 m) over the frames (the area
+// under the accuracy-versus-threshold curve, as the YCB-Video protocol).
+double addsAuc(const std::vector<double>& errors) {
+  double sum = 0;
+  for (double e : errors) sum += std::max(0.0, 1.0 - e / 0.1);
+  return sum / double(errors.size());
+}
+
+// The tracker follows the textured box on its table through an orbit in MuJoCo's images as it
+// does in the project renderer's (same camera path, same start from the ground truth; MuJoCo's
+// lighting has no shadows and other shading). Measured: ADD-S AUC 0.9926 own, 0.9931 MuJoCo;
+// worst frame 3.5 / 3.9 mm.
+TEST(MujocoCameraTracking, TheTrackerFollowsTheBoxInMujocosImagesAsInTheOwn) {
+  test::BoxScene s;
+  std::unique_ptr<MujocoRenderer> mujoco;
+  try {
+    mujoco = std::make_unique<MujocoRenderer>(s.camera, std::vector<const TriangleMesh*>{s.mesh.get()},
+                                              MujocoRendererConfig{}, &*s.scene.backgroundPlane());
+  } catch (const Error& e) {
+    GTEST_SKIP() << e.what();
+  }
+  const auto model = test::boxModel(*s.mesh);
+  const Eigen::Matrix3Xd points = s.mesh->vertices.cast<double>();
+  const eval::NearestNeighbors index(points);
+  const int frames = 40;
+  auto cameraPose = [](int k) {
+    return test::BoxScene::cameraPose(1.5 * k * M_PI / 180.0, 0.45 + 0.004 * k);
+  };
+  double auc[2] = {0, 0}, worst[2] = {0, 0};
+  for (int which = 0; which < 2; ++which) {  // 0: the own renderer, 1: MuJoCo's
+    Tracker tracker(s.camera);
+    const int id = tracker.addObject("box", model);
+    std::vector<double> errors;
+    for (int k = 0; k < frames; ++k) {
+      const SE3d X_WC = cameraPose(k);
+      SE3d X_CO_gt;
+      RgbdFrame frame = s.render(X_WC, &X_CO_gt);
+      if (which == 1) mujoco->render(X_WC, {s.scene.pose(s.box)}, frame.color, frame.depth);
+      frame.time = k / 30.0;
+      if (k == 0) {
+        tracker.initialize(id, X_CO_gt, frame);
+        continue;
+      }
+      const TrackedPose& result = tracker.track(frame)[std::size_t(id)];
+      EXPECT_FALSE(result.lost) << (which ? "MuJoCo" : "own") << " frame " << k;
+      errors.push_back(eval::adds(result.X_CO, X_CO_gt, points, index));
+      worst[which] = std::max(worst[which], errors.back());
+    }
+    auc[which] = addsAuc(errors);
+  }
+  std::printf("ADD-S AUC (to 10 cm): own renderer %.4f (worst %.2f mm), MuJoCo %.4f (worst %.2f mm)\n",
+              auc[0], 1000 * worst[0], auc[1], 1000 * worst[1]);
+  EXPECT_GT(auc[1], 0.97);
+  EXPECT_NEAR(auc[1], auc[0], 0.01);
+  EXPECT_LT(worst[1], 0.006);  // m
 }
 
 TEST_F(MujocoCamera, RefusesACameraItCannotModel) {

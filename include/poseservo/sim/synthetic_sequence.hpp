@@ -1,7 +1,8 @@
 #pragma once
 /// Synthetic RGB-D video sequences in the BOP format: objects on a table, distractors, an
 /// occluder, a moving eye-in-hand-like camera with one of several motion profiles, rendered with
-/// the project's renderer and sensor models. Deterministic from the seed.
+/// the project's renderer (or MuJoCo's, `renderer: mujoco`) and sensor models. Deterministic from
+/// the seed.
 #include <functional>
 #include <string>
 #include <vector>
@@ -51,6 +52,11 @@ struct SyntheticSequenceConfig {
   ColorSensorConfig color_sensor{};
   DepthSensorConfig depth_sensor{};
   double depth_scale = 0.1;  ///< mm per depth PNG unit (BOP YCB-V: 0.1)
+  /// Who renders colour and depth: "own" (render/renderer.hpp) or "mujoco" (sim/mujoco_camera.hpp:
+  /// MuJoCo's lighting and rasteriser, headless; it needs fx = fy and the principal point at the
+  /// image centre). The annotations (masks, visible fractions) and the motion blur's labels come
+  /// from the own renderer in both cases (the two silhouettes are the same; tests/sim).
+  std::string renderer = "own";
 };
 void readConfig(ConfigMap& map, SyntheticSequenceConfig& config);
 
