@@ -172,6 +172,9 @@ int runVirtual(const robot::Modeld& model, const Options& o, const apps::OptionT
   printStep(o, vc.controller.ocp.placement_weight, r);
   std::printf("camera error (second half): median %.1f mm, p90 %.1f mm; torque-rate RMS %.2f N m/s\n",
               1000 * r.position_error_median, 1000 * r.position_error_p90, r.torque_rate_rms);
+  if (o.sim == "mujoco")
+    std::printf("arm touched the table or the object in %ld of the %.0f periods (MuJoCo contacts)\n",
+                r.contact_periods, vc.duration / vc.plant.dt);
   std::printf("results: %s (virtual_log.csv, virtual_error.png, virtual_summary.json)\n", o.out.c_str());
   return 0;
 }
@@ -206,7 +209,8 @@ int main(int argc, char** argv) try {
   ServoScene scene(model, camera_frame, q0, sceneConfig(o, apps::viewModelCacheDir(o.cache)));
   PlantConfig plant;
   plant.mass_scale = o.mass_scale, plant.engine = o.sim;
-  SimulatedRobot robot(model, plant, q0);
+  SimulatedRobot robot(model, plant, q0, plantWorld(scene),
+                       [&scene](double t) { return scene.objectPose(t); });
   RenderedHandCamera camera(scene, model, camera_frame, robot.truth(),
                             {o.camera_rate, o.camera_latency, o.occlusion.first, o.occlusion.second});
   ServoRuntime runtime(model, q0, scene.X_OC0(), robot, camera, scene.localizer(), scene.viewModels(),
@@ -248,6 +252,7 @@ int main(int argc, char** argv) try {
                           {"localizer_outage_s", {o.outage.first, o.outage.second}},
                           {"occlusion_s", {o.occlusion.first, o.occlusion.second}},
                           {"robot_thread_realtime_priority", robot.realtimePriority()},
+                          {"arm_contact_periods", robot.contactPeriods()},
                           {"render_ms_median", 1000 * quantile(camera.renderSeconds(), 0.5)},
                           {"interrupted_by_signal", stopSignal()}};
   writeServoLogs(o.out, r, summary, extra.dump());
@@ -266,6 +271,9 @@ int main(int argc, char** argv) try {
               o.sim == "mujoco" ? "MuJoCo" : "own simulator", o.motion.c_str(), o.object.c_str(),
               config.perception ? " seen through OLT" : " (object pose known)");
   std::cout << summary.text();
+  if (o.sim == "mujoco")
+    std::printf("arm touched the table or the object in %ld of the robot's periods (MuJoCo contacts)\n",
+                robot.contactPeriods());
   std::printf("results in %s: log.csv, perception.csv, error.png, torques.png%s, summary.json%s\n",
               o.out.c_str(), config.perception ? ", perception_error.png" : "",
               overlays.empty() ? "" : ", camera.avi (camera view: estimate green, target blue)");

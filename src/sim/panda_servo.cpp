@@ -34,13 +34,17 @@ void readConfig(ConfigMap& map, PlantConfig& c) {
       .field("damping", c.damping, Range::atLeast(0))
       .field("coulomb_friction", c.coulomb_friction, Range::atLeast(0))
       .field("dt", c.dt, Range::positive(1))
-      .field("disturbance", c.disturbance);
+      .field("disturbance", c.disturbance)
+      .field("collision_radius", c.collision_radius, Range::atLeast(0));
 }
 
 void checkPlantArguments(const char* plant, const PlantConfig& config, const robot::Modeld& nominal,
                          const Eigen::VectorXd& q0) {
-  require(config.mass_scale > 0 && config.damping >= 0 && config.coulomb_friction >= 0 && config.dt > 0,
-          plant, ": PlantConfig needs mass_scale > 0, damping >= 0, coulomb_friction >= 0 and dt > 0");
+  require(config.mass_scale > 0 && config.damping >= 0 && config.coulomb_friction >= 0 && config.dt > 0 &&
+              config.collision_radius >= 0,
+          plant,
+          ": PlantConfig needs mass_scale > 0, damping >= 0, coulomb_friction >= 0, dt > 0 and "
+          "collision_radius >= 0");
   require(q0.size() == nominal.nq && q0.allFinite(), plant, ": q0 must have ", nominal.nq, " finite entries");
   require(config.disturbance.size() == 0 ||
               (config.disturbance.size() == nominal.nv && config.disturbance.allFinite()),
@@ -102,11 +106,21 @@ void SimulatedPanda::step(const Eigen::VectorXd& tau) {
 }
 
 std::unique_ptr<Plant> makePlant(const robot::Modeld& nominal, const PlantConfig& config,
-                                 const Eigen::VectorXd& q0) {
+                                 const Eigen::VectorXd& q0, const PlantWorld& world) {
   if (config.engine == "own") return std::make_unique<SimulatedPanda>(nominal, config, q0);
-  if (config.engine == "mujoco") return std::make_unique<MujocoPanda>(nominal, config, q0);
+  if (config.engine == "mujoco") return std::make_unique<MujocoPanda>(nominal, config, q0, world);
   throw InputError({"", -1, "plant.engine"},
                    "unknown plant engine '" + config.engine + "' (known: own, mujoco)");
+}
+
+PlantWorld plantWorld(const ServoScene& scene) {
+  PlantWorld world;
+  world.table_top = scene.tableTop();
+  const Aabb box = meshBounds(*scene.mesh());
+  world.object_center = (0.5 * (box.min + box.max)).cast<double>();
+  world.object_half_extents = (0.5 * box.size()).cast<double>();
+  world.X_BO0 = scene.X_BO0();
+  return world;
 }
 
 Eigen::VectorXd SimulatedPanda::state() const {
@@ -148,7 +162,9 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
   x_rest.head(model.nq) = q0;
   control::ServoProblem servo(model, config.controller.ocp, x_rest);
   control::MpcController mpc(servo, {}, config.controller.mpc_iterations);
-  const std::unique_ptr<Plant> plant_ptr = makePlant(model, config.plant, q0);
+  // Perception: the hand camera's frames, tracked by OLT over the scene's localizer.
+  ServoScene scene(model, config.controller.ocp.camera_frame, q0, config.scene);
+  const std::unique_ptr<Plant> plant_ptr = makePlant(model, config.plant, q0, plantWorld(scene));
   Plant& plant = *plant_ptr;
   TorqueLaw law(servo.model(), config.controller, q0);
   robot::Datad data(servo.model());
@@ -156,8 +172,6 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
     robot::forwardKinematics(servo.model(), data, q);
     return robot::updateFramePlacement(servo.model(), data, servo.cameraFrame());
   };
-  // Perception: the hand camera's frames, tracked by OLT over the scene's localizer.
-  ServoScene scene(model, config.controller.ocp.camera_frame, q0, config.scene);
   // The desired view is the starting one, or after the step that view orbited about the object
   // around the camera's vertical axis.
   const SE3d& X_OC_start = scene.X_OC0();
@@ -256,9 +270,10 @@ ServoRunResult runServoVirtual(const robot::Modeld& model, const ServoRunConfig&
       result.samples.push_back(
           {t, position_error, rotation_error, estimate_error, ratio, mode, x.head(model.nq), tau});
     result.final_position_error = position_error, result.final_rotation_error = rotation_error;
-    if (k < steps) plant.step(tau);
+    if (k < steps) plant.moveObject(scene.objectPose(t)), plant.step(tau);
   }
   result.watchdog_trips = law.watchdogTrips();
+  result.contact_periods = plant.contactPeriods();
   std::vector<double> second_half;
   for (const ServoSample& sample : result.samples)
     if (sample.t >= 0.5 * config.duration) second_half.push_back(sample.position_error);
@@ -292,6 +307,7 @@ void writeVirtualServoLog(const std::string& dir, const ServoRunConfig& config, 
       {"max_torque_ratio", r.max_torque_ratio},
       {"torque_rate_rms_Nm_per_s", r.torque_rate_rms},
       {"watchdog_trips", r.watchdog_trips},
+      {"arm_contact_periods", r.contact_periods},
       {"perception", config.scene.perception},
       {"camera_latency_s", config.camera_latency},
       {"motion", config.scene.object.motion},

@@ -83,7 +83,8 @@ ServoScene::ServoScene(const robot::Modeld& model, const std::string& camera_fra
   occluder_ = scene_.addInstance(scene_.addMesh(bar_), SE3d());
   scene_.setVisible(occluder_, false);
   BackgroundPlane table;
-  table.offset = X_BO0_.translation().z() + double(mesh_->vertices.row(2).minCoeff());
+  table_top_ = X_BO0_.translation().z() + double(mesh_->vertices.row(2).minCoeff());
+  table.offset = table_top_;
   TextureConfig wood;
   wood.pattern = "wood", wood.seed = 3;
   table.material.texture = makeTexture(wood);

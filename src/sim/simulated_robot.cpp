@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <thread>
+#include <utility>
 
 #include <pthread.h>
 #include <sched.h>
@@ -9,8 +10,11 @@
 namespace poseservo {
 
 SimulatedRobot::SimulatedRobot(const robot::Modeld& nominal, const PlantConfig& config,
-                               const Eigen::VectorXd& q0)
-    : config_(config), plant_(makePlant(nominal, config, q0)) {
+                               const Eigen::VectorXd& q0, const PlantWorld& world,
+                               std::function<SE3d(double)> object_motion)
+    : config_(config),
+      plant_(makePlant(nominal, config, q0, world)),
+      object_motion_(std::move(object_motion)) {
   const Eigen::VectorXd x = plant_->state();
   truth_.write(RobotState{0.0, x.head(dof()), x.tail(dof()), 0});
 }
@@ -39,6 +43,7 @@ void SimulatedRobot::control(const ControlCallback& callback) {
     state.time = double(k) * config_.dt;  // the robot's clock
     state.q = x.head(n), state.dq = x.tail(n);
     if (!callback(state, tau)) break;
+    if (object_motion_) plant_->moveObject(object_motion_(state.time));
     plant_->step(tau);
     x = plant_->state();
     truth_.writeWith([&](RobotState& s) {

@@ -1,6 +1,8 @@
 // The MuJoCo plant: the MJCF written from the description is the same multibody as poseservo's
 // model (checked through MuJoCo's own algorithms), the plant holds and falls as the own plant does,
-// and its motion under the same torques stays close to the own RK4 plant's.
+// and its motion under the same torques stays close to the own RK4 plant's; its collision
+// geometry adds no mass, the table stops a falling arm and the scripted object is where the
+// script puts it.
 
 #include <cmath>
 #include <memory>
@@ -13,6 +15,7 @@
 #include "poseservo/core/error.hpp"
 #include "poseservo/robot/description.hpp"
 #include "poseservo/robot/dynamics.hpp"
+#include "poseservo/robot/kinematics.hpp"
 #include "poseservo/sim/mujoco_panda.hpp"
 #include "poseservo/sim/panda_servo.hpp"
 #include "support/mujoco_fixtures.hpp"
@@ -124,6 +127,120 @@ TEST(MujocoPanda, MovesAsTheOwnPlantUnderTheSameTorques) {
   std::printf("travelled %.3f rad, worst difference %.2e rad\n", travelled, worst);
   EXPECT_GT(travelled, 0.1);  // rad: a real motion
   EXPECT_LT(worst, 1e-6);     // rad (measured 6e-8)
+}
+
+// The world a scene gives the plant: its table and object.
+PlantWorld sceneWorld(const robot::Modeld& model) {
+  ServoSceneConfig config;
+  config.perception = false;
+  const ServoScene scene(model, "camera_optical_frame", pandaReadyPose(), config);
+  return plantWorld(scene);
+}
+
+TEST(MujocoMjcf, CollisionGeometryAddsNoMassAndTouchesTheWorldOnly) {
+  const robot::RobotDescription description = robot::parseUrdfFile(dataPath("panda.urdf"));
+  MujocoModelOptions bare;
+  bare.locked_joints = pandaLockedJoints();
+  MujocoModelOptions world = bare;
+  world.collision_radius = 0.06;
+  world.table = MujocoBox{{0.7, 0.0, -0.025}, {0.45, 0.6, 0.025}};
+  world.object = MujocoBox{{0.0, 0.0, 0.0}, {0.05, 0.04, 0.1}};
+  mjModel* a = compile(mujocoXml(description, bare));
+  mjModel* b = compile(mujocoXml(description, world));
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(a->ngeom, 0);
+  EXPECT_TRUE(a->opt.disableflags & mjDSBL_CONTACT);
+  EXPECT_FALSE(b->opt.disableflags & mjDSBL_CONTACT);
+  ASSERT_EQ(b->nbody, a->nbody + 1);  // + the object's mocap body, after the arm's
+  for (int i = 0; i < a->nbody; ++i) {
+    EXPECT_EQ(a->body_mass[i], b->body_mass[i]) << i;
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(a->body_inertia[3 * i + k], b->body_inertia[3 * i + k]) << i;
+  }
+  int arm = 0;
+  for (int g = 0; g < b->ngeom; ++g) {
+    const bool of_arm = b->geom_bodyid[g] != 0 && b->geom_bodyid[g] != b->nbody - 1;
+    arm += of_arm;
+    EXPECT_EQ(b->geom_contype[g], of_arm ? 1 : 2) << g;
+    EXPECT_EQ(b->geom_conaffinity[g], of_arm ? 2 : 1) << g;
+  }
+  EXPECT_EQ(arm, b->ngeom - 2);  // all but the table and the object
+  EXPECT_GE(arm, 10);            // every link with mass: 8 bodies of the arm, the hand, two fingers
+  mj_deleteModel(a);
+  mj_deleteModel(b);
+  world.table->half_extents.z() = 0;
+  EXPECT_THROW(mujocoXml(description, world), InputError);
+}
+
+TEST(MujocoPanda, TheTablePushesBackAnArmPressedOntoIt) {
+  const robot::Modeld model = test::pandaModel();
+  PlantWorld world = sceneWorld(model);
+  world.object_half_extents.setZero();  // the table alone
+  ASSERT_TRUE(std::isfinite(world.table_top));
+  PlantConfig config;
+  config.engine = "mujoco";
+  config.mass_scale = 1.0;
+  MujocoPanda without(model, config, pandaReadyPose());
+  MujocoPanda with(model, config, pandaReadyPose(), world);
+  EXPECT_GT(with.lowestArmPoint(), world.table_top + 0.2);  // m: clear of the table at the start
+  EXPECT_EQ(with.contactCount(), 0);
+  // A joint PD (gravity held) to the ready pose with the shoulder (joint 2) pitched 1.2 rad
+  // forward: the hand would go into the table.
+  robot::Datad data(model);
+  Eigen::VectorXd q_goal = pandaReadyPose();
+  q_goal(1) += 1.2;
+  double lowest_without = 1e9, lowest_with = 1e9;
+  for (int k = 0; k < 2000; ++k) {  // 2 s
+    for (MujocoPanda* plant : {&without, &with}) {
+      const Eigen::VectorXd x = plant->state();
+      plant->step(robot::computeGeneralizedGravity(model, data, x.head(7)) + 100.0 * (q_goal - x.head(7)) -
+                  20.0 * x.tail(7));
+    }
+    lowest_without = std::min(lowest_without, without.lowestArmPoint());
+    lowest_with = std::min(lowest_with, with.lowestArmPoint());
+  }
+  std::printf(
+      "table top %.3f m; lowest arm point %.3f m without the table, %.3f m with it; %ld periods in contact\n",
+      world.table_top, lowest_without, lowest_with, with.contactPeriods());
+  EXPECT_LT(lowest_without, world.table_top - 0.05);  // the arm goes through where the table is
+  EXPECT_GT(lowest_with, world.table_top - 0.015);    // and stops on it (soft contact: 6 mm in at the impact)
+  EXPECT_GT(with.contactPeriods(), 100);
+  EXPECT_EQ(without.contactPeriods(), 0);
+  std::printf("at the end: %d contacts, joint speed %.2f rad/s, lowest point %.4f m\n", with.contactCount(),
+              with.state().tail(7).norm(), with.lowestArmPoint());
+  EXPECT_GT(with.contactCount(), 0);             // still pressed onto it
+  EXPECT_LT(with.state().tail(7).norm(), 0.05);  // rad/s, at rest there (measured 0.01)
+}
+
+TEST(MujocoPanda, TheObjectIsWhereItsScriptPutsItAndPushesTheArm) {
+  const robot::Modeld model = test::pandaModel();
+  const PlantWorld world = sceneWorld(model);
+  PlantConfig config;
+  config.engine = "mujoco";
+  config.mass_scale = 1.0;
+  MujocoPanda plant(model, config, pandaReadyPose(), world);
+  EXPECT_LT((plant.objectPose().inverse() * world.X_BO0).log().norm(), 1e-12);
+  robot::Datad data(model);
+  const auto hold = [&] { return robot::computeGeneralizedGravity(model, data, plant.state().head(7)); };
+  const SE3d X_BO = SE3d(SO3d::rotZ(0.4), Eigen::Vector3d(0.01, -0.02, 0.0)) * world.X_BO0;
+  plant.moveObject(X_BO);
+  plant.step(hold());
+  EXPECT_LT((plant.objectPose().inverse() * X_BO).log().norm(), 1e-12);
+  EXPECT_EQ(plant.contactPeriods(), 0);
+  // Lift the object into the hand, 0.5 m above it: the hand is pushed away.
+  robot::forwardKinematics(model, data, pandaReadyPose());
+  const Eigen::Vector3d camera_before =
+      robot::updateFramePlacement(model, data, model.frameId("camera_optical_frame")).translation();
+  for (int k = 0; k < 500; ++k) {
+    plant.moveObject(SE3d::fromTranslation({0.0, 0.0, std::min(0.45, 0.002 * k)}) * world.X_BO0);
+    plant.step(hold());
+  }
+  robot::forwardKinematics(model, data, plant.state().head(7));
+  const Eigen::Vector3d camera_after =
+      robot::updateFramePlacement(model, data, model.frameId("camera_optical_frame")).translation();
+  std::printf("camera raised by %.1f mm, %ld periods in contact\n",
+              1000 * (camera_after.z() - camera_before.z()), plant.contactPeriods());
+  EXPECT_GT(plant.contactPeriods(), 10);
+  EXPECT_GT(camera_after.z() - camera_before.z(), 0.02);  // m
 }
 
 TEST(MujocoPanda, TheEngineIsChosenByNameAndABadOneIsRefused) {

@@ -34,11 +34,27 @@ struct PlantConfig {
   double coulomb_friction = 0.1;  ///< N m, smoothed over 0.01 rad/s
   double dt = 0.001;              ///< s, one RK4 step
   Eigen::VectorXd disturbance{};  ///< N m, a constant torque added at each joint (empty: none)
+  double collision_radius =
+      0.06;  ///< m, the links' capsules in MuJoCo (0: no contact); the own plant has none
 };
 void readConfig(ConfigMap& map, PlantConfig& config);
 /// Checks a plant's config and start pose against the nominal model; InvalidArgument naming `plant`.
 void checkPlantArguments(const char* plant, const PlantConfig& config, const robot::Modeld& nominal,
                          const Eigen::VectorXd& q0);
+
+/// What the arm can touch, in the base frame B. Only the MuJoCo plant models contact.
+struct PlantWorld {
+  /// z of the table's top, m; no table when NaN. The table is a 5 cm slab over `table_x` x
+  /// `table_y` in front of the arm (the arm stands beside it, not on it).
+  double table_top = std::nan("");
+  Eigen::Vector2d table_x{0.25, 1.25}, table_y{-0.6, 0.6};  ///< m, its extent in B
+  /// The object: a box in its frame O (none when the half extents are zero) at X_BO0.
+  Eigen::Vector3d object_center = Eigen::Vector3d::Zero(), object_half_extents = Eigen::Vector3d::Zero();
+  SE3d X_BO0{};
+};
+
+/// The scene's table and object (its mesh's bounds) as the plant's world.
+PlantWorld plantWorld(const ServoScene& scene);
 
 /// A simulated arm: torques in, state out, one period per step. The nominal model's joint order.
 class Plant {
@@ -51,12 +67,16 @@ class Plant {
   virtual double time() const = 0;            ///< s since the start
   virtual const Eigen::VectorXd& appliedTorque() const = 0;
   virtual int dof() const = 0;
+  /// The scripted object is at X_BO from the next step on (a plant without contact ignores it).
+  virtual void moveObject(const SE3d& X_BO) { (void)X_BO; }
+  /// Periods so far after which the arm touched the table or the object (0 without contact).
+  virtual long contactPeriods() const { return 0; }
 };
 
-/// The plant `config.engine` names, for the nominal Panda (loadPanda()) starting at rest at q0.
-/// Throws InputError for an unknown engine, or "mujoco" in a build without MuJoCo.
+/// The plant `config.engine` names, for the nominal Panda (loadPanda()) starting at rest at q0,
+/// in `world`. Throws InputError for an unknown engine, or "mujoco" in a build without MuJoCo.
 std::unique_ptr<Plant> makePlant(const robot::Modeld& nominal, const PlantConfig& config,
-                                 const Eigen::VectorXd& q0);
+                                 const Eigen::VectorXd& q0, const PlantWorld& world = {});
 
 /// The own simulated Panda: ABA with the plant's masses, RK4.
 class SimulatedPanda final : public Plant {
@@ -126,6 +146,7 @@ struct ServoRunResult {
   double position_error_median = 0, position_error_p90 = 0;  ///< m, camera vs reference, second half
   long frames = 0, lost_frames = 0;                          ///< perception
   long gate_held = 0;                                        ///< estimates the gate held off
+  long contact_periods = 0;    ///< periods after which the arm touched the table or object (MuJoCo)
   double torque_rate_rms = 0;  ///< N m/s, RMS over joints of d tau / dt between the 100 Hz samples
 };
 

@@ -76,6 +76,8 @@ class ServoScene {
   const SE3d& X_OC0() const { return X_OC0_; }
   SE3d objectPose(double t) const { return poseservo::objectPose(config_.object, X_BO0_, t); }
   const PinholeCamerad& camera() const { return camera_; }
+  /// z of the table's top in B, m (the object's lowest point at the start).
+  double tableTop() const { return table_top_; }
   const std::shared_ptr<const TriangleMesh>& mesh() const { return mesh_; }
   /// The tracker's model of the object (obj_id 1); null without perception.
   const std::shared_ptr<const ViewModel>& viewModel() const { return view_model_; }
@@ -97,6 +99,7 @@ class ServoScene {
   class Chosen;
   ServoSceneConfig config_;
   SE3d X_BC0_, X_BO0_, X_OC0_;
+  double table_top_ = 0.0;
   PinholeCamerad camera_;
   std::shared_ptr<const TriangleMesh> mesh_;
   std::shared_ptr<const ViewModel> view_model_;

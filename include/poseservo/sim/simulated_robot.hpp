@@ -3,8 +3,11 @@
 /// wall clock (SCHED_FIFO when the process may), hands the plant's state to the callback, applies
 /// its torque for one period (the plant `PlantConfig.engine` names: the own RK4 one or MuJoCo) and publishes
 /// the true state for the simulated hand camera. Wake-up lateness is recorded as a real driver's jitter would
-/// be; a period missed by more than one period counts as a missed deadline.
+/// be; a period missed by more than one period counts as a missed deadline. With a world and the
+/// object's motion the plant (MuJoCo: the own plant has no contact) has the table and moves the
+/// object to its scripted pose before each period.
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -16,7 +19,9 @@ namespace poseservo {
 
 class SimulatedRobot final : public RobotInterface {
  public:
-  SimulatedRobot(const robot::Modeld& nominal, const PlantConfig& config, const Eigen::VectorXd& q0);
+  /// `object_motion`: X_BO at robot time t, s (none: the object stays at world.X_BO0).
+  SimulatedRobot(const robot::Modeld& nominal, const PlantConfig& config, const Eigen::VectorXd& q0,
+                 const PlantWorld& world = {}, std::function<SE3d(double)> object_motion = {});
 
   int dof() const override { return plant_->dof(); }
   double period() const override { return config_.dt; }
@@ -28,10 +33,13 @@ class SimulatedRobot final : public RobotInterface {
   /// µs each wake-up came after its due time (after control() returned).
   const std::vector<double>& latenessMicroseconds() const { return lateness_us_; }
   bool realtimePriority() const { return realtime_priority_; }
+  /// Periods after which the arm touched the table or the object (after control() returned).
+  long contactPeriods() const { return plant_->contactPeriods(); }
 
  private:
   PlantConfig config_;
   std::unique_ptr<Plant> plant_;  ///< config.engine's
+  std::function<SE3d(double)> object_motion_;
   LatestValue<RobotState> truth_;
   std::atomic<bool> stop_{false};
   std::vector<double> lateness_us_;
