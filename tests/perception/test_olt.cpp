@@ -142,5 +142,23 @@ TEST(OltArbitration, ARightCorrectionReplacesATrackTurnedVisiblyWrong) {
   EXPECT_LT(test::rotationErrorDeg(a.pose(), a.o.truth[1]), 1e-9);
 }
 
+// The case that turned a servoed box round on MuJoCo's images: a first localization refined to a
+// pose right in rotation and a centimetre off (doubtful), then the localizer's flip in the right
+// place. The frame cannot tell the flip from the track's rotation at the flip's position, so the
+// track moves there and keeps its rotation.
+TEST(OltArbitration, ADoubtfulTrackRightInRotationTakesOnlyAFlipsPosition) {
+  Arbitration a;
+  const SE3d off = SE3d::fromTranslation({0.01, 0.0, 0.0}) * a.o.truth[1];
+  const SE3d flip = a.o.truth[1] * SE3d(SO3d::exp(Eigen::Vector3d(0, 0, M_PI)), Eigen::Vector3d::Zero());
+  a.main.tracker().setPose(0, off);
+  const TrackedPose off_score = a.main.tracker().evaluate(0, off, *a.o.frames[1]);
+  ASSERT_FALSE(off_score.lost) << "quality " << off_score.quality;  // not the lost path
+  ASSERT_LT(off_score.quality, OltConfig{}.turn_quality);           // doubtful
+  a.correct(flip);
+  EXPECT_EQ(a.main.replaced(), 2);
+  EXPECT_LT(test::translationError(a.pose(), flip), 1e-12);
+  EXPECT_LT(test::rotationErrorDeg(a.pose(), a.o.truth[1]), 1e-9);
+}
+
 }  // namespace
 }  // namespace poseservo

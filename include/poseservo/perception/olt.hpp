@@ -43,7 +43,9 @@ struct OltConfig {
   /// support beats the track's by `replace_margin`; a correction turned more than
   /// `max_replace_rotation` from the track must beat it by twice that, and replaces only a track
   /// whose quality is below `turn_quality` (a near-symmetric flip of the localizer beats a good
-  /// track that is slightly off, and must not turn the object round);
+  /// track that is slightly off, and must not turn the object round); it then gives the track
+  /// only its position when the correction does not beat that pose (its position, the track's
+  /// rotation) on the frame: the frame cannot tell the two apart, and the smaller change wins;
   /// true: always (the paper's OLT).
   bool always_reinitialize = false;
   double replace_margin = 0.05;
@@ -130,8 +132,9 @@ class OltMain {
   long kept() const { return kept_; }
 
  private:
-  /// The arbitration of applyCorrection: true when the track at `object` beats detection `d`.
-  bool keepTrack(int object, const Detection& d, const RgbdFrame& corrected_frame);
+  /// The arbitration of applyCorrection: the pose the track at `object` takes from detection `d`
+  /// (the detection's, or its position with the track's rotation), or none to keep the track.
+  std::optional<SE3d> arbitrate(int object, const Detection& d, const RgbdFrame& corrected_frame);
   struct Track {
     int obj_id = 0, misses = 0;
     bool active = true;

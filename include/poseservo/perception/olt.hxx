@@ -62,16 +62,20 @@ void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& co
     // histograms cannot bias when they have learnt a drifted track's surroundings); a correction
     // turned further than max_replace_rotation from a good track must beat it too.
     const TrackedPose& current = tracker_.poses()[std::size_t(best)];
-    if (track.active && !config_.always_reinitialize && !current.lost &&
-        keepTrack(best, d, corrected_frame)) {
-      ++kept_;
-      continue;
+    SE3d X_CO_new = d.X_CO;
+    if (track.active && !config_.always_reinitialize && !current.lost) {
+      const std::optional<SE3d> chosen = arbitrate(best, d, corrected_frame);
+      if (!chosen) {
+        ++kept_;
+        continue;
+      }
+      X_CO_new = *chosen;
     }
     ++replaced_;
     if (config_.reset_histograms || !track.active)
-      tracker_.initialize(best, d.X_CO, corrected_frame);
+      tracker_.initialize(best, X_CO_new, corrected_frame);
     else
-      tracker_.setPose(best, d.X_CO);
+      tracker_.setPose(best, X_CO_new);
     tracker_.setActive(best, true);
     track.active = true, track.misses = 0, track.next_source = source;
   }
@@ -87,10 +91,11 @@ void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& co
 }
 
 template <class TrackerT>
-bool OltMain<TrackerT>::keepTrack(int object, const Detection& d, const RgbdFrame& corrected_frame) {
+std::optional<SE3d> OltMain<TrackerT>::arbitrate(int object, const Detection& d,
+                                                 const RgbdFrame& corrected_frame) {
   const SE3d X_CO_track = tracker_.poses()[std::size_t(object)].X_CO;
   const TrackedPose mine = tracker_.evaluate(object, X_CO_track, corrected_frame);
-  if (mine.lost) return false;
+  if (mine.lost) return d.X_CO;
   const TrackedPose theirs = tracker_.evaluate(object, d.X_CO, corrected_frame);
   const double turn = (X_CO_track.rotation().inverse() * d.X_CO.rotation()).log().norm();
   const bool turned = turn > config_.max_replace_rotation;
@@ -98,12 +103,20 @@ bool OltMain<TrackerT>::keepTrack(int object, const Detection& d, const RgbdFram
   const auto beats = [margin](const TrackedPose& a, const TrackedPose& b) {
     return a.quality > b.quality + margin || a.depth_support > b.depth_support + margin;
   };
-  if (!beats(theirs, mine)) return true;
+  if (!beats(theirs, mine)) return std::nullopt;
+  if (!turned) return d.X_CO;
   // A turned correction that scores better turns only a doubtful track round. The frame does not
   // tell a near-symmetric flip from the right pose: the flip, caught up by the corrector, beats a
   // good track that is a millimetre or a degree off, and turning the object round swings an arm
   // that servos on it.
-  return turned && mine.quality >= config_.turn_quality;
+  if (mine.quality >= config_.turn_quality) return std::nullopt;
+  // A doubtful track is often right in rotation and off in position (a first localization refined
+  // into a neighbouring minimum). The correction's position with the track's rotation, when the
+  // frame cannot tell it from the correction, is the smaller change.
+  const SE3d X_CO_moved(X_CO_track.rotation(), d.X_CO.translation());
+  const TrackedPose moved = tracker_.evaluate(object, X_CO_moved, corrected_frame);
+  if (!moved.lost && !beats(theirs, moved)) return X_CO_moved;
+  return d.X_CO;
 }
 
 template <class TrackerT>
