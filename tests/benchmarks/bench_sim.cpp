@@ -1,6 +1,8 @@
 // The simulated arm's cost per 1 ms step: the own plant (ABA, RK4) and MuJoCo's mj_step on the
-// same Panda (RK4, frictionloss and limit constraints), one core. A swinging torque keeps it
-// moving. And one hand-camera frame from the project's renderer and from MuJoCo's.
+// same Panda (RK4, frictionloss and limit constraints), one core, without and with the scene's
+// world (collision capsules, table, scripted object moved every step: panda_servo's plant). A
+// swinging torque keeps it moving. And one hand-camera frame from the project's renderer and
+// from MuJoCo's.
 // Run: build/release/tests/benchmarks/bench_sim --benchmark_repetitions=5
 // --benchmark_report_aggregates_only=true
 #include <cmath>
@@ -17,16 +19,22 @@ namespace {
 
 using namespace poseservo;
 
-void stepPlant(benchmark::State& state, const std::string& engine) {
+void stepPlant(benchmark::State& state, const std::string& engine, bool with_world = false) {
   const robot::Modeld model = loadPanda();
   PlantConfig config;
   config.engine = engine;
-  const std::unique_ptr<Plant> plant = makePlant(model, config, pandaReadyPose());
+  ServoSceneConfig scene_config;
+  scene_config.perception = false;
+  scene_config.object.motion = "drift";
+  const ServoScene scene(model, "camera_optical_frame", pandaReadyPose(), scene_config);
+  const std::unique_ptr<Plant> plant =
+      makePlant(model, config, pandaReadyPose(), with_world ? plantWorld(scene) : PlantWorld{});
   robot::Datad data(model);
   Eigen::VectorXd tau = robot::computeGeneralizedGravity(model, data, pandaReadyPose());
   long k = 0;
   for (auto _ : state) {
     tau(k % 7) = 0.1 * model.effort_limit(k % 7) * std::sin(0.01 * double(k));
+    if (with_world) plant->moveObject(scene.objectPose(plant->time()));
     plant->step(tau);
     ++k;
   }
@@ -41,6 +49,12 @@ void BM_Plant_Step_Mujoco(benchmark::State& state) {
   stepPlant(state, "mujoco");
 }
 BENCHMARK(BM_Plant_Step_Mujoco)->Unit(benchmark::kMicrosecond);
+
+void BM_Plant_Step_MujocoWithWorld(benchmark::State& state) {
+  if (!mujocoAvailable()) return state.SkipWithError("this build has no MuJoCo");
+  stepPlant(state, "mujoco", true);
+}
+BENCHMARK(BM_Plant_Step_MujocoWithWorld)->Unit(benchmark::kMicrosecond);
 
 // One hand-camera frame of panda_servo's scene (320 x 240: the box, the table, the bar in view),
 // colour and depth, sensor models included, rendered by the project's ray caster or by MuJoCo

@@ -3,7 +3,9 @@
 /// arm's true state, renders the ServoScene from the camera frame there (sensor noise included)
 /// and stamps the frame with that state's time; `latency` delays the delivery (not the stamp), as
 /// a USB camera's transfer would. It knows the ground truth and passes it on (for the error logs
-/// and the replayed localizer).
+/// and the replayed localizer). With `ServoSceneConfig.renderer = "mujoco"` it is the MuJoCo
+/// camera: the scene's images come from MuJoCo's renderer (sim/mujoco_camera.hpp), the sensor
+/// models on top; building the scene throws with EGL's reason when no GL context can be made.
 #include <atomic>
 #include <cstdint>
 #include <vector>
