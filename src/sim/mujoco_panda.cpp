@@ -78,7 +78,7 @@ MujocoPanda::MujocoPanda(const robot::Modeld& nominal, const PlantConfig& config
   options.locked_joints = pandaLockedJoints();
   options.mass_scale = config.mass_scale, options.damping = config.damping;
   options.frictionloss = config.coulomb_friction, options.timestep = config.dt;
-  options.collision_radius = config.collision_radius;
+  options.collision_radius = config.collision_radius, options.armature = config.armature;
   addWorld(world, options);
   Impl& s = *impl_;
   s.m = compileMjcf(mujocoXml(robot::parseUrdfFile(urdf), options), urdf);

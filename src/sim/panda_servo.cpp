@@ -35,16 +35,17 @@ void readConfig(ConfigMap& map, PlantConfig& c) {
       .field("coulomb_friction", c.coulomb_friction, Range::atLeast(0))
       .field("dt", c.dt, Range::positive(1))
       .field("disturbance", c.disturbance)
-      .field("collision_radius", c.collision_radius, Range::atLeast(0));
+      .field("collision_radius", c.collision_radius, Range::atLeast(0))
+      .field("armature", c.armature, Range::atLeast(0));
 }
 
 void checkPlantArguments(const char* plant, const PlantConfig& config, const robot::Modeld& nominal,
                          const Eigen::VectorXd& q0) {
   require(config.mass_scale > 0 && config.damping >= 0 && config.coulomb_friction >= 0 && config.dt > 0 &&
-              config.collision_radius >= 0,
+              config.collision_radius >= 0 && config.armature >= 0,
           plant,
-          ": PlantConfig needs mass_scale > 0, damping >= 0, coulomb_friction >= 0, dt > 0 and "
-          "collision_radius >= 0");
+          ": PlantConfig needs mass_scale > 0, damping >= 0, coulomb_friction >= 0, dt > 0, "
+          "collision_radius >= 0 and armature >= 0");
   require(q0.size() == nominal.nq && q0.allFinite(), plant, ": q0 must have ", nominal.nq, " finite entries");
   require(config.disturbance.size() == 0 ||
               (config.disturbance.size() == nominal.nv && config.disturbance.allFinite()),
@@ -55,19 +56,20 @@ void checkPlantArguments(const char* plant, const PlantConfig& config, const rob
 // ---- SimulatedPanda ----------------------------------------------------------------------------
 
 namespace {
-robot::Modeld scaledPlant(robot::Modeld model, double mass_scale) {
+robot::Modeld plantModel(robot::Modeld model, const PlantConfig& config) {
   for (auto& inertia : model.inertias) {
-    inertia.mass *= mass_scale;
-    inertia.first_moment *= mass_scale;
-    inertia.rotational *= mass_scale;
+    inertia.mass *= config.mass_scale;
+    inertia.first_moment *= config.mass_scale;
+    inertia.rotational *= config.mass_scale;
   }
+  model.armature = Eigen::VectorXd::Constant(model.nv, config.armature);
   return model;
 }
 }  // namespace
 
 SimulatedPanda::SimulatedPanda(const robot::Modeld& nominal, const PlantConfig& config,
                                const Eigen::VectorXd& q0)
-    : plant_(scaledPlant(nominal, config.mass_scale)), data_(plant_), config_(config) {
+    : plant_(plantModel(nominal, config)), data_(plant_), config_(config) {
   checkPlantArguments("SimulatedPanda", config, nominal, q0);
   if (config_.disturbance.size() == 0) config_.disturbance = Eigen::VectorXd::Zero(plant_.nv);
   q_ = q0, v_ = Eigen::VectorXd::Zero(plant_.nv), applied_ = Eigen::VectorXd::Zero(plant_.nv);

@@ -104,13 +104,17 @@ TEST(MujocoPanda, HoldsStillOnItsGravityTorqueAndFallsWithout) {
   EXPECT_TRUE(wrong->appliedTorque().isApprox(model.effort_limit));
 }
 
-TEST(MujocoPanda, MovesAsTheOwnPlantUnderTheSameTorques) {
+class MujocoPandaArmature : public ::testing::TestWithParam<double> {};
+
+TEST_P(MujocoPandaArmature, MovesAsTheOwnPlantUnderTheSameTorques) {
   // Same parameters, no friction (the two friction models differ by design), 0.3 s of a torque
-  // that swings every joint: MuJoCo's RK4 against the own RK4, both at 1 kHz. What is left is
-  // MuJoCo's diagonalised inertias (~1e-8 relative) integrated.
+  // that swings every joint: MuJoCo's RK4 against the own RK4, both at 1 kHz, without and with
+  // the plant's armature. What is left is MuJoCo's diagonalised inertias (~1e-8 relative)
+  // integrated.
   const robot::Modeld model = test::pandaModel();
   PlantConfig config;
   config.coulomb_friction = 0.0;
+  config.armature = GetParam();
   SimulatedPanda own(model, config, pandaReadyPose());
   config.engine = "mujoco";
   const std::unique_ptr<Plant> mujoco = makePlant(model, config, pandaReadyPose());
@@ -128,6 +132,7 @@ TEST(MujocoPanda, MovesAsTheOwnPlantUnderTheSameTorques) {
   EXPECT_GT(travelled, 0.1);  // rad: a real motion
   EXPECT_LT(worst, 1e-6);     // rad (measured 6e-8)
 }
+INSTANTIATE_TEST_SUITE_P(WithoutAndWith, MujocoPandaArmature, ::testing::Values(0.0, 0.1));
 
 // The world a scene gives the plant: its table and object.
 PlantWorld sceneWorld(const robot::Modeld& model) {

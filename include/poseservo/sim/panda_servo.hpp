@@ -34,8 +34,10 @@ struct PlantConfig {
   double coulomb_friction = 0.1;  ///< N m, smoothed over 0.01 rad/s
   double dt = 0.001;              ///< s, one RK4 step
   Eigen::VectorXd disturbance{};  ///< N m, a constant torque added at each joint (empty: none)
-  double collision_radius =
-      0.06;  ///< m, the links' capsules in MuJoCo (0: no contact); the own plant has none
+  /// m, the links' capsules in MuJoCo (0: no contact); the own plant has no contact
+  double collision_radius = 0.06;
+  /// kg m^2, rotor inertia on every joint's mass-matrix diagonal, in both plants (the nominal has none)
+  double armature = 0.0;
 };
 void readConfig(ConfigMap& map, PlantConfig& config);
 /// Checks a plant's config and start pose against the nominal model; InvalidArgument naming `plant`.
