@@ -4,7 +4,8 @@
 //
 //   poseservo-localize --dataset DIR [--split test] [--scenes 1,2] [--every N] [--mode rgbd|rgb] [--config
 //   FILE.yaml]
-//                      [--absent DIR] [--results est.csv] [--json summary.json] [--cache DIR] [--quiet]
+//                      [--absent DIR] [--results est.csv] [--json summary.json] [--cache DIR]
+//                      [--threads N] [--targets-only] [--quiet]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -45,8 +46,8 @@ int main(int argc, char** argv) try {
   std::string dataset, split = "test", mode = "rgbd", config_path, model_config_path, absent, results_path,
                        json_path, cache_option;
   std::vector<int> scene_filter;
-  int every = 5;
-  bool quiet = false;
+  int every = 5, threads = 2;
+  bool quiet = false, targets_only = false;
   apps::OptionTable options(
       "usage: poseservo-localize --dataset DIR [options]\n"
       "Looks for every object of the dataset's models/ in every N-th frame.");
@@ -62,6 +63,9 @@ int main(int argc, char** argv) try {
       .text("--results", results_path, "write the detections as a BOP results CSV", "FILE")
       .text("--json", json_path, "write the summary as JSON", "FILE")
       .text("--cache", cache_option, "view-model cache folder", "DIR")
+      .number("--threads", threads, "voting threads (2; overrides the config's threads)")
+      .flag("--targets-only", targets_only,
+            "look only for each image's target objects (BOP-19 gives their ids), not the whole library")
       .flag("--quiet", quiet, "no progress");
   if (!options.parse(argc, argv)) return 0;
   if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
@@ -72,8 +76,9 @@ int main(int argc, char** argv) try {
   if (mode != "rgbd" && mode != "rgb")
     throw InvalidArgument("--mode must be rgbd or rgb, got '" + mode + "'");
   const bool rgb_only = mode == "rgb";
-  const PpfLocalizerConfig config =
+  PpfLocalizerConfig config =
       config_path.empty() ? PpfLocalizerConfig{} : loadConfig<PpfLocalizerConfig>(config_path);
+  config.threads = threads;
 
   const bop::CameraInfo camera_info = bop::readCameraInfo((fs::path(dataset) / "camera.json").string());
   const PinholeCamerad camera(camera_info.intrinsics);
@@ -118,7 +123,13 @@ int main(int argc, char** argv) try {
       if (k++ % every != 0) continue;
       RgbdFrame frame = loadFrame(paths, cameras, im_id, camera);
       if (rgb_only) frame.depth = cv::Mat();
-      const auto detections = rgb_only ? rgb_localizer.detect(frame) : localizer.detect(frame);
+      const std::vector<bop::Target> frame_targets =
+          bop::targetsFromGt(scene_id, {{im_id, instances}}, {{im_id, gt_info.at(im_id)}});
+      std::vector<int> target_ids;
+      for (const auto& t : frame_targets) target_ids.push_back(t.obj_id);
+      const auto detections = rgb_only       ? rgb_localizer.detect(frame)
+                              : targets_only ? localizer.detectOnly(frame, target_ids)
+                                             : localizer.detect(frame);
       frame_ms.push_back(rgb_only ? rgb_localizer.lastMilliseconds() : localizer.timing().total_ms);
       vote_ms.push_back(rgb_only ? 0.0 : localizer.timing().vote_ms);
       for (const auto& d : detections) {
@@ -135,7 +146,7 @@ int main(int argc, char** argv) try {
         r.time = frame_ms.back() / 1000.0;
         results.push_back(r);
       }
-      for (const auto& t : bop::targetsFromGt(scene_id, {{im_id, instances}}, {{im_id, gt_info.at(im_id)}})) {
+      for (const auto& t : frame_targets) {
         double visib = 1;
         for (std::size_t g = 0; g < instances.size(); ++g)
           if (instances[g].obj_id == t.obj_id) visib = std::min(visib, gt_info.at(im_id)[g].visib_fract);
@@ -175,6 +186,7 @@ int main(int argc, char** argv) try {
   summary["frames"] = frames, summary["ar"] = overall.ar, summary["ar_vsd"] = overall.ar_vsd;
   summary["ar_mssd"] = overall.ar_mssd, summary["ar_mspd"] = overall.ar_mspd;
   summary["targets"] = n_overall;
+  summary["threads"] = threads, summary["targets_only"] = targets_only;
   for (const auto& [obj_id, s] : per_object) {
     std::printf("  object %d: AR %.3f over %d targets\n", obj_id, s.ar, s.targets);
     summary["ar_per_object"][std::to_string(obj_id)] = s.ar;

@@ -49,6 +49,7 @@ void visitRangedFields(Config& c, Visit&& visit) {
   visit("max_instances", c.max_instances, Range::closed(1, 1000));
   visit("nms_distance", c.nms_distance, Range::closed(0, 100));
   visit("time_budget_ms", c.time_budget_ms, Range::closed(0, 1e7));
+  visit("threads", c.threads, Range::closed(1, 64));
 }
 
 /// 0 (the model's own step) or a step of at least 1 mm: finer would take for ever.
@@ -190,19 +191,42 @@ std::vector<ScenePoint> PpfLocalizer::Impl::resample(double step) const {
   return out;
 }
 
+// The reference points are split into one contiguous share per thread, and the shares'
+// hypotheses joined in order: the same hypotheses in the same order for any thread count.
 std::vector<Hypothesis> PpfLocalizer::Impl::vote(const Object& object, const std::vector<ScenePoint>& cloud) {
+  const std::size_t stride = std::size_t(std::max(1, config.reference_stride));
+  const std::size_t references = (cloud.size() + stride - 1) / stride;
+  const int threads = int(vote_workspaces.size());
+  const auto share = [&](int w) { return std::size_t(w) * references / std::size_t(threads) * stride; };
+  const auto run = [&](int w) {
+    VoteWorkspace& workspace = vote_workspaces[std::size_t(w)];
+    workspace.hypotheses.clear();
+    voteReferences(object, cloud, share(w), std::min(cloud.size(), share(w + 1)), workspace);
+  };
+  if (vote_pool && references >= std::size_t(threads))
+    vote_pool->run(threads, run);
+  else
+    for (int w = 0; w < threads; ++w) run(w);
+  std::vector<Hypothesis> hypotheses;
+  for (const VoteWorkspace& w : vote_workspaces)
+    hypotheses.insert(hypotheses.end(), w.hypotheses.begin(), w.hypotheses.end());
+  return hypotheses;
+}
+
+void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<ScenePoint>& cloud,
+                                        std::size_t first, std::size_t end, VoteWorkspace& w) const {
   const PpfModel& model = *object.model;
   const int alpha_bins = model.config().angle_bins;
   const float alpha_scale = float(alpha_bins) / (2 * kPi);
   const auto model_points = std::size_t(model.points().cols());
-  accumulator.assign(model_points * std::size_t(alpha_bins), 0.f);
+  std::vector<float>& accumulator = w.accumulator;
+  accumulator.assign(model_points * std::size_t(alpha_bins), 0.f);  // all zero between references
   const float max_distance2 = float(model.diameter() * model.diameter());
-  std::vector<Hypothesis> hypotheses;
-  const int stride = std::max(1, config.reference_stride);
-  for (std::size_t r = 0; r < cloud.size(); r += std::size_t(stride)) {
+  const std::size_t stride = std::size_t(std::max(1, config.reference_stride));
+  for (std::size_t r = first; r < end; r += stride) {
     const ScenePoint& ref = cloud[r];
     const Eigen::Matrix3f R_s = ppf_detail::alignToX(ref.n);
-    std::fill(accumulator.begin(), accumulator.end(), 0.f);
+    w.touched.clear();
     for (std::size_t j = 0; j < cloud.size(); ++j) {
       if (j == r || (cloud[j].p - ref.p).squaredNorm() > max_distance2) continue;
       const int key = model.featureKey(ref.p, ref.n, cloud[j].p, cloud[j].n);
@@ -211,37 +235,41 @@ std::vector<Hypothesis> PpfLocalizer::Impl::vote(const Object& object, const std
       for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e) {
         float a = (alpha_s - e->alpha) * alpha_scale;  // in (-bins, bins)
         if (a < 0) a += float(alpha_bins);
-        const int bin = std::min(alpha_bins - 1, int(a));
-        accumulator[std::size_t(e->point) * std::size_t(alpha_bins) + std::size_t(bin)] += 1.f;
+        const auto index = std::uint32_t(std::size_t(e->point) * std::size_t(alpha_bins) +
+                                         std::size_t(std::min(alpha_bins - 1, int(a))));
+        if (accumulator[index] == 0.f) w.touched.push_back(index);
+        accumulator[index] += 1.f;
       }
     }
-    // Peaks with their neighbouring alpha bins (Vidal's neighbour voting, done at read-out).
+    // Peaks with their neighbouring alpha bins (Vidal's neighbour voting, done at read-out),
+    // over the bins that got votes; ties go to the lower (model point, bin) index.
     float best = 0;
-    std::vector<std::pair<float, std::size_t>> peaks;
-    for (std::size_t m = 0; m < model_points; ++m) {
-      const float* row = accumulator.data() + m * std::size_t(alpha_bins);
-      for (int b = 0; b < alpha_bins; ++b) {
-        if (row[b] == 0) continue;
-        const float v = row[b] + 0.5f * (row[(b + 1) % alpha_bins] + row[(b + alpha_bins - 1) % alpha_bins]);
-        if (v >= float(config.peak_fraction) * best) {
-          peaks.push_back({v, m * std::size_t(alpha_bins) + std::size_t(b)});
-          best = std::max(best, v);
-        }
+    w.peaks.clear();
+    for (const std::uint32_t index : w.touched) {
+      const std::uint32_t b = index % std::uint32_t(alpha_bins), row = index - b;
+      const std::uint32_t next = b + 1 == std::uint32_t(alpha_bins) ? row : index + 1;
+      const std::uint32_t previous = b == 0 ? row + std::uint32_t(alpha_bins) - 1 : index - 1;
+      const float v = accumulator[index] + 0.5f * (accumulator[next] + accumulator[previous]);
+      if (v >= float(config.peak_fraction) * best) {
+        w.peaks.push_back({v, index});
+        best = std::max(best, v);
       }
     }
-    std::sort(peaks.begin(), peaks.end(), [](const auto& x, const auto& y) { return x.first > y.first; });
-    for (std::size_t k = 0; k < peaks.size() && int(k) < config.peaks_per_reference &&
-                            peaks[k].first >= float(config.peak_fraction) * best;
+    for (const std::uint32_t index : w.touched) accumulator[index] = 0.f;
+    std::sort(w.peaks.begin(), w.peaks.end(), [](const auto& x, const auto& y) {
+      return x.first > y.first || (x.first == y.first && x.second < y.second);
+    });
+    for (std::size_t k = 0; k < w.peaks.size() && int(k) < config.peaks_per_reference &&
+                            w.peaks[k].first >= float(config.peak_fraction) * best;
          ++k) {
-      const std::size_t m = peaks[k].second / std::size_t(alpha_bins);
-      const int bin = int(peaks[k].second % std::size_t(alpha_bins));
+      const std::size_t m = w.peaks[k].second / std::size_t(alpha_bins);
+      const int bin = int(w.peaks[k].second % std::uint32_t(alpha_bins));
       const float alpha = (float(bin) + 0.5f) / alpha_scale;
-      hypotheses.push_back({ppf_detail::poseFromVote(model.points().col(Eigen::Index(m)),
-                                                     object.model_frames[m], ref.p, R_s, alpha),
-                            peaks[k].first});
+      w.hypotheses.push_back({ppf_detail::poseFromVote(model.points().col(Eigen::Index(m)),
+                                                       object.model_frames[m], ref.p, R_s, alpha),
+                              w.peaks[k].first});
     }
   }
-  return hypotheses;
 }
 
 // Greedy clustering in SE(3), heaviest first; each cluster's pose is its vote-weighted mean.
@@ -483,7 +511,8 @@ std::vector<Candidate> PpfLocalizer::Impl::suppressDuplicates(
 }
 
 std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
-                                                  const std::vector<LocalizerHint>& hints) {
+                                                  const std::vector<LocalizerHint>& hints,
+                                                  const std::vector<int>& only) {
   const auto start = Clock::now();
   timing = {};
   checkFrame(frame, camera, false, true, "PpfLocalizer: frame");
@@ -498,6 +527,7 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
   if (scene.size() < 10) return (timing.total_ms = msSince(start)), detections;
   const int share = std::clamp(config.max_instances, 1, 4);
   for (const auto& object : objects) {
+    if (!only.empty() && std::find(only.begin(), only.end(), object.obj_id) == only.end()) continue;
     std::vector<Candidate> candidates = candidatesFor(object, step, hints, share);
     candidates = verifyCandidates(object, std::move(candidates), frame, start, share);
     const auto t0 = Clock::now();
@@ -574,6 +604,11 @@ int PpfLocalizer::objectCount() const { return int(impl_->objects.size()); }
 std::vector<Detection> PpfLocalizer::detect(const RgbdFrame& frame) { return impl_->detect(frame); }
 std::vector<Detection> PpfLocalizer::detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints) {
   return impl_->detect(frame, hints);
+}
+std::vector<Detection> PpfLocalizer::detectOnly(const RgbdFrame& frame, const std::vector<int>& obj_ids,
+                                                const std::vector<LocalizerHint>& hints) {
+  for (int id : obj_ids) impl_->object(id);  // throws for an object never added
+  return impl_->detect(frame, hints, obj_ids);
 }
 
 std::vector<Detection> PpfLocalizer::localize(const LocalizerInput& input) {

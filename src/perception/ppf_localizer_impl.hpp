@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/fork_join.hpp"
 #include "poseservo/perception/ppf_localizer.hpp"
 #include "poseservo/perception/tracker.hpp"
 
@@ -121,16 +122,33 @@ struct PpfLocalizer::Impl {
     std::vector<PlanarPatch> faces;  // the model's large flat faces (for views that show one plane)
   };
 
+  // One voting thread's workspace: the (model point, alpha bin) accumulator, the bins this
+  // reference point touched (read out and cleared instead of scanning the whole array), and the
+  // hypotheses of its share of the reference points.
+  struct VoteWorkspace {
+    std::vector<float> accumulator;
+    std::vector<std::uint32_t> touched;
+    std::vector<std::pair<float, std::uint32_t>> peaks;
+    std::vector<Hypothesis> hypotheses;
+  };
+
   PinholeCamerad camera;
   PpfLocalizerConfig config;
   std::vector<Object> objects;
   Tracker tracker;
   PpfTiming timing;
   std::vector<ScenePoint> scene;
-  std::vector<float> accumulator;
+  std::vector<VoteWorkspace> vote_workspaces;  // one per voting thread
+  std::unique_ptr<ForkJoinPool> vote_pool;     // config.threads > 1
 
   Impl(const PinholeCamerad& cam, const PpfLocalizerConfig& c)
-      : camera(cam), config(c), tracker(cam, c.tracker) {}
+      : camera(cam),
+        config(c),
+        tracker(cam, c.tracker),
+        vote_workspaces(std::size_t(std::max(1, c.threads))) {
+    // No spinning after a loop: the localizer's thread shares the cores with the tracker's.
+    if (c.threads > 1) vote_pool = std::make_unique<ForkJoinPool>(c.threads, std::chrono::microseconds(0));
+  }
 
   const Object& object(int obj_id) const;
 
@@ -145,6 +163,9 @@ struct PpfLocalizer::Impl {
   std::vector<ScenePoint> resample(double step) const;
 
   std::vector<Hypothesis> vote(const Object& object, const std::vector<ScenePoint>& cloud);
+  // The votes of the reference points r = first, first + stride, ... < end into `w`.
+  void voteReferences(const Object& object, const std::vector<ScenePoint>& cloud, std::size_t first,
+                      std::size_t end, VoteWorkspace& w) const;
 
   // Greedy clustering in SE(3), heaviest first; each cluster's pose is its vote-weighted mean.
   // Symmetric poses of a symmetric shape are one placement: map each hypothesis to the variant whose
@@ -182,7 +203,9 @@ struct PpfLocalizer::Impl {
                                           int share);
   std::vector<Candidate> suppressDuplicates(const Object& object,
                                             const std::vector<Candidate>& candidates) const;
-  std::vector<Detection> detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints = {});
+  // `only`: the objects to look for (empty: every one added).
+  std::vector<Detection> detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints = {},
+                                const std::vector<int>& only = {});
 
   // A few tracker iterations on the same frame; kept only if the verification does not get worse.
   void refineWithTracker(const Object& object, const RgbdFrame& frame, Candidate& candidate);

@@ -251,10 +251,13 @@ SequenceScene buildSequenceScene(const std::string& root, const SyntheticSequenc
   };
   bop::ModelsInfo models_info;
   const int n = int(c.objects.size());
+  // Up to five objects share a 12 cm ring; more get a wider one (about 15 cm of arc each), and
+  // the distractors move out by as much.
+  const double ring_radius = std::max(0.12, 0.024 * n);
   for (int k = 0; k < n; ++k) {
     auto mesh = std::make_shared<TriangleMesh>(loadObject(c.objects[std::size_t(k)], mesh_options));
     const double angle = 2 * std::numbers::pi * k / n + uniform(-0.3, 0.3);
-    const double ring = n > 1 ? 0.12 : 0.0;
+    const double ring = n > 1 ? ring_radius : 0.0;
     out.annotated.push_back(scene.addInstance(
         scene.addMesh(mesh),
         restOnTable(*mesh, ring * std::cos(angle), ring * std::sin(angle), uniform(-3.1, 3.1))));
@@ -272,7 +275,8 @@ SequenceScene buildSequenceScene(const std::string& root, const SyntheticSequenc
   bop::writeModelsInfo((fs::path(root) / "models" / "models_info.json").string(), models_info);
   for (std::size_t k = 0; k < c.distractors.size(); ++k) {
     auto mesh = std::make_shared<TriangleMesh>(loadObject(c.distractors[k], mesh_options));
-    const double angle = uniform(0, 2 * std::numbers::pi), radius = uniform(0.22, 0.32);
+    const double angle = uniform(0, 2 * std::numbers::pi),
+                 radius = uniform(0.22, 0.32) + (ring_radius - 0.12);
     scene.addInstance(scene.addMesh(mesh), restOnTable(*mesh, radius * std::cos(angle),
                                                        radius * std::sin(angle), uniform(-3.1, 3.1)));
   }

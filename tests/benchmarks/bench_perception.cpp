@@ -114,7 +114,8 @@ void BM_PpfLocalizeFrame(benchmark::State& state) {
   const auto& [model, frames, truth] = trackingFrames();
   const PinholeCamerad camera(CameraIntrinsics{});
   PpfLocalizer localizer(camera);
-  localizer.addObject(1, std::make_shared<const PpfModel>(PpfModel::build(loadObject("textured_box"))), model);
+  localizer.addObject(1, std::make_shared<const PpfModel>(PpfModel::build(loadObject("textured_box"))),
+                      model);
   std::size_t k = 0;
   double found = 0, vote = 0, verify = 0, error = 0;
   for (auto _ : state) {
@@ -133,6 +134,45 @@ void BM_PpfLocalizeFrame(benchmark::State& state) {
   state.counters["max_t_err_mm"] = 1000.0 * error;
 }
 BENCHMARK(BM_PpfLocalizeFrame)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+// Time per frame versus the size of the model library: N models (the box, the can and the
+// bottle, then copies of them under further ids: each votes as a model of its own) looked for in
+// the orbit's frames, on 1 or 2 voting threads (the second argument).
+void BM_PpfLocalizeLibrary(benchmark::State& state) {
+  const auto& [box_views, frames, truth] = trackingFrames();
+  static const std::vector<std::pair<std::shared_ptr<const PpfModel>, std::shared_ptr<const ViewModel>>>
+      kinds = [] {
+        std::vector<std::pair<std::shared_ptr<const PpfModel>, std::shared_ptr<const ViewModel>>> out;
+        for (const char* name : {"textured_box", "labelled_can", "bottle"}) {
+          const TriangleMesh mesh = loadObject(name);
+          ViewModelConfig views;
+          views.sphere_subdivisions = 2, views.image_size = 240;
+          out.push_back({std::make_shared<const PpfModel>(PpfModel::build(mesh)),
+                         std::make_shared<const ViewModel>(ViewModel::build(mesh, views))});
+        }
+        return out;
+      }();
+  PpfLocalizerConfig config;
+  config.threads = int(state.range(1));
+  PpfLocalizer localizer(PinholeCamerad(CameraIntrinsics{}), config);
+  for (int id = 1; id <= int(state.range(0)); ++id)
+    localizer.addObject(id, kinds[std::size_t(id - 1) % kinds.size()].first,
+                        kinds[std::size_t(id - 1) % kinds.size()].second);
+  std::size_t k = 0;
+  double vote = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(localizer.detect(frames[(6 * k++) % frames.size()]).size());
+    vote += localizer.timing().vote_ms;
+  }
+  state.counters["vote_ms"] = vote / double(state.iterations());
+  (void)box_views, (void)truth;
+}
+BENCHMARK(BM_PpfLocalizeLibrary)
+    ->ArgsProduct({{1, 3, 10, 21}, {1, 2}})
+    ->ArgNames({"models", "threads"})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(4)
+    ->UseRealTime();
 
 void BM_PpfModelBuild(benchmark::State& state) {
   const TriangleMesh mesh = loadObject("textured_box");

@@ -117,6 +117,7 @@ std::vector<HostileCase> yamlConfigCases() {
                                {"max_instances", {"0"}},
                                {"icp_iterations", {"-1"}},
                                {"time_budget_ms", {"-5"}},
+                               {"threads", {"0", "65"}},
                                {"nms_distance", {"-1"}},
                                {"peak_fraction", {"0", "2"}}});
   addYaml<ServoRuntimeConfig>(cases, "ServoRuntimeConfig",

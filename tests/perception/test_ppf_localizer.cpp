@@ -4,6 +4,7 @@
 #include "poseservo/perception/ppf_localizer.hpp"
 #include "poseservo/perception/rgb_localizer.hpp"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -222,6 +223,44 @@ TEST(PpfLocalizer, FindsTheBoxOnAClutteredTableFromSeveralViews) {
   EXPECT_GT(localizer.timing().scene_points, 100);
 }
 
+// The voting split across threads (each its share of the reference points, joined in order)
+// finds exactly what one thread finds: the box and the can looked for on three views; and
+// detectOnly looks for the objects asked for only.
+TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
+  TableScene s;
+  const auto can_mesh = std::make_shared<const TriangleMesh>(loadObject("labelled_can"));
+  const auto can_ppf = std::make_shared<const PpfModel>(PpfModel::build(*can_mesh));
+  const auto can_views = test::boxModel(*can_mesh);
+  PpfLocalizerConfig config;
+  PpfLocalizer one(s.camera, config);
+  config.threads = 2;
+  PpfLocalizer two(s.camera, config);
+  for (PpfLocalizer* localizer : {&one, &two}) {
+    localizer->addObject(7, s.box_ppf, s.box_views);
+    localizer->addObject(8, can_ppf, can_views);
+  }
+  int detections = 0;
+  for (double azimuth : {0.3, 2.6, 4.0}) {
+    const RgbdFrame frame = s.render(BoxScene::cameraPose(azimuth, 0.7), nullptr);
+    const auto a = one.detect(frame), b = two.detect(frame);
+    ASSERT_EQ(a.size(), b.size()) << azimuth;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      EXPECT_EQ(a[i].obj_id, b[i].obj_id);
+      EXPECT_EQ(a[i].X_CO.matrix(), b[i].X_CO.matrix()) << azimuth;
+      EXPECT_EQ(a[i].score, b[i].score);
+    }
+    detections += int(a.size());
+  }
+  EXPECT_GE(detections, 4);  // most of the six (object, view) pairs found
+  // Only the objects asked for (the BOP-19 protocol gives each image's targets).
+  const RgbdFrame frame = s.render(BoxScene::cameraPose(0.3, 0.7), nullptr);
+  const auto all = two.detect(frame), only_can = two.detectOnly(frame, {8});
+  ASSERT_EQ(std::count_if(all.begin(), all.end(), [](const Detection& d) { return d.obj_id == 8; }), 1);
+  ASSERT_EQ(only_can.size(), 1u);
+  EXPECT_EQ(only_can[0].obj_id, 8);
+  EXPECT_THROW(two.detectOnly(frame, {99}), InvalidArgument);
+}
+
 TEST(PpfLocalizer, ABoxSeenFromStraightAboveIsPlacedByItsTopFace) {
   // One plane in view: point pairs alone cannot place it; the model's faces laid on the patch can.
   TableScene s;
@@ -381,6 +420,7 @@ TEST(PpfLocalizer, ConfigValuesOutOfRangeAreRefusedByName) {
       {[](PpfLocalizerConfig& c) { c.peak_fraction = 0; }, "peak_fraction"},
       {[](PpfLocalizerConfig& c) { c.min_visible_fraction = 1.5; }, "min_visible_fraction"},
       {[](PpfLocalizerConfig& c) { c.time_budget_ms = -1; }, "time_budget_ms"},
+      {[](PpfLocalizerConfig& c) { c.threads = 0; }, "threads"},
   };
   for (const auto& [edit, expected] : cases) {
     PpfLocalizerConfig config;

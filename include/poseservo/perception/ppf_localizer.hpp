@@ -154,6 +154,9 @@ struct PpfLocalizerConfig {
   bool tracker_refinement = true;  ///< finish the accepted poses with region + depth tracking
   double roi_radius = 1.0;         ///< of the diameter, around a hinted pose (detect with hints)
   double time_budget_ms = 0;       ///< > 0: stop verifying further clusters after this (best so far kept)
+  /// Voting threads, the caller's included: each votes for its share of the reference points
+  /// (same detections for any count). 1 in a loop that shares the cores with a tracker.
+  int threads = 1;
   TrackerConfig tracker{};
 };
 void readConfig(ConfigMap& map, PpfLocalizerConfig& config);
@@ -193,6 +196,10 @@ class PpfLocalizer {
   /// roi_radius diameters of its centre) or inside a hinted box, and each hinted pose is also
   /// refined and verified as a candidate. Objects without hints are looked for everywhere.
   std::vector<Detection> detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints);
+  /// Looks for the objects `obj_ids` only (the BOP-19 protocol gives each image's target objects),
+  /// with hints as above. Throws InvalidArgument for an id never added.
+  std::vector<Detection> detectOnly(const RgbdFrame& frame, const std::vector<int>& obj_ids,
+                                    const std::vector<LocalizerHint>& hints = {});
   /// The OLT interface (LocalizerLike): detect() on the input frame.
   std::vector<Detection> localize(const LocalizerInput& input);
 
