@@ -90,6 +90,10 @@ void checkPlyHeader(const std::string& path) {
       Element e;
       std::string count;
       words >> e.name >> count;
+      // A name is a word that starts with a letter: assimp read the leading digits of
+      // '6666...vertex' as a count and allocated 64 GB (found by fuzz_ply).
+      if (e.name.empty() || !(std::isalpha(static_cast<unsigned char>(e.name[0])) || e.name[0] == '_'))
+        fail(path, line_no, "PLY element name '" + e.name.substr(0, 40) + "' does not start with a letter");
       try {
         std::size_t used = 0;
         if (count.empty() || count[0] == '-') throw std::invalid_argument("negative");

@@ -332,6 +332,12 @@ TEST(MeshIo, PlyHeadersThatClaimMoreThanTheFileHoldsAreRefused) {
        "at least 12000 bytes"},
       {"ply\nformat ascii 1.0\nelement vertex 3\n" + std::string(70000, '#'), "longer than 64 KiB"},
       {"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n", "no end_header"},
+      // assimp read the digits of this name as a count and allocated 64 GB (fuzz_ply's finding).
+      {"ply\nformat binary_little_endian 1.0\nelement 6666666666666666666666vertex 3\nproperty float x\n"
+       "property float y\nproperty float z\nelement face 0\nproperty list uchar int vertex_indices\n"
+       "end_header\n" +
+           std::string(36, '\0'),
+       "element name '6666666666666666666666vertex' does not start with a letter"},
   };
   int row = 0;
   for (const Case& c : cases) {
