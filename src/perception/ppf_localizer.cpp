@@ -220,13 +220,13 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
   const float alpha_scale = float(alpha_bins) / (2 * kPi);
   const auto model_points = std::size_t(model.points().cols());
   std::vector<float>& accumulator = w.accumulator;
-  accumulator.assign(model_points * std::size_t(alpha_bins), 0.f);  // all zero between references
+  accumulator.resize(model_points * std::size_t(alpha_bins));
   const float max_distance2 = float(model.diameter() * model.diameter());
   const std::size_t stride = std::size_t(std::max(1, config.reference_stride));
   for (std::size_t r = first; r < end; r += stride) {
     const ScenePoint& ref = cloud[r];
     const Eigen::Matrix3f R_s = ppf_detail::alignToX(ref.n);
-    w.touched.clear();
+    std::fill(accumulator.begin(), accumulator.end(), 0.f);
     for (std::size_t j = 0; j < cloud.size(); ++j) {
       if (j == r || (cloud[j].p - ref.p).squaredNorm() > max_distance2) continue;
       const int key = model.featureKey(ref.p, ref.n, cloud[j].p, cloud[j].n);
@@ -235,27 +235,27 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
       for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e) {
         float a = (alpha_s - e->alpha) * alpha_scale;  // in (-bins, bins)
         if (a < 0) a += float(alpha_bins);
-        const auto index = std::uint32_t(std::size_t(e->point) * std::size_t(alpha_bins) +
-                                         std::size_t(std::min(alpha_bins - 1, int(a))));
-        if (accumulator[index] == 0.f) w.touched.push_back(index);
-        accumulator[index] += 1.f;
+        const int bin = std::min(alpha_bins - 1, int(a));
+        accumulator[std::size_t(e->point) * std::size_t(alpha_bins) + std::size_t(bin)] += 1.f;
       }
     }
-    // Peaks with their neighbouring alpha bins (Vidal's neighbour voting, done at read-out),
-    // over the bins that got votes; ties go to the lower (model point, bin) index.
+    // Peaks with their neighbouring alpha bins (Vidal's neighbour voting, done at read-out); the
+    // bins wrap round without a division (a modulo per bin was a fifth of the vote).
     float best = 0;
     w.peaks.clear();
-    for (const std::uint32_t index : w.touched) {
-      const std::uint32_t b = index % std::uint32_t(alpha_bins), row = index - b;
-      const std::uint32_t next = b + 1 == std::uint32_t(alpha_bins) ? row : index + 1;
-      const std::uint32_t previous = b == 0 ? row + std::uint32_t(alpha_bins) - 1 : index - 1;
-      const float v = accumulator[index] + 0.5f * (accumulator[next] + accumulator[previous]);
-      if (v >= float(config.peak_fraction) * best) {
-        w.peaks.push_back({v, index});
-        best = std::max(best, v);
+    for (std::size_t m = 0; m < model_points; ++m) {
+      const float* row = accumulator.data() + m * std::size_t(alpha_bins);
+      for (int b = 0; b < alpha_bins; ++b) {
+        if (row[b] == 0) continue;
+        const float next = row[b + 1 == alpha_bins ? 0 : b + 1],
+                    previous = row[b == 0 ? alpha_bins - 1 : b - 1];
+        const float v = row[b] + 0.5f * (next + previous);
+        if (v >= float(config.peak_fraction) * best) {
+          w.peaks.push_back({v, std::uint32_t(m * std::size_t(alpha_bins) + std::size_t(b))});
+          best = std::max(best, v);
+        }
       }
     }
-    for (const std::uint32_t index : w.touched) accumulator[index] = 0.f;
     std::sort(w.peaks.begin(), w.peaks.end(), [](const auto& x, const auto& y) {
       return x.first > y.first || (x.first == y.first && x.second < y.second);
     });

@@ -122,12 +122,10 @@ struct PpfLocalizer::Impl {
     std::vector<PlanarPatch> faces;  // the model's large flat faces (for views that show one plane)
   };
 
-  // One voting thread's workspace: the (model point, alpha bin) accumulator, the bins this
-  // reference point touched (read out and cleared instead of scanning the whole array), and the
-  // hypotheses of its share of the reference points.
+  // One voting thread's workspace: the (model point, alpha bin) accumulator, the peaks of one
+  // reference point, and the hypotheses of its share of the reference points.
   struct VoteWorkspace {
     std::vector<float> accumulator;
-    std::vector<std::uint32_t> touched;
     std::vector<std::pair<float, std::uint32_t>> peaks;
     std::vector<Hypothesis> hypotheses;
   };
