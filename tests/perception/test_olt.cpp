@@ -85,6 +85,13 @@ struct Arbitration {
     main.track({1, o.frames[1]}, 0.0, out);
   }
   void correct(const SE3d& X_CO) { main.applyCorrection({2, 1, 1, {{1, X_CO, 0.99}}}, *o.frames[1]); }
+  // The main tracker's score of X_CO on the corrected frame.
+  TrackedPose score(const SE3d& X_CO) { return main.tracker().evaluate(0, X_CO, *o.frames[1]); }
+  // Puts the track at X_CO and scores it there.
+  TrackedPose placeTrack(const SE3d& X_CO) {
+    main.tracker().setPose(0, X_CO);
+    return score(X_CO);
+  }
   SE3d pose() { return main.tracker().poses()[0].X_CO; }
 };
 
@@ -101,8 +108,7 @@ TEST(OltArbitration, AWorseOrFlippedCorrectionLeavesAGoodTrack) {
 TEST(OltArbitration, ARightCorrectionReplacesADriftedButConfidentTrack) {
   Arbitration a;
   const SE3d drifted = SE3d::fromTranslation({0.012, 0.0, 0.0}) * a.o.truth[1];
-  a.main.tracker().setPose(0, drifted);
-  const TrackedPose drifted_score = a.main.tracker().evaluate(0, drifted, *a.o.frames[1]);
+  const TrackedPose drifted_score = a.placeTrack(drifted);
   ASSERT_FALSE(drifted_score.lost) << "quality " << drifted_score.quality;  // the case the old rule kept
   a.correct(a.o.truth[1]);
   EXPECT_EQ(a.main.replaced(), 2);
@@ -116,9 +122,8 @@ TEST(OltArbitration, AFlipOfAGoodTrackALittleOffKeepsTheTracksRotation) {
   Arbitration a;
   const SE3d off = SE3d::fromTranslation({0.006, 0.0, 0.0}) * a.o.truth[1];
   const SE3d flip = a.o.truth[1] * SE3d(SO3d::exp(Eigen::Vector3d(0, 0, M_PI)), Eigen::Vector3d::Zero());
-  a.main.tracker().setPose(0, off);
-  const TrackedPose off_score = a.main.tracker().evaluate(0, off, *a.o.frames[1]);
-  const TrackedPose flip_score = a.main.tracker().evaluate(0, flip, *a.o.frames[1]);
+  const TrackedPose off_score = a.placeTrack(off);
+  const TrackedPose flip_score = a.score(flip);
   ASSERT_FALSE(off_score.lost);
   ASSERT_GT(flip_score.depth_support, off_score.depth_support + 0.1);  // the margin alone would flip it
   ASSERT_GE(off_score.quality, OltConfig{}.turn_quality);
@@ -133,8 +138,7 @@ TEST(OltArbitration, ARightCorrectionReplacesATrackTurnedVisiblyWrong) {
   Arbitration a;
   const SE3d turned =
       a.o.truth[1] * SE3d(SO3d::exp(Eigen::Vector3d(0, 0.40, 0)), Eigen::Vector3d::Zero());  // 23 deg
-  a.main.tracker().setPose(0, turned);
-  const TrackedPose turned_score = a.main.tracker().evaluate(0, turned, *a.o.frames[1]);
+  const TrackedPose turned_score = a.placeTrack(turned);
   ASSERT_FALSE(turned_score.lost) << "quality " << turned_score.quality;  // not the lost path
   ASSERT_LT(turned_score.quality, OltConfig{}.turn_quality);
   a.correct(a.o.truth[1]);
@@ -150,8 +154,7 @@ TEST(OltArbitration, ADoubtfulTrackRightInRotationTakesOnlyAFlipsPosition) {
   Arbitration a;
   const SE3d off = SE3d::fromTranslation({0.01, 0.0, 0.0}) * a.o.truth[1];
   const SE3d flip = a.o.truth[1] * SE3d(SO3d::exp(Eigen::Vector3d(0, 0, M_PI)), Eigen::Vector3d::Zero());
-  a.main.tracker().setPose(0, off);
-  const TrackedPose off_score = a.main.tracker().evaluate(0, off, *a.o.frames[1]);
+  const TrackedPose off_score = a.placeTrack(off);
   ASSERT_FALSE(off_score.lost) << "quality " << off_score.quality;  // not the lost path
   ASSERT_LT(off_score.quality, OltConfig{}.turn_quality);           // doubtful
   a.correct(flip);
