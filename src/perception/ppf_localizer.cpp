@@ -240,7 +240,7 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
       }
     }
     // Peaks with their neighbouring alpha bins (Vidal's neighbour voting, done at read-out); the
-    // bins wrap round without a division (a modulo per bin was a fifth of the vote).
+    // bins wrap round without a division (a modulo per bin: 2-3 % of the vote).
     float best = 0;
     w.peaks.clear();
     for (std::size_t m = 0; m < model_points; ++m) {
@@ -512,7 +512,7 @@ std::vector<Candidate> PpfLocalizer::Impl::suppressDuplicates(
 
 std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
                                                   const std::vector<LocalizerHint>& hints,
-                                                  const std::vector<int>& only) {
+                                                  const std::vector<int>* only) {
   const auto start = Clock::now();
   timing = {};
   checkFrame(frame, camera, false, true, "PpfLocalizer: frame");
@@ -527,7 +527,7 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
   if (scene.size() < 10) return (timing.total_ms = msSince(start)), detections;
   const int share = std::clamp(config.max_instances, 1, 4);
   for (const auto& object : objects) {
-    if (!only.empty() && std::find(only.begin(), only.end(), object.obj_id) == only.end()) continue;
+    if (only && std::find(only->begin(), only->end(), object.obj_id) == only->end()) continue;
     std::vector<Candidate> candidates = candidatesFor(object, step, hints, share);
     candidates = verifyCandidates(object, std::move(candidates), frame, start, share);
     const auto t0 = Clock::now();
@@ -608,7 +608,7 @@ std::vector<Detection> PpfLocalizer::detect(const RgbdFrame& frame, const std::v
 std::vector<Detection> PpfLocalizer::detectOnly(const RgbdFrame& frame, const std::vector<int>& obj_ids,
                                                 const std::vector<LocalizerHint>& hints) {
   for (int id : obj_ids) impl_->object(id);  // throws for an object never added
-  return impl_->detect(frame, hints, obj_ids);
+  return impl_->detect(frame, hints, &obj_ids);
 }
 
 std::vector<Detection> PpfLocalizer::localize(const LocalizerInput& input) {

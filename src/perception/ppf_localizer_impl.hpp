@@ -201,9 +201,9 @@ struct PpfLocalizer::Impl {
                                           int share);
   std::vector<Candidate> suppressDuplicates(const Object& object,
                                             const std::vector<Candidate>& candidates) const;
-  // `only`: the objects to look for (empty: every one added).
+  // `only`: the objects to look for (null: every one added).
   std::vector<Detection> detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints = {},
-                                const std::vector<int>& only = {});
+                                const std::vector<int>* only = nullptr);
 
   // A few tracker iterations on the same frame; kept only if the verification does not get worse.
   void refineWithTracker(const Object& object, const RgbdFrame& frame, Candidate& candidate);

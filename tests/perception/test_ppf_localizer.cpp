@@ -259,6 +259,7 @@ TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
   ASSERT_EQ(only_can.size(), 1u);
   EXPECT_EQ(only_can[0].obj_id, 8);
   EXPECT_THROW(two.detectOnly(frame, {99}), InvalidArgument);
+  EXPECT_TRUE(two.detectOnly(frame, {}).empty());  // an image without targets: nothing looked for
 }
 
 TEST(PpfLocalizer, ABoxSeenFromStraightAboveIsPlacedByItsTopFace) {

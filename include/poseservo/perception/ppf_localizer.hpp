@@ -196,8 +196,8 @@ class PpfLocalizer {
   /// roi_radius diameters of its centre) or inside a hinted box, and each hinted pose is also
   /// refined and verified as a candidate. Objects without hints are looked for everywhere.
   std::vector<Detection> detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints);
-  /// Looks for the objects `obj_ids` only (the BOP-19 protocol gives each image's target objects),
-  /// with hints as above. Throws InvalidArgument for an id never added.
+  /// Looks for the objects `obj_ids` only (the BOP-19 protocol gives each image's target objects;
+  /// none: nothing is looked for), with hints as above. Throws InvalidArgument for an id never added.
   std::vector<Detection> detectOnly(const RgbdFrame& frame, const std::vector<int>& obj_ids,
                                     const std::vector<LocalizerHint>& hints = {});
   /// The OLT interface (LocalizerLike): detect() on the input frame.
