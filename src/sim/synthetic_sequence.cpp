@@ -1,7 +1,5 @@
 #include "poseservo/sim/synthetic_sequence.hpp"
 
-#include "poseservo/sim/mujoco_camera.hpp"
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -306,7 +304,9 @@ std::shared_ptr<FrameJob> renderFrame(int i, const SyntheticSequenceConfig& c, c
   if (s.occluder >= 0) s.scene.setPose(s.occluder, motion.occluderPose(t));
   s.scene.commit();
   RenderImages images;
-  renderer.render(s.scene, camera, job.X_WC, {true, true, true, true}, images);
+  RenderRequest request{true, true, true, true};
+  request.color = !s.mujoco;  // MuJoCo shades the colour image; the own renderer gives the labels
+  renderer.render(s.scene, camera, job.X_WC, request, images);
   job.color = images.color, job.depth = images.depth, job.normals = images.normals,
   job.instances = images.instances;
   if (s.mujoco) {
