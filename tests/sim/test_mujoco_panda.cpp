@@ -78,7 +78,9 @@ TEST(MujocoMjcf, TheWrittenModelIsTheSameMultibodyAsPoseservos) {
   }
   mj_deleteData(d);
   mj_deleteModel(m);
-  EXPECT_THROW(mujocoXml(description, MujocoModelOptions{{{"no_such_joint", 0.0}}}), InputError);
+  MujocoModelOptions unknown;
+  unknown.locked_joints = {{"no_such_joint", 0.0}};
+  EXPECT_THROW(mujocoXml(description, unknown), InputError);
 }
 
 TEST(MujocoPanda, HoldsStillOnItsGravityTorqueAndFallsWithout) {
