@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <thread>
+#include <string>
 
 #include "poseservo/core/error.hpp"
 #include "poseservo/runtime/estimate_gate.hpp"
@@ -154,27 +155,33 @@ TEST(ServoRuntime, LateDriverAndStalledCameraGoToTheSafeHoldAndBackWithoutBlocki
   rig.config.estimate_timeout = 0.25;
   rig.config.controller.startup_blend = 0.2;
 #ifdef POSESERVO_UNDER_SANITIZER
-  const double shift = 1.0;  // the first localization lands later on a loaded, instrumented build
+  // On a loaded, instrumented build the first localization lands later, and after the stall the
+  // tracker catches up later (a TSan run under ctest -j2 had no MPC period 1.0-1.6 s after it).
+  const double shift = 1.0, recovery = 2.6;
 #else
-  const double shift = 0.0;
+  const double shift = 0.0, recovery = 1.6;
 #endif
   const double stall = 1.6 + shift;
   LateDriver driver(rig.robot, 0.6, 0.03);
   FaultyCamera camera(rig.camera, stall, stall + 0.5, 5);
-  const ServoRuntimeResult r = rig.run(driver, camera, stall + 1.6);
+  const ServoRuntimeResult r = rig.run(driver, camera, stall + recovery);
   ASSERT_TRUE(r.error.empty()) << r.error;
   EXPECT_GE(r.missed_deadlines, 5);
   EXPECT_EQ(r.frames_out_of_order, 1);
   // The stall: the estimate ages past 0.25 s, so the arm holds; after it the MPC takes over again.
   bool held_in_stall = false, mpc_before = false, mpc_after = false;
-  for (const ControlSample& c : r.control) {
+  std::string modes;  // the mode changes, for a failure's message
+  for (std::size_t i = 0; i < r.control.size(); ++i) {
+    const ControlSample& c = r.control[i];
+    if (i == 0 || c.mode != r.control[i - 1].mode) modes += " " + std::to_string(int(c.mode)) + "@" + std::to_string(c.t);
     if (c.t > stall + 0.3 && c.t < stall + 0.5 && c.mode == TorqueLaw::Mode::safe_hold) held_in_stall = true;
     if (c.t < stall && c.mode == TorqueLaw::Mode::mpc) mpc_before = true;
     if (c.t > stall + 1.0 && c.mode == TorqueLaw::Mode::mpc) mpc_after = true;
   }
   EXPECT_TRUE(mpc_before);
   EXPECT_TRUE(held_in_stall);
-  EXPECT_TRUE(mpc_after);
+  EXPECT_TRUE(mpc_after) << "mode (0 startup, 1 mpc, 2 hold) changes:" << modes << "; " << r.perception.size()
+                         << " perception samples, the last at " << (r.perception.empty() ? -1.0 : r.perception.back().t_capture);
   EXPECT_GE(r.stale_estimate_ticks, 50);
   // The callback never waited for the stalled camera or the slow threads.
   const float slowest = *std::max_element(r.callback_seconds.begin(), r.callback_seconds.end());
