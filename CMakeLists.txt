@@ -58,6 +58,24 @@ else()
   set(POSESERVO_HAVE_MUJOCO_RENDERING OFF)
 endif()
 
+# Cyclone DDS (cyclonedds-dev, and cyclonedds-tools for the idlc compiler; optional): ROS 2 topics
+# without ROS, the ros2/ layer and the poseservo-ros2-* apps (docs/ROS2.md).
+option(POSESERVO_WITH_DDS "Build the ROS 2 over Cyclone DDS layer when Cyclone DDS is found" ON)
+set(POSESERVO_HAVE_DDS OFF)
+if(POSESERVO_WITH_DDS)
+  find_package(CycloneDDS 0.10 CONFIG QUIET)
+  find_program(POSESERVO_IDLC idlc)
+  if(CycloneDDS_FOUND AND POSESERVO_IDLC)
+    set(POSESERVO_HAVE_DDS ON)
+    enable_language(C)  # idlc's generated type descriptors
+    poseservo_find_opencv(REQUIRED calib3d)  # undistortion of rational_polynomial cameras
+    set(POSESERVO_IDL_OUT ${PROJECT_BINARY_DIR}/src/ros2_idl)  # idlc's output
+    message(STATUS "Cyclone DDS ${CycloneDDS_VERSION}: the ROS 2 layer is built (idlc: ${POSESERVO_IDLC})")
+  else()
+    message(STATUS "Cyclone DDS or idlc not found (cyclonedds-dev, cyclonedds-tools): no ROS 2 layer")
+  endif()
+endif()
+
 add_subdirectory(src)
 if(POSESERVO_FUZZ)
   add_subdirectory(tests/fuzz)

@@ -8,6 +8,7 @@ packages=(
   liburdfdom-dev libassimp-dev libsuitesparse-dev libembree-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libmujoco-dev libegl-dev libegl-mesa0 libgl1-mesa-dri  # MuJoCo's plant and headless camera (optional)
+  cyclonedds-dev cyclonedds-tools  # ROS 2 topics over DDS (optional): the ros2/ layer and apps
   clang libclang-rt-14-dev  # the fuzz targets (libFuzzer); not needed to build or use the library
 )
 missing=()

@@ -2,8 +2,14 @@
 #   find_package(poseservo REQUIRED)  target_link_libraries(app PRIVATE poseservo::poseservo)
 include(CMakePackageConfigHelpers)
 
+# The ros2/ headers only when the layer is built (poseservo_HAVE_ROS2 in the package).
+if(POSESERVO_HAVE_DDS)
+  set(poseservo_excluded_headers)
+else()
+  set(poseservo_excluded_headers PATTERN "ros2" EXCLUDE)
+endif()
 install(DIRECTORY include/poseservo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
-        FILES_MATCHING PATTERN "*.hpp" PATTERN "*.hxx")
+        FILES_MATCHING PATTERN "*.hpp" PATTERN "*.hxx" ${poseservo_excluded_headers})
 install(TARGETS poseservo EXPORT poseservoTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -88,6 +88,27 @@ if(POSESERVO_HAVE_MUJOCO_RENDERING)
   target_include_directories(poseservo_sim SYSTEM PRIVATE ${POSESERVO_EGL_INCLUDE_DIR})
 endif()
 
+# ROS 2 over Cyclone DDS: the message types are generated from src/ros2/ros2_messages.idl at build
+# time (plain C structs and type descriptors), compiled apart from the layer's C++.
+if(POSESERVO_HAVE_DDS)
+  file(MAKE_DIRECTORY ${POSESERVO_IDL_OUT})
+  add_custom_command(
+    OUTPUT ${POSESERVO_IDL_OUT}/ros2_messages.c ${POSESERVO_IDL_OUT}/ros2_messages.h
+    # -t: no XTypes type information, so that peers match on the type name as rmw_cyclonedds does.
+    COMMAND ${POSESERVO_IDLC} -t -x final -o ${POSESERVO_IDL_OUT} ${CMAKE_CURRENT_SOURCE_DIR}/ros2/ros2_messages.idl
+    DEPENDS ros2/ros2_messages.idl
+    COMMENT "idlc: the ROS 2 message types")
+  add_custom_target(poseservo_ros2_idl_headers DEPENDS ${POSESERVO_IDL_OUT}/ros2_messages.h)
+  add_library(poseservo_ros2_idl OBJECT ${POSESERVO_IDL_OUT}/ros2_messages.c)
+  target_link_libraries(poseservo_ros2_idl PRIVATE CycloneDDS::ddsc)
+  set_target_properties(poseservo_ros2_idl PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  poseservo_add_layer(ros2
+    SOURCES ros2/dds_camera.cpp ros2/dds_publishers.cpp ros2/messages.cpp ros2/stamp_pairer.cpp
+            ${POSESERVO_IDL_OUT}/ros2_messages.h
+    BELOW runtime perception control robot dataset render geometry core PRIVATE CycloneDDS::ddsc opencv_calib3d)
+  target_include_directories(poseservo_ros2 SYSTEM PRIVATE ${POSESERVO_IDL_OUT})
+endif()
+
 # SuiteSparse (UMFPACK) for the sparse KKT reference solver; Debian 12 ships no CMake package.
 # UMFPACK is GPL-2.0+: binaries linked with it are covered by the GPL. OFF falls back to
 # Eigen's SparseLU (MPL-2.0) and keeps the whole library under permissive licenses.
@@ -100,10 +121,16 @@ if(POSESERVO_WITH_UMFPACK)
 endif()
 
 set(POSESERVO_LAYERS core geometry render dataset robot control perception eval runtime sim)
+if(POSESERVO_HAVE_DDS)
+  list(APPEND POSESERVO_LAYERS ros2)
+endif()
 set(layer_objects)
 foreach(layer ${POSESERVO_LAYERS})
   list(APPEND layer_objects $<TARGET_OBJECTS:poseservo_${layer}>)
 endforeach()
+if(POSESERVO_HAVE_DDS)
+  list(APPEND layer_objects $<TARGET_OBJECTS:poseservo_ros2_idl>)
+endif()
 add_library(poseservo ${layer_objects})
 add_library(poseservo::poseservo ALIAS poseservo)
 target_include_directories(poseservo PUBLIC
@@ -122,6 +149,9 @@ if(POSESERVO_HAVE_MUJOCO)
 endif()
 if(POSESERVO_HAVE_MUJOCO_RENDERING)
   target_link_libraries(poseservo PRIVATE ${POSESERVO_EGL_LIBRARY})
+endif()
+if(POSESERVO_HAVE_DDS)
+  target_link_libraries(poseservo PRIVATE CycloneDDS::ddsc opencv_calib3d)
 endif()
 set_target_properties(poseservo PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}

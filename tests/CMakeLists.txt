@@ -70,6 +70,13 @@ poseservo_add_test(test_servo_runtime SOURCES runtime/test_servo_runtime.cpp LAB
 poseservo_add_test(test_object_motion_filter SOURCES runtime/test_object_motion_filter.cpp LABELS runtime)
 poseservo_add_test(test_servo_target SOURCES runtime/test_servo_target.cpp LABELS runtime)
 poseservo_add_test(test_cameras SOURCES runtime/test_cameras.cpp LABELS runtime LIBS opencv_videoio)
+if(POSESERVO_HAVE_DDS)
+  poseservo_add_test(test_ros2_messages SOURCES ros2/test_ros2_messages.cpp LABELS ros2)
+  poseservo_add_test(test_ros2_dds SOURCES ros2/test_ros2_dds.cpp LABELS ros2 LIBS CycloneDDS::ddsc opencv_calib3d)
+  # The raw wire structs, to check what a ROS 2 subscriber receives.
+  target_include_directories(test_ros2_dds SYSTEM PRIVATE ${POSESERVO_IDL_OUT})
+  add_dependencies(test_ros2_dds poseservo_ros2_idl_headers)
+endif()
 poseservo_add_test(test_mjpeg_avi SOURCES apps/test_mjpeg_avi.cpp LABELS apps)
 if(POSESERVO_BUILD_APPS)
   poseservo_add_test(test_panda_servo_signal SOURCES apps/test_panda_servo_signal.cpp LABELS apps)
