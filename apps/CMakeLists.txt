@@ -27,3 +27,12 @@ install(TARGETS poseservo-olt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 add_executable(panda_servo panda_servo.cpp)
 target_link_libraries(panda_servo PRIVATE poseservo::poseservo nlohmann_json::nlohmann_json poseservo_warnings)
 install(TARGETS panda_servo RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# ROS 2 over Cyclone DDS (when the ros2/ layer is built): a tracking node and a camera player.
+if(POSESERVO_HAVE_DDS)
+  add_executable(poseservo-ros2-track ros2_track.cpp)
+  target_link_libraries(poseservo-ros2-track PRIVATE poseservo::poseservo poseservo_warnings)
+  add_executable(poseservo-ros2-play ros2_play.cpp)
+  target_link_libraries(poseservo-ros2-play PRIVATE poseservo::poseservo poseservo_warnings)
+  install(TARGETS poseservo-ros2-track poseservo-ros2-play RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

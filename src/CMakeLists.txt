@@ -103,7 +103,7 @@ if(POSESERVO_HAVE_DDS)
   target_link_libraries(poseservo_ros2_idl PRIVATE CycloneDDS::ddsc)
   set_target_properties(poseservo_ros2_idl PROPERTIES POSITION_INDEPENDENT_CODE ON)
   poseservo_add_layer(ros2
-    SOURCES ros2/dds_camera.cpp ros2/dds_publishers.cpp ros2/messages.cpp ros2/stamp_pairer.cpp
+    SOURCES ros2/dds_camera.cpp ros2/dds_publishers.cpp ros2/messages.cpp ros2/pose_stream.cpp ros2/stamp_pairer.cpp
             ${POSESERVO_IDL_OUT}/ros2_messages.h
     BELOW runtime perception control robot dataset render geometry core PRIVATE CycloneDDS::ddsc opencv_calib3d)
   target_include_directories(poseservo_ros2 SYSTEM PRIVATE ${POSESERVO_IDL_OUT})

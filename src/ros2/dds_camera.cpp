@@ -93,6 +93,7 @@ struct DdsCamera::Impl {
   Entity color_reader, depth_reader, info_reader;
   Entity waitset;
   std::optional<CameraModelFromInfo> model;
+  std::string frame_id;      ///< of the first usable CameraInfo
   std::string info_problem;  ///< why the first usable CameraInfo has not come yet
   cv::Mat map1, map2;        ///< rational_polynomial undistortion
   StampPairer pairer;
@@ -176,6 +177,8 @@ DdsCamera::~DdsCamera() = default;
 
 CameraIntrinsics DdsCamera::intrinsics() const { return impl_->model->intrinsics; }
 
+const std::string& DdsCamera::frameId() const { return impl_->frame_id; }
+
 void DdsCamera::stop() {
   stop_.store(true);
   if (impl_ && impl_->waitset.get() > 0) dds_waitset_set_trigger(impl_->waitset.get(), true);
@@ -198,6 +201,7 @@ void DdsCamera::takeInfos() {
         continue;
       }
       impl_->model = model;
+      impl_->frame_id = loan[i].header_.frame_id_ ? loan[i].header_.frame_id_ : "";
       if (model.needs_undistortion) {
         const CameraIntrinsics& c = model.intrinsics;
         const cv::Matx33d K(c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1);

@@ -138,7 +138,7 @@ DdsPosePublisher::DdsPosePublisher(DdsParticipant& participant, DdsPosePublisher
 DdsPosePublisher::~DdsPosePublisher() = default;
 
 void DdsPosePublisher::publish(const std::string& name, const Stamp& stamp, const std::string& frame_id,
-                               const Eigen::Isometry3d& X_CO, double quality, bool lost) {
+                               const SE3d& X_CO, double quality, bool lost) {
   auto it = impl_->objects.find(name);
   if (it == impl_->objects.end()) {
     if (name.empty() || name.find('/') != std::string::npos)

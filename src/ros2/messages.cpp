@@ -263,29 +263,26 @@ CameraInfoData cameraInfoOf(const CameraIntrinsics& c) {
   return info;
 }
 
-PoseFields poseFields(const Eigen::Isometry3d& X_AB) {
+PoseFields poseFields(const SE3d& X_AB) {
   PoseFields f;
-  const Eigen::Quaterniond q(X_AB.linear());
-  const Eigen::Vector3d t = X_AB.translation();
+  const Eigen::Quaterniond q = Eigen::Quaterniond(X_AB.rotation().matrix()).normalized();
+  const Eigen::Vector3d& t = X_AB.translation();
   f.position = {t.x(), t.y(), t.z()};
-  const Eigen::Quaterniond n = q.normalized();
-  f.orientation = {n.x(), n.y(), n.z(), n.w()};
+  f.orientation = {q.x(), q.y(), q.z(), q.w()};
   return f;
 }
 
-Eigen::Isometry3d poseFromFields(const PoseFields& f) {
+SE3d poseFromFields(const PoseFields& f) {
   for (int i = 0; i < 3; ++i)
     if (!std::isfinite(f.position[i])) throw InvalidArgument(concat("pose: position[", i, "] = ", f.position[i]));
   for (int i = 0; i < 4; ++i)
     if (!std::isfinite(f.orientation[i]))
       throw InvalidArgument(concat("pose: orientation[", i, "] = ", f.orientation[i]));
-  Eigen::Quaterniond q(f.orientation[3], f.orientation[0], f.orientation[1], f.orientation[2]);
+  const Eigen::Quaterniond q(f.orientation[3], f.orientation[0], f.orientation[1], f.orientation[2]);
   if (std::abs(q.norm() - 1.0) > 1e-3)
     throw InvalidArgument(concat("pose: the orientation quaternion has norm ", q.norm(), ", not 1"));
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  X.linear() = q.normalized().toRotationMatrix();
-  X.translation() = Eigen::Vector3d(f.position[0], f.position[1], f.position[2]);
-  return X;
+  return SE3d(SO3d::fromMatrix(q.normalized().toRotationMatrix(), 1e-9),
+              Eigen::Vector3d(f.position[0], f.position[1], f.position[2]));
 }
 
 }  // namespace poseservo::ros2

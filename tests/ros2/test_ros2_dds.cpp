@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <thread>
 
 #include <dds/dds.h>
@@ -18,6 +19,7 @@
 #include "poseservo/core/error.hpp"
 #include "poseservo/perception/tracker.hpp"
 #include "poseservo/ros2/dds.hpp"
+#include "poseservo/ros2/pose_stream.hpp"
 #include "poseservo/runtime/recorded_camera.hpp"
 #include "poseservo/sim/synthetic_sequence.hpp"
 #include "ros2_messages.h"
@@ -28,6 +30,8 @@ namespace poseservo::ros2 {
 namespace {
 
 DdsParticipantConfig loopback(int domain) { return {domain, true}; }
+
+Stamp stampOf(const geometry_msgs_msg_dds__PoseStamped_& m) { return {m.header_.stamp_.sec_, m.header_.stamp_.nanosec_}; }
 
 CameraIntrinsics smallCamera() {
   CameraIntrinsics c;
@@ -85,6 +89,7 @@ TEST(Ros2Dds, ABopSequencePlayedOverDdsIsTrackedToTheSamePosesBitForBit) {
   EXPECT_EQ(camera->intrinsics().fx, k.fx);
   EXPECT_EQ(camera->intrinsics().width, k.width);
   EXPECT_TRUE(camera->hasDepth());
+  EXPECT_EQ(camera->frameId(), "camera_color_optical_frame");
 
   const auto model = test::boxModel(loadObject("textured_box"));
   Tracker on_direct{PinholeCamerad(k)}, on_dds{PinholeCamerad(k)};
@@ -271,18 +276,19 @@ struct RawReader {
   RawReader(const DdsParticipant& p, const dds_topic_descriptor_t* type, const char* topic) {
     dds_qos_t* qos = dds_create_qos();
     dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
+    dds_qset_history(qos, DDS_HISTORY_KEEP_ALL, 0);
     const dds_entity_t t = dds_create_topic(p.entity(), type, topic, nullptr, nullptr);
     reader = dds_create_reader(p.entity(), t, qos, nullptr);
     dds_delete_qos(qos);
   }
-  // Copies the first valid sample out through `visit`; false when none.
+  // Visits the valid samples taken (at most 64); false when none.
   template <class F>
   bool take(F visit) {
-    void* samples[4] = {};
-    dds_sample_info_t infos[4];
-    const int n = dds_take(reader, samples, infos, 4, 4);
+    void* samples[64] = {};
+    dds_sample_info_t infos[64];
+    const int n = dds_take(reader, samples, infos, 64, 64);
     bool found = false;
-    for (int i = 0; i < n && !found; ++i)
+    for (int i = 0; i < n; ++i)
       if (infos[i].valid_data) visit(*static_cast<const Message*>(samples[i])), found = true;
     if (n > 0) dds_return_loan(reader, samples, n);
     return found;
@@ -301,11 +307,9 @@ TEST(Ros2Dds, PosesQualityAndTfGoOutAsRos2Messages) {
   EXPECT_STREQ(tf2_msgs_msg_dds__TFMessage__desc.m_typename, "tf2_msgs::msg::dds_::TFMessage_");
 
   DdsPosePublisher publisher(participant, {});
-  Eigen::Isometry3d X_CO = Eigen::Isometry3d::Identity();
-  X_CO.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitY()).toRotationMatrix();
-  X_CO.translation() = Eigen::Vector3d(0.05, -0.02, 0.6);
+  const SE3d X_CO(SO3d::exp(Eigen::Vector3d(0, 0.7, 0)), Eigen::Vector3d(0.05, -0.02, 0.6));
   publisher.publish("mug", {12, 34}, "camera_color_optical_frame", X_CO, 0.875, false);
-  const Eigen::Quaterniond q(X_CO.linear());
+  const Eigen::Quaterniond q(X_CO.rotation().matrix());
   const double sign = q.w() < 0 ? -1 : 1;
   EXPECT_TRUE(pose.take([&](const geometry_msgs_msg_dds__PoseStamped_& m) {
     EXPECT_EQ(m.header_.stamp_.sec_, 12);
@@ -346,6 +350,56 @@ TEST(Ros2Dds, JointStatesAreReadByNameAndIncompleteOnesAreProblems) {
   EXPECT_EQ(sample.stamp.sec, 5);  // kept
   EXPECT_THROW(publisher.publish({7, 0}, {"j1"}, Eigen::Vector2d(1, 2), Eigen::VectorXd(), Eigen::VectorXd()),
                InvalidArgument);
+}
+
+// A localizer that finds the object exactly where it is (the truth by frame time).
+class TruthLocalizer final : public Localizer {
+ public:
+  std::map<double, SE3d> truth;
+  std::vector<Detection> localize(const LocalizerInput& input) override {
+    return {{1, truth.at(input.frame->time), 1.0}};
+  }
+};
+
+TEST(Ros2Dds, StreamPosesTracksARecordingAndPublishesEveryPoseWithItsStamp) {
+  const auto root = test::scratchDir();
+  SyntheticSequenceConfig synth;
+  synth.frames = 20, synth.fps = 32, synth.camera = smallCamera(), synth.distance = 0.5;
+  writeSyntheticSequence(root.string(), synth);
+  BopSceneCameraConfig play;
+  play.dataset = root.string(), play.fps = 32, play.speed = 0, play.start_time = 100.0;
+  TruthLocalizer localizer;
+  {
+    BopSceneCamera reader(play);
+    CameraFrame f;
+    while (reader.next(f)) localizer.truth[f.rgbd->time] = f.ground_truth.at(0).X_CO;
+  }
+  DdsParticipant participant(loopback(156));
+  RawReader<geometry_msgs_msg_dds__PoseStamped_> poses(participant, &geometry_msgs_msg_dds__PoseStamped__desc,
+                                                        "rt/poseservo/objects/obj_000001/pose");
+  DdsPosePublisher publisher(participant, {});
+  const auto model = test::boxModel(loadObject("textured_box"));
+  BopSceneCamera camera(play);
+  PoseStreamConfig config;
+  config.frame_id = "hand_camera";
+  const PoseStreamResult r = streamPoses(
+      camera, localizer, [&](int) { return model; }, [](int id) { return "obj_00000" + std::to_string(id); },
+      publisher, config);
+  EXPECT_EQ(r.frames, 20);
+  EXPECT_GE(r.published, 1);
+  EXPECT_EQ(r.process_ms.size(), 20u);
+  EXPECT_GE(r.olt.localizer_calls, 1);
+  long received = 0;
+  poses.take([&](const geometry_msgs_msg_dds__PoseStamped_& m) {
+    ++received;
+    EXPECT_STREQ(m.header_.frame_id_, "hand_camera");
+    const double t = toSeconds(stampOf(m));
+    ASSERT_TRUE(localizer.truth.count(t)) << t;  // the stamp is a frame's capture stamp
+    const Eigen::Vector3d p(m.pose_.position_.x_, m.pose_.position_.y_, m.pose_.position_.z_);
+    EXPECT_LT((p - localizer.truth.at(t).translation()).norm(), 0.01) << t;
+  });
+  EXPECT_EQ(received, r.published);
+  EXPECT_GE(received, 10);  // tracked from soon after the first localization lands
 }
 
 }  // namespace

@@ -207,14 +207,14 @@ TEST(Ros2CameraInfo, IntrinsicsAndDistortionOfEachModelAndProblemsNamed) {
 }
 
 TEST(Ros2Poses, FieldsRoundTripAndBadQuaternionsAreRefused) {
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  X.linear() = Eigen::AngleAxisd(2.0, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
-  X.translation() = Eigen::Vector3d(0.1, -0.2, 0.7);
+  const SE3d X(SO3d::exp(Eigen::Vector3d(1, -2, 0.5).normalized() * 2.0), Eigen::Vector3d(0.1, -0.2, 0.7));
   const PoseFields f = poseFields(X);
   EXPECT_EQ(f.position[2], 0.7);
-  const Eigen::Quaterniond q(X.linear());
+  const Eigen::Quaterniond q(X.rotation().matrix());
   EXPECT_NEAR(std::abs(f.orientation[3]), std::abs(q.w()), 1e-15);
-  const Eigen::Isometry3d back = poseFromFields(f);
+  EXPECT_NEAR(std::hypot(std::hypot(f.orientation[0], f.orientation[1]), std::hypot(f.orientation[2], f.orientation[3])),
+              1.0, 1e-15);
+  const SE3d back = poseFromFields(f);
   EXPECT_LT((back.matrix() - X.matrix()).norm(), 1e-14);
   PoseFields bad = f;
   bad.orientation = {0, 0, 0, 2};

@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Geometry>
+#include <Eigen/Core>
 
 #include "poseservo/ros2/messages.hpp"
 #include "poseservo/ros2/stamp_pairer.hpp"
@@ -92,6 +92,8 @@ class DdsCamera final : public CameraSource {
   bool hasDepth() const override { return !config_.depth_topic.empty(); }
   bool next(CameraFrame& frame) override;
   void stop() override;
+  /// The first CameraInfo's header.frame_id: the camera's optical frame (REP 103), for poses.
+  const std::string& frameId() const;
   /// A copy, from the thread that calls next().
   DdsCameraStatus status() const { return status_; }
 
@@ -151,7 +153,7 @@ class DdsPosePublisher {
   /// One tracked object at `stamp` (the image's capture stamp) in `frame_id` (the camera's optical
   /// frame). `name`: a ROS 2 name token (throws InvalidArgument otherwise).
   void publish(const std::string& name, const Stamp& stamp, const std::string& frame_id,
-               const Eigen::Isometry3d& X_CO, double quality, bool lost);
+               const SE3d& X_CO, double quality, bool lost);
 
  private:
   struct Impl;

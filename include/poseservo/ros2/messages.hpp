@@ -1,7 +1,7 @@
 #pragma once
 /// ROS 2 messages as poseservo reads and writes them, without ROS and without DDS: views of
 /// sensor_msgs/Image and CameraInfo, and the conversions between them and `RgbdFrame`,
-/// `CameraIntrinsics` and poses. The DDS transport (ros2/dds.hpp) fills the views from the wire;
+/// `CameraIntrinsics` and poses (SE3d). The DDS transport (ros2/dds.hpp) fills the views from the wire;
 /// everything that can be wrong with a sample is found here and named in a problem string (empty =
 /// accepted), so a bad sample is a status, never a crash.
 ///
@@ -19,10 +19,10 @@
 #include <string>
 #include <string_view>
 
-#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
 #include "poseservo/core/camera.hpp"
+#include "poseservo/core/se3.hpp"
 
 namespace poseservo::ros2 {
 
@@ -120,9 +120,9 @@ struct PoseFields {
   std::array<double, 3> position{};
   std::array<double, 4> orientation{0, 0, 0, 1};  ///< x, y, z, w
 };
-PoseFields poseFields(const Eigen::Isometry3d& X_AB);
+PoseFields poseFields(const SE3d& X_AB);
 /// Throws InvalidArgument when a field is not finite or the quaternion is far from unit (|q| not
 /// within 1e-3 of 1); a nearly unit quaternion is normalised.
-Eigen::Isometry3d poseFromFields(const PoseFields& fields);
+SE3d poseFromFields(const PoseFields& fields);
 
 }  // namespace poseservo::ros2
