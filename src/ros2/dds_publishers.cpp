@@ -17,7 +17,7 @@ std_msgs_msg_dds__Header_ headerOf(const Stamp& stamp, const std::string& frame_
   return h;
 }
 
-// An Image message that borrows `view`'s bytes and `encoding`.
+// An Image message that borrows `view`'s bytes, `frame_id` and `encoding` (which must outlive it).
 sensor_msgs_msg_dds__Image_ imageMessage(const ImageView& view, const std::string& frame_id,
                                          const std::string& encoding) {
   sensor_msgs_msg_dds__Image_ m;
@@ -73,7 +73,8 @@ void DdsRgbdPublisher::publish(const RgbdFrame& frame, const CameraIntrinsics& i
   if (!frame.color.empty()) {
     const cv::Mat color = frame.color.isContinuous() ? frame.color : frame.color.clone();
     const ImageView view = viewOf(color, stamp);
-    const sensor_msgs_msg_dds__Image_ m = imageMessage(view, config_.frame_id, std::string(view.encoding));
+    const std::string encoding(view.encoding);  // the message points into it until the write
+    const sensor_msgs_msg_dds__Image_ m = imageMessage(view, config_.frame_id, encoding);
     write(impl_->color, &m, config_.color_topic);
   }
   if (!frame.depth.empty() && impl_->depth.get() > 0) {
@@ -81,7 +82,8 @@ void DdsRgbdPublisher::publish(const RgbdFrame& frame, const CameraIntrinsics& i
                           : frame.depth.isContinuous()      ? frame.depth
                                                             : frame.depth.clone();
     const ImageView view = viewOf(depth, stamp);
-    const sensor_msgs_msg_dds__Image_ m = imageMessage(view, config_.frame_id, std::string(view.encoding));
+    const std::string encoding(view.encoding);  // the message points into it until the write
+    const sensor_msgs_msg_dds__Image_ m = imageMessage(view, config_.frame_id, encoding);
     write(impl_->depth, &m, config_.depth_topic);
   }
 }
@@ -89,7 +91,8 @@ void DdsRgbdPublisher::publish(const RgbdFrame& frame, const CameraIntrinsics& i
 void DdsRgbdPublisher::publishRaw(const ImageView& image, bool depth) {
   const Entity& writer = depth ? impl_->depth : impl_->color;
   if (writer.get() <= 0) throw InvalidArgument("DdsRgbdPublisher::publishRaw: no depth topic configured");
-  const sensor_msgs_msg_dds__Image_ m = imageMessage(image, config_.frame_id, std::string(image.encoding));
+  const std::string encoding(image.encoding);  // the message points into it until the write
+  const sensor_msgs_msg_dds__Image_ m = imageMessage(image, config_.frame_id, encoding);
   write(writer, &m, depth ? config_.depth_topic : config_.color_topic);
 }
 

@@ -23,3 +23,8 @@ target_include_directories(bench_perception PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 
 add_executable(bench_sim bench_sim.cpp)
 target_link_libraries(bench_sim PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
+
+if(POSESERVO_HAVE_DDS)
+  add_executable(bench_ros2 bench_ros2.cpp)
+  target_link_libraries(bench_ros2 PRIVATE poseservo::poseservo benchmark::benchmark poseservo_warnings)
+endif()

@@ -3,6 +3,9 @@
 # test build: the same targets replay their seed corpus (corpus/<target>/) and every crash found
 # so far (regressions/<target>/) as ctest tests.
 set(POSESERVO_FUZZ_TARGETS bop_json results_csv ply urdf yaml_config depth_png socket_answer)
+if(POSESERVO_HAVE_DDS)
+  list(APPEND POSESERVO_FUZZ_TARGETS ros2_image)
+endif()
 
 if(POSESERVO_FUZZ)
   # `--target fuzz_all` builds the fuzzers and only the layers they read with.
@@ -14,6 +17,9 @@ if(POSESERVO_FUZZ)
     # Object libraries give their objects only to targets that name them: every layer a reader needs.
     target_link_libraries(fuzz_${target} PRIVATE poseservo_core poseservo_geometry poseservo_dataset
                           poseservo_robot poseservo_render poseservo_perception)
+    if(target STREQUAL "ros2_image")
+      target_link_libraries(fuzz_${target} PRIVATE poseservo_ros2 poseservo_ros2_idl CycloneDDS::ddsc opencv_calib3d)
+    endif()
     target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
   endforeach()
 else()

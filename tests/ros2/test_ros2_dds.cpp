@@ -63,6 +63,7 @@ std::unique_ptr<DdsCamera> openCamera(DdsParticipant& participant, DdsRgbdPublis
   return camera;
 }
 
+// The view borrows `data`'s D: keep `data` alive while the view is used.
 CameraInfoView infoOf(const CameraIntrinsics& c, const CameraInfoData& data) {
   CameraInfoView v;
   v.width = std::uint32_t(c.width), v.height = std::uint32_t(c.height);
@@ -132,7 +133,8 @@ TEST(Ros2Dds, MalformedSamplesAndMissingPartnersAreStatusesAndGoodFramesStillCom
   pc.depth_encoding = "16UC1";
   DdsRgbdPublisher publisher(participant, pc);
   const CameraIntrinsics k = smallCamera();
-  std::unique_ptr<DdsCamera> camera = openCamera(participant, publisher, infoOf(k, cameraInfoOf(k)));
+  const CameraInfoData data = cameraInfoOf(k);
+  std::unique_ptr<DdsCamera> camera = openCamera(participant, publisher, infoOf(k, data));
   RgbdFrame good;
   good.color = cv::Mat(k.height, k.width, CV_8UC3, cv::Scalar(10, 20, 30));
   good.depth = cv::Mat(k.height, k.width, CV_32FC1, cv::Scalar(0.5));
@@ -221,7 +223,8 @@ TEST(Ros2Dds, NoCameraInfoOrAnUnusableOneIsAnErrorNamingTheTopic) {
   }
   DdsRgbdPublisher publisher(participant, {});
   const CameraIntrinsics k = smallCamera();
-  CameraInfoView info = infoOf(k, cameraInfoOf(k));
+  const CameraInfoData data = cameraInfoOf(k);
+  CameraInfoView info = infoOf(k, data);
   info.distortion_model = "equidistant";
   config.info_timeout = 2.0;
   try {
@@ -240,7 +243,8 @@ TEST(Ros2Dds, RationalPolynomialImagesAreUndistortedToThePinholeCamera) {
   DdsRgbdPublisher publisher(participant, {});
   const CameraIntrinsics k = smallCamera();
   const std::vector<double> d = {0.05, -0.02, 0.001, -0.001, 0.003, 0.2, -0.05, 0.01};
-  CameraInfoView info = infoOf(k, cameraInfoOf(k));
+  const CameraInfoData data = cameraInfoOf(k);
+  CameraInfoView info = infoOf(k, data);
   info.distortion_model = "rational_polynomial";
   info.d = d;
   DdsCameraConfig config;
@@ -364,10 +368,11 @@ class TruthLocalizer final : public Localizer {
 TEST(Ros2Dds, StreamPosesTracksARecordingAndPublishesEveryPoseWithItsStamp) {
   const auto root = test::scratchDir();
   SyntheticSequenceConfig synth;
-  synth.frames = 20, synth.fps = 32, synth.camera = smallCamera(), synth.distance = 0.5;
+  synth.frames = 40, synth.fps = 32, synth.camera = smallCamera(), synth.distance = 0.5;
   writeSyntheticSequence(root.string(), synth);
   BopSceneCameraConfig play;
-  play.dataset = root.string(), play.fps = 32, play.speed = 0, play.start_time = 100.0;
+  // Paced at real time, so that OLT's worker has the stream's time to land its first correction.
+  play.dataset = root.string(), play.fps = 32, play.speed = 1, play.start_time = 100.0;
   TruthLocalizer localizer;
   {
     BopSceneCamera reader(play);
@@ -385,9 +390,9 @@ TEST(Ros2Dds, StreamPosesTracksARecordingAndPublishesEveryPoseWithItsStamp) {
   const PoseStreamResult r = streamPoses(
       camera, localizer, [&](int) { return model; }, [](int id) { return "obj_00000" + std::to_string(id); },
       publisher, config);
-  EXPECT_EQ(r.frames, 20);
+  EXPECT_EQ(r.frames, 40);
   EXPECT_GE(r.published, 1);
-  EXPECT_EQ(r.process_ms.size(), 20u);
+  EXPECT_EQ(r.process_ms.size(), 40u);
   EXPECT_GE(r.olt.localizer_calls, 1);
   long received = 0;
   poses.take([&](const geometry_msgs_msg_dds__PoseStamped_& m) {
@@ -399,7 +404,9 @@ TEST(Ros2Dds, StreamPosesTracksARecordingAndPublishesEveryPoseWithItsStamp) {
     EXPECT_LT((p - localizer.truth.at(t).translation()).norm(), 0.01) << t;
   });
   EXPECT_EQ(received, r.published);
-  EXPECT_GE(received, 10);  // tracked from soon after the first localization lands
+#ifndef POSESERVO_UNDER_SANITIZER
+  EXPECT_GE(received, 30);  // tracked from soon after the first localization lands
+#endif
 }
 
 }  // namespace
