@@ -16,7 +16,7 @@ targets=(bop_json results_csv ply urdf yaml_config depth_png socket_answer)
 # Built only with Cyclone DDS (the ros2/ layer).
 [ -x "$build/tests/fuzz/fuzz_ros2_image" ] && targets+=(ros2_image)
 declare -A runs=([bop_json]=25000 [results_csv]=40000 [ply]=15000 [urdf]=200000 [yaml_config]=90000
-                 [depth_png]=50000 [socket_answer]=250000 [ros2_image]=200000)
+                 [depth_png]=50000 [socket_answer]=250000 [ros2_image]=500000)
 export LSAN_OPTIONS="suppressions=$here/../lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 mkdir -p "$work"
