@@ -58,17 +58,18 @@ int main(int argc, char** argv) try {
   ros2::DdsRgbdPublisher publisher(participant, topics);
   const CameraIntrinsics intrinsics = camera.intrinsics();
   if (wait > 0) {
-    if (!quiet) std::printf("waiting up to %.0f s for a subscriber on %s\n", wait, topics.color_topic.c_str());
+    if (!quiet)
+      std::printf("waiting up to %.0f s for a subscriber on %s\n", wait, topics.color_topic.c_str());
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(wait);
     while (publisher.colorSubscribers() == 0 && std::chrono::steady_clock::now() < until && !stopRequested())
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   // Wall clock: the stamps are the system clock's at the first frame plus i / fps, as a driver's
   // would be, so ROS 2 tools (tf, message_filters, topic delay) see a live camera.
-  const double start = clock == "wall" ? std::chrono::duration<double>(
-                                             std::chrono::system_clock::now().time_since_epoch())
-                                             .count()
-                                       : 0.0;
+  const double start =
+      clock == "wall"
+          ? std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count()
+          : 0.0;
   CameraFrame frame;
   long published = 0;
   std::vector<double> publish_ms;
@@ -78,15 +79,17 @@ int main(int argc, char** argv) try {
     stamped.time += start;
     const auto before = std::chrono::steady_clock::now();
     publisher.publish(stamped, intrinsics);
-    publish_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - before).count());
+    publish_ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - before).count());
     ++published;
     if (!quiet && published % 100 == 0)
       std::printf("%ld frames, %d subscriber(s)\n", published, publisher.colorSubscribers());
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf("published %ld frames of %dx%d in %.1f s (%.1f Hz); publish call median %.2f ms, max %.2f ms\n",
-              published, intrinsics.width, intrinsics.height, seconds, seconds > 0 ? double(published) / seconds : 0.0,
-              quantile(publish_ms, 0.5), quantile(publish_ms, 1.0));
+              published, intrinsics.width, intrinsics.height, seconds,
+              seconds > 0 ? double(published) / seconds : 0.0, quantile(publish_ms, 0.5),
+              quantile(publish_ms, 1.0));
   return apps::exitStatus();
 } catch (const std::exception& e) {
   std::cerr << "poseservo-ros2-play: " << e.what() << "\n";

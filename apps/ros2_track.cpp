@@ -42,7 +42,8 @@ int main(int argc, char** argv) try {
       .flag("--no-depth", no_depth, "colour only (the tracker runs on colour alone; PPF needs depth)")
       .text("--info-topic", camera_config.info_topic, "camera info topic (/camera/color/camera_info)")
       .flag("--rectified", camera_config.rectified, "the images are rectified: intrinsics from P")
-      .number("--pair-tolerance", camera_config.pair_tolerance, "s between a colour and a depth stamp (0.005)")
+      .number("--pair-tolerance", camera_config.pair_tolerance,
+              "s between a colour and a depth stamp (0.005)")
       .number("--info-timeout", camera_config.info_timeout, "s to wait for the camera info (5)")
       .text("--prefix", pose_config.prefix, "pose topics' prefix (/poseservo/objects)")
       .text("--tf-topic", pose_config.tf_topic, "TF topic (/tf)")
@@ -61,7 +62,8 @@ int main(int argc, char** argv) try {
   if (objects.empty()) objects = models.ids();
   for (int id : objects) models.get(id);  // loads (or builds) every view model before the camera opens
   ros2::DdsParticipant participant(dds);
-  if (!quiet) std::printf("waiting for %s\n", ros2::ddsTopicName(camera_config.info_topic, "--info-topic").c_str());
+  if (!quiet)
+    std::printf("waiting for %s\n", ros2::ddsTopicName(camera_config.info_topic, "--info-topic").c_str());
   ros2::DdsCamera camera(participant, camera_config);
   const CameraIntrinsics k = camera.intrinsics();
   if (!camera.frameId().empty()) stream.frame_id = camera.frameId();
@@ -103,15 +105,16 @@ int main(int argc, char** argv) try {
   std::vector<double> ms(r.process_ms.begin(), r.process_ms.end());
   std::printf("tracked %ld frames, published %ld poses; per frame median %.1f ms, p99 %.1f ms\n", r.frames,
               r.published, quantile(ms, 0.5), quantile(ms, 0.99));
-  std::printf("camera: %llu frames, %llu malformed, %llu colour and %llu depth images without a partner, %llu "
-              "camera info changes%s%s\n",
-              static_cast<unsigned long long>(s.frames), static_cast<unsigned long long>(s.malformed),
-              static_cast<unsigned long long>(s.color_unpaired), static_cast<unsigned long long>(s.depth_unpaired),
-              static_cast<unsigned long long>(s.info_changes), s.last_problem.empty() ? "" : "; last: ",
-              s.last_problem.c_str());
+  std::printf(
+      "camera: %llu frames, %llu malformed, %llu colour and %llu depth images without a partner, %llu "
+      "camera info changes%s%s\n",
+      static_cast<unsigned long long>(s.frames), static_cast<unsigned long long>(s.malformed),
+      static_cast<unsigned long long>(s.color_unpaired), static_cast<unsigned long long>(s.depth_unpaired),
+      static_cast<unsigned long long>(s.info_changes),
+      s.last_problem.empty() ? "" : "; last: ", s.last_problem.c_str());
   std::printf("OLT: %ld localizer calls (%ld empty, %ld failed), %ld corrections applied, %ld stale\n",
-              r.olt.localizer_calls, r.olt.localizer_empty, r.olt.localizer_failures, r.olt.corrections_applied,
-              r.olt.corrections_stale);
+              r.olt.localizer_calls, r.olt.localizer_empty, r.olt.localizer_failures,
+              r.olt.corrections_applied, r.olt.corrections_stale);
   return apps::exitStatus();
 } catch (const std::exception& e) {
   std::cerr << "poseservo-ros2-track: " << e.what() << "\n";

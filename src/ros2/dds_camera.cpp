@@ -156,11 +156,13 @@ DdsCamera::DdsCamera(DdsParticipant& participant, DdsCameraConfig config) : conf
   impl_->waitset = Entity(check(dds_create_waitset(p), "DDS waitset"));
   for (const Entity* reader : {&impl_->color_reader, &impl_->depth_reader, &impl_->info_reader}) {
     if (reader->get() <= 0) continue;
-    const dds_entity_t condition = check(dds_create_readcondition(reader->get(), DDS_ANY_STATE), "DDS condition");
+    const dds_entity_t condition =
+        check(dds_create_readcondition(reader->get(), DDS_ANY_STATE), "DDS condition");
     check(dds_waitset_attach(impl_->waitset.get(), condition, condition), "DDS waitset attach");
   }
   // The intrinsics come first: wait for a usable CameraInfo.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(config_.info_timeout);
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(config_.info_timeout);
   while (!impl_->model && !stop_.load() && std::chrono::steady_clock::now() < deadline) {
     dds_waitset_wait(impl_->waitset.get(), nullptr, 0, DDS_MSECS(50));
     takeInfos();
@@ -212,9 +214,9 @@ void DdsCamera::takeInfos() {
     } else if (!problem.empty() || !sameIntrinsics(model.intrinsics, impl_->model->intrinsics) ||
                model.undistort_from != impl_->model->undistort_from) {
       ++status_.info_changes;
-      status_.last_problem = concat(ddsTopicName(config_.info_topic, "topic"), ": a camera info differs from the first",
-                                    problem.empty() ? "" : " (", problem, problem.empty() ? "" : ")",
-                                    "; the first is kept");
+      status_.last_problem =
+          concat(ddsTopicName(config_.info_topic, "topic"), ": a camera info differs from the first",
+                 problem.empty() ? "" : " (", problem, problem.empty() ? "" : ")", "; the first is kept");
     }
   }
 }
@@ -244,7 +246,8 @@ void DdsCamera::takeImages(bool depth) {
     const double t = toSeconds(view.stamp) - config_.time_offset;
     if (!hasDepth()) {
       impl_->ready.push_back({t, {image, cv::Mat()}});
-      while (impl_->ready.size() > std::size_t(config_.queue)) impl_->ready.pop_front(), ++status_.color_unpaired;
+      while (impl_->ready.size() > std::size_t(config_.queue))
+        impl_->ready.pop_front(), ++status_.color_unpaired;
     } else if (depth) {
       impl_->pairer.addDepth(t, std::move(image));
     } else {
@@ -274,7 +277,8 @@ bool DdsCamera::next(CameraFrame& frame) {
     takeImages(true);
     double t;
     cv::Mat color, depth;
-    while (impl_->pairer.pop(t, color, depth)) impl_->ready.push_back({t, {std::move(color), std::move(depth)}});
+    while (impl_->pairer.pop(t, color, depth))
+      impl_->ready.push_back({t, {std::move(color), std::move(depth)}});
     const std::uint64_t color_lost = impl_->pairer.colorDropped(), depth_lost = impl_->pairer.depthDropped();
     if (color_lost > status_.color_unpaired || depth_lost > status_.depth_unpaired) {
       const bool colour = color_lost > status_.color_unpaired;

@@ -73,20 +73,24 @@ inline std::string shortNumber(double value) {
 /// A topic and a writer or reader on it, created on `participant` with ROS 2's name for `ros_name`.
 /// The QoS is the endpoint's; the topic keeps the default, so that every endpoint of this process
 /// on that topic, whatever its QoS, shares it (Cyclone refuses a topic re-created with other QoS).
-inline Entity makeWriter(dds_entity_t participant, const dds_topic_descriptor_t* type, const std::string& ros_name,
-                         const Qos& qos, const std::string& what) {
+enum class Endpoint { writer, reader };
+inline Entity makeEndpoint(Endpoint kind, dds_entity_t participant, const dds_topic_descriptor_t* type,
+                           const std::string& ros_name, const Qos& qos, const std::string& what) {
   const std::string name = ddsTopicName(ros_name, what);
-  const dds_entity_t topic = check(dds_create_topic(participant, type, name.c_str(), nullptr, nullptr),
-                                   "DDS topic '" + name + "'");
-  return Entity(check(dds_create_writer(participant, topic, qos.get(), nullptr), "DDS writer on '" + name + "'"));
+  const dds_entity_t topic =
+      check(dds_create_topic(participant, type, name.c_str(), nullptr, nullptr), "DDS topic '" + name + "'");
+  const dds_entity_t e = kind == Endpoint::writer ? dds_create_writer(participant, topic, qos.get(), nullptr)
+                                                  : dds_create_reader(participant, topic, qos.get(), nullptr);
+  return Entity(
+      check(e, std::string(kind == Endpoint::writer ? "DDS writer" : "DDS reader") + " on '" + name + "'"));
 }
-
-inline Entity makeReader(dds_entity_t participant, const dds_topic_descriptor_t* type, const std::string& ros_name,
-                         const Qos& qos, const std::string& what) {
-  const std::string name = ddsTopicName(ros_name, what);
-  const dds_entity_t topic = check(dds_create_topic(participant, type, name.c_str(), nullptr, nullptr),
-                                   "DDS topic '" + name + "'");
-  return Entity(check(dds_create_reader(participant, topic, qos.get(), nullptr), "DDS reader on '" + name + "'"));
+inline Entity makeWriter(dds_entity_t participant, const dds_topic_descriptor_t* type,
+                         const std::string& ros_name, const Qos& qos, const std::string& what) {
+  return makeEndpoint(Endpoint::writer, participant, type, ros_name, qos, what);
+}
+inline Entity makeReader(dds_entity_t participant, const dds_topic_descriptor_t* type,
+                         const std::string& ros_name, const Qos& qos, const std::string& what) {
+  return makeEndpoint(Endpoint::reader, participant, type, ros_name, qos, what);
 }
 
 /// The samples a take() loaned, returned on destruction; only valid samples are visited.

@@ -149,8 +149,10 @@ void DdsPosePublisher::publish(const std::string& name, const Stamp& stamp, cons
     const std::string base = config_.prefix + "/" + name;
     const Qos qos(Qos::Profile::reliable);
     Impl::ObjectWriters w;
-    w.pose = makeWriter(impl_->participant, &geometry_msgs_msg_dds__PoseStamped__desc, base + "/pose", qos, "object");
-    w.quality = makeWriter(impl_->participant, &std_msgs_msg_dds__Float32__desc, base + "/quality", qos, "object");
+    w.pose = makeWriter(impl_->participant, &geometry_msgs_msg_dds__PoseStamped__desc, base + "/pose", qos,
+                        "object");
+    w.quality =
+        makeWriter(impl_->participant, &std_msgs_msg_dds__Float32__desc, base + "/quality", qos, "object");
     w.lost = makeWriter(impl_->participant, &std_msgs_msg_dds__Bool__desc, base + "/lost", qos, "object");
     it = impl_->objects.emplace(name, std::move(w)).first;
   }
@@ -201,7 +203,8 @@ bool DdsJointStateReader::latest(JointStateSample& sample) {
     const std::uint32_t n = m.name_._length;
     auto check_length = [&](const dds_sequence_double& s, const char* what) {
       if (s._length == 0 || s._length == n) return true;
-      last_problem_ = concat(ddsTopicName(topic_, "topic"), ": ", what, " has ", s._length, " values for ", n, " names");
+      last_problem_ =
+          concat(ddsTopicName(topic_, "topic"), ": ", what, " has ", s._length, " values for ", n, " names");
       return false;
     };
     if (!check_length(m.position_, "position") || !check_length(m.velocity_, "velocity") ||
@@ -251,7 +254,8 @@ void DdsJointStatePublisher::publish(const Stamp& stamp, const std::vector<std::
                                      const Eigen::VectorXd& effort) {
   for (const Eigen::VectorXd* v : {&position, &velocity, &effort})
     if (v->size() != 0 && std::size_t(v->size()) != names.size())
-      throw InvalidArgument(concat("DdsJointStatePublisher: ", v->size(), " values for ", names.size(), " names"));
+      throw InvalidArgument(
+          concat("DdsJointStatePublisher: ", v->size(), " values for ", names.size(), " names"));
   std::vector<char*> name_fields;
   for (const std::string& name : names) name_fields.push_back(field(name));
   auto sequence = [](const Eigen::VectorXd& v) {

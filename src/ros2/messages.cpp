@@ -17,7 +17,8 @@ std::string ddsTopicName(std::string_view ros_name, std::string_view what) {
   std::string_view name = ros_name;
   if (!name.empty() && name.front() == '/') name.remove_prefix(1);
   auto bad = [&](const char* why) {
-    return InvalidArgument(concat(what, ": '", std::string(ros_name), "' is not a ROS 2 topic name (", why, ")"));
+    return InvalidArgument(
+        concat(what, ": '", std::string(ros_name), "' is not a ROS 2 topic name (", why, ")"));
   };
   if (name.empty()) throw bad("empty");
   if (name.back() == '/') throw bad("ends with '/'");
@@ -74,10 +75,12 @@ std::string checkImage(const ImageView& image, bool depth) {
   const std::string encoding(image.encoding);
   const int bytes = bytesPerPixel(image.encoding);
   if (bytes == 0)
-    return concat("encoding '", encoding, "' is not one poseservo reads (colour: rgb8, bgr8, rgba8, bgra8, mono8; ",
+    return concat("encoding '", encoding,
+                  "' is not one poseservo reads (colour: rgb8, bgr8, rgba8, bgra8, mono8; ",
                   "depth: 16UC1 in mm, 32FC1 in m)");
   if (depth != isDepthEncoding(image.encoding))
-    return concat("encoding '", encoding, "' is not a ", depth ? "depth (16UC1, 32FC1)" : "colour", " encoding");
+    return concat("encoding '", encoding, "' is not a ", depth ? "depth (16UC1, 32FC1)" : "colour",
+                  " encoding");
   if (image.width == 0 || image.height == 0)
     return concat("size ", image.width, "x", image.height, " is empty");
   if (image.width > 16384 || image.height > 16384)
@@ -122,8 +125,8 @@ std::string decodeColor(const ImageView& image, cv::Mat& bgr) {
   if (std::string problem = checkImage(image, false); !problem.empty()) return problem;
   const int bytes = bytesPerPixel(image.encoding);
   const int type = bytes == 1 ? CV_8UC1 : bytes == 3 ? CV_8UC3 : CV_8UC4;
-  const cv::Mat wrapped(int(image.height), int(image.width), type, const_cast<std::uint8_t*>(image.data.data()),
-                        image.step);
+  const cv::Mat wrapped(int(image.height), int(image.width), type,
+                        const_cast<std::uint8_t*>(image.data.data()), image.step);
   if (image.encoding == "bgr8") {
     wrapped.copyTo(bgr);
   } else if (image.encoding == "rgb8") {
@@ -147,7 +150,8 @@ std::string decodeDepth(const ImageView& image, cv::Mat& depth_m) {
     const std::uint8_t* row = image.data.data() + std::size_t(v) * image.step;
     float* out = depth_m.ptr<float>(v);
     if (millimetres) {
-      for (int u = 0; u < depth_m.cols; ++u) out[u] = 1e-3f * float(readValue<std::uint16_t>(row + 2 * u, big));
+      for (int u = 0; u < depth_m.cols; ++u)
+        out[u] = 1e-3f * float(readValue<std::uint16_t>(row + 2 * u, big));
     } else if (big == (std::endian::native == std::endian::big)) {
       std::memcpy(out, row, std::size_t(depth_m.cols) * 4);  // bit for bit
     } else {
@@ -173,14 +177,16 @@ ImageView viewOf(const cv::Mat& image, const Stamp& stamp) {
   } else if (image.type() == CV_16UC1) {
     view.encoding = "16UC1";
   } else {
-    throw InvalidArgument(concat("ros2::viewOf: OpenCV type ", image.type(), " is not CV_8UC3, CV_32FC1 or CV_16UC1"));
+    throw InvalidArgument(
+        concat("ros2::viewOf: OpenCV type ", image.type(), " is not CV_8UC3, CV_32FC1 or CV_16UC1"));
   }
   view.data = {image.data, image.step[0] * std::size_t(image.rows)};
   return view;
 }
 
 cv::Mat depthToMillimetres(const cv::Mat& depth_m) {
-  if (depth_m.type() != CV_32FC1) throw InvalidArgument("ros2::depthToMillimetres: depth must be CV_32FC1 metres");
+  if (depth_m.type() != CV_32FC1)
+    throw InvalidArgument("ros2::depthToMillimetres: depth must be CV_32FC1 metres");
   cv::Mat mm(depth_m.size(), CV_16UC1);
   for (int v = 0; v < depth_m.rows; ++v) {
     const float* in = depth_m.ptr<float>(v);
@@ -198,7 +204,8 @@ namespace {
 std::string checkFiniteK(const std::array<double, 9>& k) {
   for (int i = 0; i < 9; ++i)
     if (!std::isfinite(k[i])) return concat("K[", i, "] = ", k[i], " is not finite");
-  if (!(k[0] > 0) || !(k[4] > 0)) return concat("K has fx = ", k[0], ", fy = ", k[4], ": focal lengths must be > 0");
+  if (!(k[0] > 0) || !(k[4] > 0))
+    return concat("K has fx = ", k[0], ", fy = ", k[4], ": focal lengths must be > 0");
   return "";
 }
 
@@ -208,7 +215,8 @@ std::string cameraModelFromInfo(const CameraInfoView& info, bool rectified, Came
   if (info.width == 0 || info.height == 0 || info.width > 16384 || info.height > 16384)
     return concat("size ", info.width, "x", info.height, " is empty or larger than 16384 pixels a side");
   if (info.binning_x > 1 || info.binning_y > 1)
-    return concat("binning ", info.binning_x, "x", info.binning_y, " is not supported (publish unbinned images)");
+    return concat("binning ", info.binning_x, "x", info.binning_y,
+                  " is not supported (publish unbinned images)");
   if (info.roi[2] != 0 || info.roi[3] != 0)
     if (info.roi[0] != 0 || info.roi[1] != 0 || info.roi[2] != info.height || info.roi[3] != info.width)
       return concat("roi ", info.roi[3], "x", info.roi[2], " at (", info.roi[0], ", ", info.roi[1],
@@ -240,7 +248,8 @@ std::string cameraModelFromInfo(const CameraInfoView& info, bool rectified, Came
     if (info.d.size() != 5) return concat("plumb_bob has ", info.d.size(), " coefficients in D, not 5");
     for (int i = 0; i < 5; ++i) out.intrinsics.distortion[i] = info.d[i];
   } else if (name == "rational_polynomial") {
-    if (info.d.size() != 8) return concat("rational_polynomial has ", info.d.size(), " coefficients in D, not 8");
+    if (info.d.size() != 8)
+      return concat("rational_polynomial has ", info.d.size(), " coefficients in D, not 8");
     if (info.d[5] == 0 && info.d[6] == 0 && info.d[7] == 0) {
       for (int i = 0; i < 5; ++i) out.intrinsics.distortion[i] = info.d[i];
     } else {
@@ -274,7 +283,8 @@ PoseFields poseFields(const SE3d& X_AB) {
 
 SE3d poseFromFields(const PoseFields& f) {
   for (int i = 0; i < 3; ++i)
-    if (!std::isfinite(f.position[i])) throw InvalidArgument(concat("pose: position[", i, "] = ", f.position[i]));
+    if (!std::isfinite(f.position[i]))
+      throw InvalidArgument(concat("pose: position[", i, "] = ", f.position[i]));
   for (int i = 0; i < 4; ++i)
     if (!std::isfinite(f.orientation[i]))
       throw InvalidArgument(concat("pose: orientation[", i, "] = ", f.orientation[i]));

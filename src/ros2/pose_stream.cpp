@@ -15,8 +15,8 @@ PoseStreamResult streamPoses(CameraSource& camera, Localizer& localizer, ViewMod
     throw InvalidArgument(detail::concat("PoseStreamConfig.duration: ", config.duration, " s must be >= 0"));
   if (!name) throw InvalidArgument("streamPoses: no object naming function");
   const PinholeCamerad pinhole(camera.intrinsics());
-  OltScheduler<Localizer, Tracker> olt(localizer, [pinhole] { return Tracker(pinhole); }, std::move(models),
-                                       config.olt);
+  OltScheduler<Localizer, Tracker> olt(
+      localizer, [pinhole] { return Tracker(pinhole); }, std::move(models), config.olt);
   olt.start();
   PoseStreamResult result;
   std::map<int, std::string> names;  // obj_id -> topic name, asked once

@@ -6,7 +6,8 @@
 
 namespace poseservo::ros2 {
 
-StampPairer::StampPairer(double tolerance, std::size_t capacity) : tolerance_(tolerance), capacity_(capacity) {
+StampPairer::StampPairer(double tolerance, std::size_t capacity)
+    : tolerance_(tolerance), capacity_(capacity) {
   if (!std::isfinite(tolerance) || tolerance < 0)
     throw InvalidArgument(detail::concat("StampPairer: tolerance ", tolerance, " s must be finite and >= 0"));
   if (capacity == 0) throw InvalidArgument("StampPairer: capacity must be >= 1");

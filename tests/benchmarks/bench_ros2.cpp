@@ -142,7 +142,8 @@ void BM_DdsRgbdLoopback(benchmark::State& state) {
       latency.resize(n);
       std::size_t got = 0;
       while (got < n * sizeof(double)) {
-        const ssize_t r = read(fds[0], reinterpret_cast<char*>(latency.data()) + got, n * sizeof(double) - got);
+        const ssize_t r =
+            read(fds[0], reinterpret_cast<char*>(latency.data()) + got, n * sizeof(double) - got);
         if (r <= 0) break;
         got += std::size_t(r);
       }
@@ -155,8 +156,23 @@ void BM_DdsRgbdLoopback(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_DdsRgbdInProcess)->Arg(30)->Arg(120)->Arg(480)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(BM_DdsRgbdInProcess)
+    ->Arg(30)
+    ->Arg(120)
+    ->Arg(480)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 BENCHMARK(BM_DdsRgbdLoopback)
-    ->Arg(30)->Arg(60)->Arg(120)->Arg(240)->Arg(320)->Arg(400)->Arg(480)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+    ->Arg(30)
+    ->Arg(60)
+    ->Arg(120)
+    ->Arg(240)
+    ->Arg(320)
+    ->Arg(400)
+    ->Arg(480)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 
 BENCHMARK_MAIN();

@@ -24,7 +24,8 @@ T take(const std::uint8_t*& p, const std::uint8_t* end) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace poseservo;
   using namespace poseservo::ros2;
-  static const char* encodings[] = {"rgb8", "bgr8", "rgba8", "bgra8", "mono8", "16UC1", "32FC1", "yuv422", ""};
+  static const char* encodings[] = {"rgb8",  "bgr8",  "rgba8",  "bgra8", "mono8",
+                                    "16UC1", "32FC1", "yuv422", ""};
   static const char* models[] = {"plumb_bob", "rational_polynomial", "none", "", "equidistant"};
   const std::uint8_t* p = data;
   const std::uint8_t* end = data + size;
@@ -54,7 +55,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   cv::Mat out;
   const std::string problem = depth ? decodeDepth(image, out) : decodeColor(image, out);
   if (problem.empty()) {
-    if (out.cols != int(image.width) || out.rows != int(image.height) || out.type() != (depth ? CV_32FC1 : CV_8UC3))
+    if (out.cols != int(image.width) || out.rows != int(image.height) ||
+        out.type() != (depth ? CV_32FC1 : CV_8UC3))
       fuzz::finding("a decoded image is not of the announced size and type");
   }
   CameraModelFromInfo model;

@@ -31,12 +31,23 @@ namespace {
 
 DdsParticipantConfig loopback(int domain) { return {domain, true}; }
 
-Stamp stampOf(const geometry_msgs_msg_dds__PoseStamped_& m) { return {m.header_.stamp_.sec_, m.header_.stamp_.nanosec_}; }
+Stamp stampOf(const geometry_msgs_msg_dds__PoseStamped_& m) {
+  return {m.header_.stamp_.sec_, m.header_.stamp_.nanosec_};
+}
 
 CameraIntrinsics smallCamera() {
   CameraIntrinsics c;
   c.width = 320, c.height = 240, c.fx = c.fy = 300, c.cx = 159.5, c.cy = 119.5;
   return c;
+}
+
+// A slow synthetic BOP sequence of the textured box at 32 fps on the small camera (its folder).
+std::filesystem::path smallSequence(int frames) {
+  const auto root = test::scratchDir();
+  SyntheticSequenceConfig synth;
+  synth.frames = frames, synth.fps = 32, synth.camera = smallCamera(), synth.distance = 0.5;
+  writeSyntheticSequence(root.string(), synth);
+  return root;
 }
 
 // Opens a DdsCamera while another thread publishes `info` every 10 ms (a driver publishes it
@@ -74,10 +85,7 @@ CameraInfoView infoOf(const CameraIntrinsics& c, const CameraInfoData& data) {
 }
 
 TEST(Ros2Dds, ABopSequencePlayedOverDdsIsTrackedToTheSamePosesBitForBit) {
-  const auto root = test::scratchDir();
-  SyntheticSequenceConfig synth;
-  synth.frames = 12, synth.fps = 32, synth.camera = smallCamera(), synth.distance = 0.5;
-  writeSyntheticSequence(root.string(), synth);
+  const auto root = smallSequence(12);
   BopSceneCameraConfig play;
   play.dataset = root.string(), play.fps = 32, play.speed = 0;  // stamps k / 32 s: exact in ROS time
   BopSceneCamera direct(play);
@@ -219,7 +227,8 @@ TEST(Ros2Dds, NoCameraInfoOrAnUnusableOneIsAnErrorNamingTheTopic) {
     ADD_FAILURE() << "opened without a camera info";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("rt/camera/color/camera_info"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("no sensor_msgs/CameraInfo within 0.3 s"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("no sensor_msgs/CameraInfo within 0.3 s"), std::string::npos)
+        << e.what();
   }
   DdsRgbdPublisher publisher(participant, {});
   const CameraIntrinsics k = smallCamera();
@@ -302,10 +311,11 @@ struct RawReader {
 TEST(Ros2Dds, PosesQualityAndTfGoOutAsRos2Messages) {
   DdsParticipant participant(loopback(154));
   RawReader<geometry_msgs_msg_dds__PoseStamped_> pose(participant, &geometry_msgs_msg_dds__PoseStamped__desc,
-                                                       "rt/poseservo/objects/mug/pose");
+                                                      "rt/poseservo/objects/mug/pose");
   RawReader<std_msgs_msg_dds__Float32_> quality(participant, &std_msgs_msg_dds__Float32__desc,
                                                 "rt/poseservo/objects/mug/quality");
-  RawReader<std_msgs_msg_dds__Bool_> lost(participant, &std_msgs_msg_dds__Bool__desc, "rt/poseservo/objects/mug/lost");
+  RawReader<std_msgs_msg_dds__Bool_> lost(participant, &std_msgs_msg_dds__Bool__desc,
+                                          "rt/poseservo/objects/mug/lost");
   RawReader<tf2_msgs_msg_dds__TFMessage_> tf(participant, &tf2_msgs_msg_dds__TFMessage__desc, "rt/tf");
   EXPECT_STREQ(geometry_msgs_msg_dds__PoseStamped__desc.m_typename, "geometry_msgs::msg::dds_::PoseStamped_");
   EXPECT_STREQ(tf2_msgs_msg_dds__TFMessage__desc.m_typename, "tf2_msgs::msg::dds_::TFMessage_");
@@ -341,8 +351,8 @@ TEST(Ros2Dds, JointStatesAreReadByNameAndIncompleteOnesAreProblems) {
   DdsJointStatePublisher publisher(participant, "/joint_states");
   JointStateSample sample;
   EXPECT_FALSE(reader.latest(sample));
-  publisher.publish({5, 0}, {"j3", "j1", "finger", "j2"}, Eigen::Vector4d(3, 1, 9, 2), Eigen::Vector4d(30, 10, 90, 20),
-                    Eigen::VectorXd());
+  publisher.publish({5, 0}, {"j3", "j1", "finger", "j2"}, Eigen::Vector4d(3, 1, 9, 2),
+                    Eigen::Vector4d(30, 10, 90, 20), Eigen::VectorXd());
   ASSERT_TRUE(reader.latest(sample));
   EXPECT_EQ(sample.stamp.sec, 5);
   EXPECT_EQ(sample.position, Eigen::Vector3d(1, 2, 3));
@@ -366,10 +376,7 @@ class TruthLocalizer final : public Localizer {
 };
 
 TEST(Ros2Dds, StreamPosesTracksARecordingAndPublishesEveryPoseWithItsStamp) {
-  const auto root = test::scratchDir();
-  SyntheticSequenceConfig synth;
-  synth.frames = 40, synth.fps = 32, synth.camera = smallCamera(), synth.distance = 0.5;
-  writeSyntheticSequence(root.string(), synth);
+  const auto root = smallSequence(40);
   BopSceneCameraConfig play;
   // Paced at real time, so that OLT's worker has the stream's time to land its first correction.
   play.dataset = root.string(), play.fps = 32, play.speed = 1, play.start_time = 100.0;
@@ -381,7 +388,7 @@ TEST(Ros2Dds, StreamPosesTracksARecordingAndPublishesEveryPoseWithItsStamp) {
   }
   DdsParticipant participant(loopback(156));
   RawReader<geometry_msgs_msg_dds__PoseStamped_> poses(participant, &geometry_msgs_msg_dds__PoseStamped__desc,
-                                                        "rt/poseservo/objects/obj_000001/pose");
+                                                       "rt/poseservo/objects/obj_000001/pose");
   DdsPosePublisher publisher(participant, {});
   const auto model = test::boxModel(loadObject("textured_box"));
   BopSceneCamera camera(play);

@@ -15,7 +15,9 @@
 namespace poseservo::ros2 {
 namespace {
 
-bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+bool contains(const std::string& text, const std::string& part) {
+  return text.find(part) != std::string::npos;
+}
 
 TEST(Ros2Names, TopicsGetTheRtPrefixAndBadNamesAreRefusedWithTheName) {
   EXPECT_EQ(ddsTopicName("/camera/color/image_raw", "t"), "rt/camera/color/image_raw");
@@ -104,8 +106,10 @@ TEST(Ros2Images, DepthInMillimetresAndMetresInEitherByteOrder) {
 TEST(Ros2Images, MalformedImagesAreProblemsNamingTheFieldAndValue) {
   const std::vector<std::uint8_t> twelve(12, 0);
   cv::Mat out;
-  EXPECT_TRUE(contains(decodeColor(image(twelve, "rgb8", 5), out), "step 5 is less than width 2 x 3 bytes = 6"));
-  EXPECT_TRUE(contains(decodeColor(image(twelve, "rgb8", 8), out), "data holds 12 bytes, step 8 x height 2 = 16"));
+  EXPECT_TRUE(
+      contains(decodeColor(image(twelve, "rgb8", 5), out), "step 5 is less than width 2 x 3 bytes = 6"));
+  EXPECT_TRUE(
+      contains(decodeColor(image(twelve, "rgb8", 8), out), "data holds 12 bytes, step 8 x height 2 = 16"));
   EXPECT_TRUE(contains(decodeColor(image(twelve, "yuv422", 6), out), "encoding 'yuv422'"));
   EXPECT_TRUE(contains(decodeColor(image(twelve, "32FC1", 6), out), "'32FC1' is not a colour encoding"));
   EXPECT_TRUE(contains(decodeDepth(image(twelve, "rgb8", 6), out), "'rgb8' is not a depth"));
@@ -134,7 +138,8 @@ TEST(Ros2Images, OpenCvImagesRoundTripThroughTheirMessageLayout) {
   EXPECT_EQ(std::memcmp(depth.data, depth_back.data, 48), 0);  // bit for bit
   // Millimetres: rounded to 1 mm; no measurement, NaN and beyond 65.535 m become 0.
   cv::Mat m(1, 4, CV_32FC1);
-  m.at<float>(0, 0) = 1.2344f, m.at<float>(0, 1) = std::nanf(""), m.at<float>(0, 2) = 70.0f, m.at<float>(0, 3) = 0.0016f;
+  m.at<float>(0, 0) = 1.2344f, m.at<float>(0, 1) = std::nanf(""), m.at<float>(0, 2) = 70.0f,
+                 m.at<float>(0, 3) = 0.0016f;
   const cv::Mat mm = depthToMillimetres(m);
   EXPECT_EQ(mm.at<std::uint16_t>(0, 0), 1234);
   EXPECT_EQ(mm.at<std::uint16_t>(0, 1), 0);
@@ -212,7 +217,8 @@ TEST(Ros2Poses, FieldsRoundTripAndBadQuaternionsAreRefused) {
   EXPECT_EQ(f.position[2], 0.7);
   const Eigen::Quaterniond q(X.rotation().matrix());
   EXPECT_NEAR(std::abs(f.orientation[3]), std::abs(q.w()), 1e-15);
-  EXPECT_NEAR(std::hypot(std::hypot(f.orientation[0], f.orientation[1]), std::hypot(f.orientation[2], f.orientation[3])),
+  EXPECT_NEAR(std::hypot(std::hypot(f.orientation[0], f.orientation[1]),
+                         std::hypot(f.orientation[2], f.orientation[3])),
               1.0, 1e-15);
   const SE3d back = poseFromFields(f);
   EXPECT_LT((back.matrix() - X.matrix()).norm(), 1e-14);

@@ -70,12 +70,12 @@ struct DdsCameraConfig {
 
 /// What a DdsCamera received and rejected; every rejection also sets `last_problem`.
 struct DdsCameraStatus {
-  std::uint64_t frames = 0;           ///< delivered by next()
-  std::uint64_t color_unpaired = 0;   ///< colour images dropped without a depth partner
-  std::uint64_t depth_unpaired = 0;   ///< depth images dropped without a colour partner
-  std::uint64_t malformed = 0;        ///< images rejected (layout, encoding, size, stamp)
-  std::uint64_t info_changes = 0;     ///< camera infos that differ from the first (ignored)
-  std::string last_problem;           ///< names the topic, field and value
+  std::uint64_t frames = 0;          ///< delivered by next()
+  std::uint64_t color_unpaired = 0;  ///< colour images dropped without a depth partner
+  std::uint64_t depth_unpaired = 0;  ///< depth images dropped without a colour partner
+  std::uint64_t malformed = 0;       ///< images rejected (layout, encoding, size, stamp)
+  std::uint64_t info_changes = 0;    ///< camera infos that differ from the first (ignored)
+  std::string last_problem;          ///< names the topic, field and value
 };
 
 /// A CameraSource on ROS 2 image topics. The first CameraInfo fixes the intrinsics (a later,
@@ -142,7 +142,7 @@ struct DdsPosePublisherConfig {
   /// Topics <prefix>/<name>/pose (PoseStamped), .../quality (std_msgs/Float32), .../lost
   /// (std_msgs/Bool).
   std::string prefix = "/poseservo/objects";
-  std::string tf_topic = "/tf";  ///< "" for no TF
+  std::string tf_topic = "/tf";                   ///< "" for no TF
   std::string child_frame_prefix = "poseservo/";  ///< TF child frame = prefix + name
 };
 
@@ -152,8 +152,8 @@ class DdsPosePublisher {
   ~DdsPosePublisher();
   /// One tracked object at `stamp` (the image's capture stamp) in `frame_id` (the camera's optical
   /// frame). `name`: a ROS 2 name token (throws InvalidArgument otherwise).
-  void publish(const std::string& name, const Stamp& stamp, const std::string& frame_id,
-               const SE3d& X_CO, double quality, bool lost);
+  void publish(const std::string& name, const Stamp& stamp, const std::string& frame_id, const SE3d& X_CO,
+               double quality, bool lost);
 
  private:
   struct Impl;

@@ -39,7 +39,8 @@ struct Stamp {
 };
 double toSeconds(const Stamp& stamp);
 /// Rounds to the nearest nanosecond (a round trip moves a time by at most 0.5 ns; times that are
-/// whole nanoseconds and exact doubles, such as k / 32 s, come back bit for bit). Throws InvalidArgument for a time that is not finite, negative or past 2^31 s.
+/// whole nanoseconds and exact doubles, such as k / 32 s, come back bit for bit). Throws InvalidArgument for
+/// a time that is not finite, negative or past 2^31 s.
 Stamp toStamp(double seconds);
 
 /// sensor_msgs/Image without the header's frame id; `data` is borrowed.

@@ -20,7 +20,8 @@ namespace poseservo::ros2 {
 
 struct PoseStreamConfig {
   OltConfig olt;
-  double duration = 0.0;  ///< s of camera time (stamps) after the first frame; 0: until the stream ends or stop
+  double duration =
+      0.0;  ///< s of camera time (stamps) after the first frame; 0: until the stream ends or stop
   std::string frame_id = "camera_color_optical_frame";  ///< the poses' header.frame_id
   /// s added to a frame's time to get its ROS stamp (the inverse of DdsCameraConfig.time_offset).
   double stamp_offset = 0.0;
