@@ -30,7 +30,8 @@ namespace {
 struct Options {
   double seconds = 10, camera_rate = 30, mpc_rate = 100, wv = 100, latency = 0.25, step_deg = 30,
          mass_scale = 1.02, camera_latency = 0, wc = 0, integral_gain = 3;
-  int mpc_iterations = 1;
+  int mpc_iterations = 1, mpc_priority = 70;
+  std::vector<int> control_cpus, perception_cpus;
   std::vector<double> wv_sweep;
   std::string config;  ///< YAML ServoRuntimeConfig (controller, target, olt, ...); options override it
   std::pair<double, double> outage{-1, -1}, occlusion{-1, -1};
@@ -54,6 +55,11 @@ apps::OptionTable optionTable(Options& o) {
       .number("--camera-rate", o.camera_rate, "Hz (30)")
       .number("--mpc-rate", o.mpc_rate, "Hz (100)")
       .number("--mpc-iterations", o.mpc_iterations, "FDDP iterations per MPC step (1)")
+      .number("--mpc-priority", o.mpc_priority,
+              "SCHED_FIFO priority of the MPC thread, when allowed; 0: normal (70)")
+      .numbers("--control-cpus", o.control_cpus, "CPUs of the robot and MPC threads (any)")
+      .numbers("--perception-cpus", o.perception_cpus,
+               "CPUs of the camera, tracker and localizer threads (any)")
       .number("--wv", o.wv, "camera placement weight w_v (100)")
       .number("--wc", o.wc, "camera velocity weight w_c (0: no such term)")
       .number("--integral-gain", o.integral_gain, "1/s, integral action on the camera pose; 0: off (3)")
@@ -85,6 +91,9 @@ ServoRuntimeConfig runtimeConfig(const Options& o, const apps::OptionTable& give
   if (o.config.empty() || given.given("--wv")) c.controller.ocp.placement_weight = o.wv;
   if (o.config.empty() || given.given("--mpc-rate")) c.controller.mpc_rate = o.mpc_rate;
   if (given.given("--mpc-iterations")) c.controller.mpc_iterations = o.mpc_iterations;
+  if (o.config.empty() || given.given("--mpc-priority")) c.mpc_priority = o.mpc_priority;
+  if (given.given("--control-cpus")) c.control_cpus = o.control_cpus;
+  if (given.given("--perception-cpus")) c.perception_cpus = o.perception_cpus;
   if (given.given("--wc")) c.controller.ocp.velocity_weight = o.wc;
   if (given.given("--integral-gain")) c.target.integral.gain = o.integral_gain;
   if (o.no_prediction) c.target.motion.predict = false;
@@ -193,6 +202,8 @@ int main(int argc, char** argv) try {
           "--wc and --integral-gain must be >= 0 and --wv > 0, got ", o.wc, ", ", o.integral_gain, " and ",
           o.wv);
   require(o.mpc_iterations >= 1, "--mpc-iterations must be >= 1, got ", o.mpc_iterations);
+  require(o.mpc_priority >= 0 && o.mpc_priority <= 98, "--mpc-priority must be in 0..98, got ",
+          o.mpc_priority);
   const robot::Modeld model = loadPanda();
   if (o.virtual_time) return runVirtual(model, o, table);
 

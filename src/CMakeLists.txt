@@ -35,7 +35,7 @@ set(POSESERVO_OPENCV opencv_core opencv_imgproc opencv_imgcodecs)
 
 poseservo_add_layer(core
   SOURCES core/atomic_file.cpp core/binary_cache.cpp core/camera.cpp core/clock.cpp core/config.cpp core/data_path.cpp
-          core/error.cpp core/fork_join.cpp core/lie.cpp core/log.cpp
+          core/error.cpp core/fork_join.cpp core/lie.cpp core/log.cpp core/thread_scheduling.cpp
   PUBLIC Eigen3::Eigen Threads::Threads
   PRIVATE yaml-cpp)
 # Where the data/ files (panda.urdf) are, for tests and apps run from the build tree and after install.

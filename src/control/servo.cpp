@@ -92,6 +92,20 @@ ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config
       knotModel(model_, config, camera_frame_, x_rest, true), 0.0);
   problem_ = std::make_unique<ShootingProblem<double>>(x_rest, std::move(running), std::move(terminal));
   problem_->setThreads(config.threads);
+  auto costsOf = [](ActionModel<double>& m) -> CostSum<double>& {
+    return static_cast<IntegratedActionModelEuler<double>&>(m).differential().costs();
+  };
+  for (int t = 0; t <= config.knots; ++t) {
+    CostSum<double>& costs = costsOf(t < config.knots ? problem_->running(t) : problem_->terminal());
+    KnotCosts k;
+    k.placement = &costs.get<FramePlacementCost<double>>("camera_placement");
+    if (config.velocity_weight > 0) k.velocity = &costs.get<FrameVelocityCost<double>>("camera_velocity");
+    k.state = &costs.get<StateCost<double>>("state_regularization");
+    knot_costs_.push_back(k);
+  }
+  jacobian_.setZero(6, model_->nv);
+  v_ref_.assign(std::size_t(config.knots + 1), Eigen::VectorXd::Zero(model_->nv));
+  x_ref_ = x_rest;
   robot::Datad data(*model_);
   robot::forwardKinematics(*model_, data, x_rest.head(model_->nq));
   setCameraTarget(robot::updateFramePlacement(*model_, data, camera_frame_));
@@ -99,18 +113,21 @@ ServoProblem::ServoProblem(const robot::Modeld& model, const ServoConfig& config
 
 namespace {
 /// Joint velocities that move `frame` with the twist V (its own axes): J⁺ V, damped least squares.
-std::vector<Eigen::VectorXd> jointVelocities(const robot::Modeld& model, robot::Datad& data, int frame,
-                                             const Eigen::VectorXd& q,
-                                             const std::vector<robot::Vector6<double>>& V) {
+// v[k] = J+ V[k] for each twist (damped least squares), into `v`'s first V.size() vectors; J and
+// v are workspaces of the right sizes (nothing is allocated).
+void jointVelocities(const robot::Modeld& model, robot::Datad& data, int frame, const Eigen::VectorXd& q,
+                     const std::vector<robot::Vector6<double>>& V,
+                     Eigen::Matrix<double, 6, Eigen::Dynamic>& J, std::vector<Eigen::VectorXd>& v) {
   robot::computeJointJacobians(model, data, q);
-  Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, model.nv);
   J.setZero();
   robot::frameJacobian(model, data, frame, robot::ReferenceFrame::local, J);
-  const Eigen::Matrix<double, 6, 6> JJt = J * J.transpose() + 1e-4 * Eigen::Matrix<double, 6, 6>::Identity();
+  const Eigen::Matrix<double, 6, 6> JJt =
+      J.lazyProduct(J.transpose()) + 1e-4 * Eigen::Matrix<double, 6, 6>::Identity();
   const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> solver(JJt);
-  std::vector<Eigen::VectorXd> v;
-  for (const auto& twist : V) v.push_back(J.transpose() * solver.solve(twist));
-  return v;
+  for (std::size_t k = 0; k < V.size(); ++k) {
+    const robot::Vector6<double> y = solver.solve(V[k]);
+    v[k].noalias() = J.transpose().lazyProduct(y);
+  }
 }
 }  // namespace
 
@@ -126,23 +143,16 @@ void ServoProblem::setCameraReference(const CameraReference& reference, const Ei
     require(q->size() == model_->nq && q->allFinite(), "ServoProblem::setCameraReference: q must have ",
             model_->nq, " finite entries");
   target_ = reference.X_BC.front();
-  const bool with_velocity = config_.velocity_weight > 0;
-  const std::vector<Eigen::VectorXd> v_ref =
-      q ? jointVelocities(*model_, *jacobian_data_, camera_frame_, *q, reference.V_C)
-        : std::vector<Eigen::VectorXd>{};
-  Eigen::VectorXd x_ref = x_rest_;
-  auto update = [&](ActionModel<double>& m, std::size_t k) {
-    CostSum<double>& costs = static_cast<IntegratedActionModelEuler<double>&>(m).differential().costs();
+  if (q) jointVelocities(*model_, *jacobian_data_, camera_frame_, *q, reference.V_C, jacobian_, v_ref_);
+  for (std::size_t k = 0; k < knots; ++k) {
+    const KnotCosts& c = knot_costs_[k];
     if (q) {
-      x_ref.tail(model_->nv) = v_ref[nv == 1 ? 0 : k];
-      costs.get<StateCost<double>>("state_regularization").setReference(x_ref);
+      x_ref_.tail(model_->nv) = v_ref_[nv == 1 ? 0 : k];
+      c.state->setReference(x_ref_);
     }
-    costs.get<FramePlacementCost<double>>("camera_placement").setReference(reference.X_BC[np == 1 ? 0 : k]);
-    if (with_velocity)
-      costs.get<FrameVelocityCost<double>>("camera_velocity").setReference(reference.V_C[nv == 1 ? 0 : k]);
-  };
-  for (int t = 0; t < problem_->T(); ++t) update(problem_->running(t), std::size_t(t));
-  update(problem_->terminal(), knots - 1);
+    c.placement->setReference(reference.X_BC[np == 1 ? 0 : k]);
+    if (c.velocity) c.velocity->setReference(reference.V_C[nv == 1 ? 0 : k]);
+  }
 }
 
 namespace {
@@ -164,7 +174,8 @@ MpcController::MpcController(ServoProblem& servo, FddpConfig solver_config, int 
       solver_(servo.problem(), withEffortLimits(std::move(solver_config), servo.model())),
       iterations_(iterations_per_step),
       time_budget_(time_budget),
-      clock_(clock ? clock : &real_clock_) {
+      clock_(clock ? clock : &real_clock_),
+      q_(Eigen::VectorXd::Zero(servo.model().nq)) {
   require(iterations_per_step >= 1, "MpcController: iterations_per_step must be >= 1");
 }
 
@@ -176,8 +187,8 @@ MpcStatus MpcController::step(Timestamp stamp, const Eigen::VectorXd& x, const C
   for (const auto& V : reference.V_C)
     if (!V.allFinite()) return MpcStatus::invalid_input;
   problem.setX0(x);
-  const Eigen::VectorXd q = x.head(servo_.model().nq);
-  servo_.setCameraReference(reference, &q);
+  q_ = x.head(servo_.model().nq);
+  servo_.setCameraReference(reference, &q_);
   const int T = problem.T();
   if (!warm_) {
     // Cold start: hold the state, gravity-compensating torques.

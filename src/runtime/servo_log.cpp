@@ -85,8 +85,9 @@ std::string ServoSummary::text() const {
       "trips %ld, %ld ticks in the safe hold\n",
       lateness_median_us, lateness_p999_us, late_ticks, r.watchdog_trips, r.safe_hold_ticks);
   out += buffer;
-  std::snprintf(buffer, sizeof buffer, "  MPC step median %.2f ms (p99 %.2f ms), %ld steps, %ld failed\n",
-                1000 * mpc_median, 1000 * mpc_p99, r.mpc_steps, r.mpc_failures);
+  std::snprintf(buffer, sizeof buffer, "  MPC step median %.2f ms (p99 %.2f ms), %ld steps, %ld failed%s%s\n",
+                1000 * mpc_median, 1000 * mpc_p99, r.mpc_steps, r.mpc_failures,
+                r.mpc_realtime ? "; SCHED_FIFO" : "", r.pinned ? "; threads pinned" : "");
   out += buffer;
   if (r.stopped) out += "  (stopped before the end: the logs cover the part that ran)\n";
   return out;
@@ -148,6 +149,8 @@ void writeServoLogs(const std::string& dir, const ServoRuntimeResult& r, const S
       {"lost_frames", s.lost_frames},
       {"mpc_ms", {{"median", mm(s.mpc_median)}, {"p99", mm(s.mpc_p99)}}},
       {"mpc_steps", r.mpc_steps},
+      {"mpc_realtime", r.mpc_realtime},
+      {"threads_pinned", r.pinned},
       {"mpc_failures", r.mpc_failures},
       {"olt",
        {{"localizer_calls", r.olt.localizer_calls}, {"corrections_applied", r.olt.corrections_applied}}}};

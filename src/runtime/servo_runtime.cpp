@@ -6,6 +6,7 @@
 
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/thread_scheduling.hpp"
 #include "poseservo/robot/kinematics.hpp"
 
 namespace poseservo {
@@ -28,7 +29,10 @@ void readConfig(ConfigMap& map, ServoRuntimeConfig& c) {
       .field("stop_when_camera_ends", c.stop_when_camera_ends)
       .field("frame_queue", c.frame_queue, Range::closed(1, 1024))
       .field("log_rate", c.log_rate, Range::positive(100000))
-      .field("max_log_seconds", c.max_log_seconds, Range::closed(0, 86400));
+      .field("max_log_seconds", c.max_log_seconds, Range::closed(0, 86400))
+      .field("mpc_priority", c.mpc_priority, Range::closed(0, 98))
+      .field("control_cpus", c.control_cpus)
+      .field("perception_cpus", c.perception_cpus);
 }
 
 ServoRuntime::ServoRuntime(const robot::Modeld& model, const Eigen::VectorXd& q_rest,
@@ -106,11 +110,33 @@ void ServoRuntime::start() {
           "ServoRuntime: without perception, setKnownObjectPose is needed");
   started_ = true;
   running_.store(true);
-  if (olt_) olt_->start();
-  perception_thread_ = std::thread([this] { guarded("perception", [this] { perceptionLoop(); }); });
-  camera_thread_ = std::thread([this] { guarded("camera", [this] { cameraLoop(); }); });
-  mpc_thread_ = std::thread([this] { guarded("MPC", [this] { mpcLoop(); }); });
-  robot_thread_ = std::thread([this] {
+  pinned_ = true;
+  auto pin = [this](const std::vector<int>& cpus) {
+    if (!pinCurrentThread(cpus)) pinned_.store(false);
+  };
+  // OLT's worker starts on the perception thread, so that it inherits its CPUs.
+  perception_thread_ = std::thread([this, pin] {
+    guarded("perception", [this, pin] {
+      pin(config_.perception_cpus);
+      if (olt_) olt_->start();
+      perceptionLoop();
+    });
+  });
+  camera_thread_ = std::thread([this, pin] {
+    guarded("camera", [this, pin] {
+      pin(config_.perception_cpus);
+      cameraLoop();
+    });
+  });
+  mpc_thread_ = std::thread([this, pin] {
+    guarded("MPC", [this, pin] {
+      pin(config_.control_cpus);
+      if (config_.mpc_priority > 0) result_.mpc_realtime = setRealtimePriority(config_.mpc_priority);
+      mpcLoop();
+    });
+  });
+  robot_thread_ = std::thread([this, pin] {
+    pin(config_.control_cpus);
     guarded("robot", [this] {
       robot_.control(
           [this](const RobotState& state, Eigen::VectorXd& tau) { return controlTick(state, tau); });
@@ -345,6 +371,7 @@ ServoRuntimeResult ServoRuntime::wait() {
   r.control.resize(logged);
   r.callback_seconds.resize(std::min<std::size_t>(r.callback_seconds.size(), std::size_t(r.ticks)));
   r.mpc_seconds = std::move(mpc_seconds_);
+  r.pinned = pinned_.load() && !(config_.control_cpus.empty() && config_.perception_cpus.empty());
   r.perception = std::move(perception_log_);
   r.watchdog_trips = law_.watchdogTrips();
   r.camera_frames = camera_frames_.load();

@@ -4,8 +4,7 @@
 #include <thread>
 #include <utility>
 
-#include <pthread.h>
-#include <sched.h>
+#include "poseservo/core/thread_scheduling.hpp"
 
 namespace poseservo {
 
@@ -23,9 +22,7 @@ void SimulatedRobot::control(const ControlCallback& callback) {
   using SteadyClock = std::chrono::steady_clock;
   // Best effort: a real-time priority, as a robot driver's control thread has (needs the
   // privilege; without it the thread runs at normal priority and the lateness figures say so).
-  sched_param param{};
-  param.sched_priority = 80;
-  realtime_priority_ = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param) == 0;
+  realtime_priority_ = setRealtimePriority(80);
   const int n = dof();
   const auto period = std::chrono::duration<double>(config_.dt);
   RobotState state{0.0, Eigen::VectorXd::Zero(n), Eigen::VectorXd::Zero(n), 0};

@@ -5,10 +5,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <thread>
 #include <string>
+#include <thread>
 
 #include "poseservo/core/error.hpp"
+#include "poseservo/core/thread_scheduling.hpp"
 #include "poseservo/runtime/estimate_gate.hpp"
 #include "poseservo/runtime/servo_runtime.hpp"
 #include "poseservo/sim/hand_camera.hpp"
@@ -150,6 +151,32 @@ TEST(ServoRuntime, ClosesTheLoopOnThreadsAndJoinsCleanly) {
   for (const ControlSample& c : r.control) ASSERT_TRUE(c.q.allFinite() && c.tau.allFinite()) << c.t;
 }
 
+// The robot and MPC threads on one CPU, the camera, tracker and localizer on another (where the
+// machine has two); the MPC thread gets SCHED_FIFO exactly when the process may have it.
+TEST(ServoRuntime, PinsItsThreadsAndReportsTheMpcsPriority) {
+  const std::vector<int> cpus = currentThreadCpus();
+  ASSERT_FALSE(cpus.empty());
+  bool may_be_realtime = false;
+  std::thread([&] { may_be_realtime = setRealtimePriority(70); }).join();
+  Rig rig;
+  rig.config.control_cpus = {cpus.back()};
+  rig.config.perception_cpus = {cpus.front()};
+  rig.config.mpc_priority = 70;
+  const ServoRuntimeResult r = rig.run(rig.robot, rig.camera, 1.0);
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_TRUE(r.pinned);
+  EXPECT_EQ(r.mpc_realtime, may_be_realtime);
+  EXPECT_GE(r.mpc_steps, 1);
+  // A CPU the machine does not have: the run goes on unpinned and says so.
+  Rig other;
+  other.config.control_cpus = {1000};
+  other.config.mpc_priority = 0;
+  const ServoRuntimeResult unpinned = other.run(other.robot, other.camera, 0.3);
+  ASSERT_TRUE(unpinned.error.empty()) << unpinned.error;
+  EXPECT_FALSE(unpinned.pinned);
+  EXPECT_FALSE(unpinned.mpc_realtime);
+}
+
 TEST(ServoRuntime, LateDriverAndStalledCameraGoToTheSafeHoldAndBackWithoutBlocking) {
   Rig rig;
   rig.config.estimate_timeout = 0.25;
@@ -173,7 +200,8 @@ TEST(ServoRuntime, LateDriverAndStalledCameraGoToTheSafeHoldAndBackWithoutBlocki
   std::string modes;  // the mode changes, for a failure's message
   for (std::size_t i = 0; i < r.control.size(); ++i) {
     const ControlSample& c = r.control[i];
-    if (i == 0 || c.mode != r.control[i - 1].mode) modes += " " + std::to_string(int(c.mode)) + "@" + std::to_string(c.t);
+    if (i == 0 || c.mode != r.control[i - 1].mode)
+      modes += " " + std::to_string(int(c.mode)) + "@" + std::to_string(c.t);
     if (c.t > stall + 0.3 && c.t < stall + 0.5 && c.mode == TorqueLaw::Mode::safe_hold) held_in_stall = true;
     if (c.t < stall && c.mode == TorqueLaw::Mode::mpc) mpc_before = true;
     if (c.t > stall + 1.0 && c.mode == TorqueLaw::Mode::mpc) mpc_after = true;
@@ -181,7 +209,8 @@ TEST(ServoRuntime, LateDriverAndStalledCameraGoToTheSafeHoldAndBackWithoutBlocki
   EXPECT_TRUE(mpc_before);
   EXPECT_TRUE(held_in_stall);
   EXPECT_TRUE(mpc_after) << "mode (0 startup, 1 mpc, 2 hold) changes:" << modes << "; " << r.perception.size()
-                         << " perception samples, the last at " << (r.perception.empty() ? -1.0 : r.perception.back().t_capture);
+                         << " perception samples, the last at "
+                         << (r.perception.empty() ? -1.0 : r.perception.back().t_capture);
   EXPECT_GE(r.stale_estimate_ticks, 50);
   // The callback never waited for the stalled camera or the slow threads.
   const float slowest = *std::max_element(r.callback_seconds.begin(), r.callback_seconds.end());

@@ -49,10 +49,22 @@ class ActionModel {
   /// Fx, Fu, Lx, Lu, Lxx, Lxu, Luu (after calc at the same point).
   virtual void calcDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const = 0;
 
-  /// x1 (-) x0.
-  virtual VectorX<S> difference(const VectorX<S>& x0, const VectorX<S>& x1) const { return x1 - x0; }
-  /// x (+) dx.
-  virtual VectorX<S> integrate(const VectorX<S>& x, const VectorX<S>& dx) const { return x + dx; }
+  /// x1 (-) x0 into `dx` (resized to ndx only when its size differs: the solvers' workspaces
+  /// are not reallocated).
+  virtual void difference(const VectorX<S>& x0, const VectorX<S>& x1, VectorX<S>& dx) const { dx = x1 - x0; }
+  /// x (+) dx into `out` (nx), as above. `out` must not be `x` or `dx`.
+  virtual void integrate(const VectorX<S>& x, const VectorX<S>& dx, VectorX<S>& out) const { out = x + dx; }
+  /// The same, returned (allocates).
+  VectorX<S> difference(const VectorX<S>& x0, const VectorX<S>& x1) const {
+    VectorX<S> dx(ndx_);
+    difference(x0, x1, dx);
+    return dx;
+  }
+  VectorX<S> integrate(const VectorX<S>& x, const VectorX<S>& dx) const {
+    VectorX<S> out(nx_);
+    integrate(x, dx, out);
+    return out;
+  }
 
   int nx() const { return nx_; }
   int ndx() const { return ndx_; }

@@ -189,7 +189,7 @@ void StateCost<S>::setReference(const VectorX<S>& x_ref) {
 template <class S>
 void StateCost<S>::residual(CostData<S>& d, robot::Data<S>&, const VectorX<S>& x, const VectorX<S>&) const {
   const int nq = this->model_.nq, nv = this->model_.nv;
-  d.r.head(nv) = robot::difference(this->model_, x_ref_.head(nq), x.head(nq));
+  robot::differenceInto(this->model_, x_ref_.head(nq), x.head(nq), d.r.head(nv));
   d.r.tail(nv) = x.tail(nv) - x_ref_.tail(nv);
 }
 

@@ -103,6 +103,11 @@ class SolverFDDP {
   bool boxed() const { return lower_.size() > 0; }
   /// Box QP at knot i: min 1/2 d^T Quu d + Qu^T d, lower <= us_i + d <= upper; sets k_i, K_i.
   bool solveBoxQp(std::size_t i);
+  /// Whether the unconstrained step -k_i keeps every control strictly inside the box: then the
+  /// box QP's solution is that step with every control free, the unconstrained knot's k_i and K_i
+  /// (what solveBoxQp would compute, without its workspaces: the common case of an MPC step).
+  bool stepInsideBox(std::size_t i) const;
+  static constexpr S box_tolerance = S(1e-12);  ///< a control this close to a bound is on it
   void clampControl(VectorX<S>& u) const;
 
   void computeGaps();
@@ -120,8 +125,10 @@ class SolverFDDP {
   VectorX<S> lower_, upper_;
   std::vector<std::vector<int>> free_;  // per knot: controls not clamped by the box
   VectorX<S> Qx_;
-  MatrixX<S> Quu_factor_;  ///< Cholesky factor of Quu (core/small_spd.hpp layout)
-  MatrixX<S> KT_;          ///< K^T workspace
+  MatrixX<S> Quu_factor_;                      ///< Cholesky factor of Quu (core/small_spd.hpp layout)
+  MatrixX<S> KT_;                              ///< K^T workspace
+  MatrixX<S> QxuK_;                            ///< Qxu K workspace (box-FDDP)
+  VectorX<S> xnext_, dx_work_, Vdx_, u_zero_;  ///< forward pass and expected-improvement workspaces
   S cost_ = S(0), cost_try_ = S(0), stop_ = S(0), reg_ = S(0), dg_ = S(0), dq_ = S(0);
   int iterations_ = 0;
   bool is_feasible_ = false;

@@ -41,6 +41,11 @@ SolverFDDP<S>::SolverFDDP(ShootingProblem<S>& problem, FddpConfig cfg) : config(
   CA_ = MatrixX<S>::Zero(ndx, ndx);
   WB_ = MatrixX<S>::Zero(n, nu);
   Qx_ = VectorX<S>::Zero(ndx);
+  QxuK_ = MatrixX<S>::Zero(ndx, ndx);
+  xnext_ = x0;
+  dx_work_ = VectorX<S>::Zero(ndx);
+  Vdx_ = VectorX<S>::Zero(ndx);
+  u_zero_ = VectorX<S>::Zero(nu);
   require(config.control_lower.size() == config.control_upper.size() &&
               (config.control_lower.empty() || int(config.control_lower.size()) == nu),
           "SolverFDDP: control_lower and control_upper must both be empty or have ", nu, " entries");
@@ -85,10 +90,10 @@ bool SolverFDDP<S>::allFinite() const {
 
 template <class S>
 void SolverFDDP<S>::computeGaps() {
-  fs_[0] = problem_.terminal().difference(xs_[0], problem_.x0());
+  problem_.terminal().difference(xs_[0], problem_.x0(), fs_[0]);
   for (int t = 0; t < problem_.T(); ++t)
-    fs_[std::size_t(t + 1)] =
-        problem_.running(t).difference(xs_[std::size_t(t + 1)], problem_.runningData(t).xnext);
+    problem_.running(t).difference(xs_[std::size_t(t + 1)], problem_.runningData(t).xnext,
+                                   fs_[std::size_t(t + 1)]);
 }
 
 template <class S>
@@ -127,7 +132,7 @@ bool SolverFDDP<S>::backwardPass() {
     if (!spd::factor(Quu_, Quu_factor_)) return false;
     k_[i] = Qu_[i];
     spd::solveInPlace(Quu_factor_, k_[i]);
-    if (boxed()) {
+    if (boxed() && !stepInsideBox(i)) {
       if (!solveBoxQp(i)) return false;
       // With clamped controls the value function is the Q function at du = -k - K dx.
       Quuk_[i].noalias() = Quu_ * k_[i];
@@ -135,8 +140,8 @@ bool SolverFDDP<S>::backwardPass() {
       Vx_[i].noalias() -= K_[i].transpose() * Qu_[i];
       Vx_[i].noalias() -= Qxu_ * k_[i];
       Vx_[i].noalias() += K_[i].transpose() * Quuk_[i];
-      const MatrixX<S> QxuK = Qxu_ * K_[i];
-      Qxx_ -= QxuK + QxuK.transpose();
+      QxuK_.noalias() = Qxu_ * K_[i];
+      Qxx_ -= QxuK_ + QxuK_.transpose();
       Qxx_.noalias() += K_[i].transpose() * Quu_ * K_[i];
       for (int j : free_[i]) stop_ += Qu_[i](j) * Qu_[i](j);
     } else {
@@ -208,6 +213,15 @@ void SolverFDDP<S>::clampControl(VectorX<S>& u) const {
 }
 
 template <class S>
+bool SolverFDDP<S>::stepInsideBox(std::size_t i) const {
+  for (Eigen::Index j = 0; j < k_[i].size(); ++j) {
+    const S d = -k_[i](j), lo = lower_(j) - us_[i](j), hi = upper_(j) - us_[i](j);
+    if (!(d > lo + box_tolerance && d < hi - box_tolerance)) return false;
+  }
+  return true;
+}
+
+template <class S>
 bool SolverFDDP<S>::solveBoxQp(std::size_t i) {
   const int nu = int(Qu_[i].size());
   const VectorX<S> lo = lower_ - us_[i], hi = upper_ - us_[i];
@@ -215,7 +229,7 @@ bool SolverFDDP<S>::solveBoxQp(std::size_t i) {
   VectorX<S> d = (-k_[i]).cwiseMax(lo).cwiseMin(hi);  // start from the clamped unconstrained step
   std::vector<int>& free = free_[i];
   std::vector<int> clamped;
-  const S eps = S(1e-12);
+  const S eps = box_tolerance;
   for (int iteration = 0; iteration < 50; ++iteration) {
     const VectorX<S> g = Qu_[i] + Quu_ * d;
     free.clear();
@@ -269,7 +283,8 @@ void SolverFDDP<S>::updateExpectedImprovement() {
   dq_ = S(0);
   if (!is_feasible_) {
     dg_ -= Vx_.back().dot(fs_.back());
-    dq_ += fs_.back().dot(Vxx_.back() * fs_.back());
+    Vdx_.noalias() = Vxx_.back() * fs_.back();
+    dq_ += fs_.back().dot(Vdx_);
   }
   for (int t = 0; t < problem_.T(); ++t) {
     const auto i = std::size_t(t);
@@ -277,7 +292,8 @@ void SolverFDDP<S>::updateExpectedImprovement() {
     dq_ -= k_[i].dot(Quuk_[i]);
     if (!is_feasible_) {
       dg_ -= Vx_[i].dot(fs_[i]);
-      dq_ += fs_[i].dot(Vxx_[i] * fs_[i]);
+      Vdx_.noalias() = Vxx_[i] * fs_[i];
+      dq_ += fs_[i].dot(Vdx_);
     }
   }
 }
@@ -288,8 +304,9 @@ S SolverFDDP<S>::expectedImprovement(S alpha) {
   if (!is_feasible_) {
     for (int t = 0; t <= problem_.T(); ++t) {
       const auto i = std::size_t(t);
-      dx_[i] = problem_.terminal().difference(xs_[i], xs_try_[i]);
-      dv -= fs_[i].dot(Vxx_[i] * dx_[i]);
+      problem_.terminal().difference(xs_[i], xs_try_[i], dx_[i]);
+      Vdx_.noalias() = Vxx_[i] * dx_[i];
+      dv -= fs_[i].dot(Vdx_);
     }
   }
   const S d0 = dg_ + dv, d1 = dq_ - S(2) * dv;
@@ -299,26 +316,37 @@ S SolverFDDP<S>::expectedImprovement(S alpha) {
 template <class S>
 S SolverFDDP<S>::forwardPass(S alpha) {
   S cost = S(0);
-  VectorX<S> xnext = problem_.x0();
+  // Workspaces only (xnext_, dx_work_, u_zero_): a forward pass allocates nothing.
+  xnext_ = problem_.x0();
   const int T = problem_.T();
+  const bool on_the_rollout = is_feasible_ || alpha == S(1);
   for (int t = 0; t < T; ++t) {
     const auto i = std::size_t(t);
     ActionModel<S>& m = problem_.running(t);
-    xs_try_[i] =
-        (is_feasible_ || alpha == S(1)) ? xnext : m.integrate(xnext, VectorX<S>(fs_[i] * (alpha - S(1))));
-    const VectorX<S> dx = m.difference(xs_[i], xs_try_[i]);
-    us_try_[i] = us_[i] - alpha * k_[i] - K_[i] * dx;
+    if (on_the_rollout) {
+      xs_try_[i] = xnext_;
+    } else {
+      dx_work_ = fs_[i] * (alpha - S(1));
+      m.integrate(xnext_, dx_work_, xs_try_[i]);
+    }
+    m.difference(xs_[i], xs_try_[i], dx_work_);
+    us_try_[i] = us_[i] - alpha * k_[i];
+    us_try_[i].noalias() -= K_[i] * dx_work_;
     clampControl(us_try_[i]);
     ActionData<S>& d = problem_.runningData(t);
     m.calc(d, xs_try_[i], us_try_[i]);
-    xnext = d.xnext;
+    xnext_ = d.xnext;
     cost += d.cost;
-    if (!std::isfinite(double(cost)) || !xnext.allFinite()) return S(INFINITY);
+    if (!std::isfinite(double(cost)) || !xnext_.allFinite()) return S(INFINITY);
   }
   ActionModel<S>& mT = problem_.terminal();
-  xs_try_.back() =
-      (is_feasible_ || alpha == S(1)) ? xnext : mT.integrate(xnext, VectorX<S>(fs_.back() * (alpha - S(1))));
-  mT.calc(problem_.terminalData(), xs_try_.back(), VectorX<S>::Zero(mT.nu()));
+  if (on_the_rollout) {
+    xs_try_.back() = xnext_;
+  } else {
+    dx_work_ = fs_.back() * (alpha - S(1));
+    mT.integrate(xnext_, dx_work_, xs_try_.back());
+  }
+  mT.calc(problem_.terminalData(), xs_try_.back(), u_zero_);
   cost += problem_.terminalData().cost;
   return std::isfinite(double(cost)) ? cost : S(INFINITY);
 }
@@ -336,7 +364,10 @@ SolverStatus SolverFDDP<S>::solve(const std::vector<VectorX<S>>& init_xs,
     if (xs_[std::size_t(t)].size() != problem_.x0().size()) return SolverStatus::invalid_input;
   }
   for (int t = 0; t < T; ++t) {
-    us_[std::size_t(t)] = init_us.empty() ? VectorX<S>::Zero(nu) : init_us[std::size_t(t)];
+    if (init_us.empty())
+      us_[std::size_t(t)].setZero(nu);
+    else
+      us_[std::size_t(t)] = init_us[std::size_t(t)];
     if (us_[std::size_t(t)].size() != nu) return SolverStatus::invalid_input;
     clampControl(us_[std::size_t(t)]);
   }

@@ -62,8 +62,9 @@ class DifferentialActionModelFreeFwdDynamics {
 template <class S>
 struct IntegratedActionData : ActionData<S> {
   IntegratedActionData(int nx, int ndx, int nu, std::unique_ptr<DifferentialActionData<S>> d)
-      : ActionData<S>(nx, ndx, nu), differential(std::move(d)) {}
+      : ActionData<S>(nx, ndx, nu), differential(std::move(d)), dq(VectorX<S>::Zero(ndx / 2)) {}
   std::unique_ptr<DifferentialActionData<S>> differential;
+  VectorX<S> dq;  ///< dt * v_next, calc's workspace
 };
 
 template <class S>
@@ -75,8 +76,10 @@ class IntegratedActionModelEuler final : public ActionModel<S> {
   std::unique_ptr<ActionData<S>> createData() const override;
   void calc(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const override;
   void calcDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const override;
-  VectorX<S> difference(const VectorX<S>& x0, const VectorX<S>& x1) const override;
-  VectorX<S> integrate(const VectorX<S>& x, const VectorX<S>& dx) const override;
+  void difference(const VectorX<S>& x0, const VectorX<S>& x1, VectorX<S>& dx) const override;
+  void integrate(const VectorX<S>& x, const VectorX<S>& dx, VectorX<S>& out) const override;
+  using ActionModel<S>::difference;
+  using ActionModel<S>::integrate;
 
   DifferentialActionModelFreeFwdDynamics<S>& differential() { return *differential_; }
   const DifferentialActionModelFreeFwdDynamics<S>& differential() const { return *differential_; }

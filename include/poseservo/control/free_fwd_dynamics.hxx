@@ -117,9 +117,10 @@ void IntegratedActionModelEuler<S>::calc(ActionData<S>& data, const VectorX<S>& 
     return;
   }
   differential_->calc(*d.differential, x, u);
-  const VectorX<S> v_next = x.tail(m.nv) + dt_ * d.differential->a;
-  d.xnext.head(m.nq) = robot::integrate(m, x.head(m.nq), VectorX<S>(dt_ * v_next));
-  d.xnext.tail(m.nv) = v_next;
+  // In place (no temporaries): v_next, then q (+) dt v_next.
+  d.xnext.tail(m.nv) = x.tail(m.nv) + dt_ * d.differential->a;
+  d.dq = dt_ * d.xnext.tail(m.nv);
+  robot::integrateInto(m, x.head(m.nq), d.dq, d.xnext.head(m.nq));
   d.cost = dt_ * d.differential->cost;
 }
 
@@ -162,21 +163,21 @@ void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<
 }
 
 template <class S>
-VectorX<S> IntegratedActionModelEuler<S>::difference(const VectorX<S>& x0, const VectorX<S>& x1) const {
+void IntegratedActionModelEuler<S>::difference(const VectorX<S>& x0, const VectorX<S>& x1,
+                                               VectorX<S>& dx) const {
   const robot::Model<S>& m = differential_->model();
-  VectorX<S> dx(2 * m.nv);
-  dx.head(m.nv) = robot::difference(m, x0.head(m.nq), x1.head(m.nq));
+  dx.resize(2 * m.nv);
+  robot::differenceInto(m, x0.head(m.nq), x1.head(m.nq), dx.head(m.nv));
   dx.tail(m.nv) = x1.tail(m.nv) - x0.tail(m.nv);
-  return dx;
 }
 
 template <class S>
-VectorX<S> IntegratedActionModelEuler<S>::integrate(const VectorX<S>& x, const VectorX<S>& dx) const {
+void IntegratedActionModelEuler<S>::integrate(const VectorX<S>& x, const VectorX<S>& dx,
+                                              VectorX<S>& out) const {
   const robot::Model<S>& m = differential_->model();
-  VectorX<S> out(m.nq + m.nv);
-  out.head(m.nq) = robot::integrate(m, x.head(m.nq), dx.head(m.nv));
+  out.resize(m.nq + m.nv);
+  robot::integrateInto(m, x.head(m.nq), dx.head(m.nv), out.head(m.nq));
   out.tail(m.nv) = x.tail(m.nv) + dx.tail(m.nv);
-  return out;
 }
 
 template <class S>

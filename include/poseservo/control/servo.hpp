@@ -83,8 +83,18 @@ class ServoProblem {
   SE3d target_;
   Eigen::VectorXd x_rest_;
   std::unique_ptr<ShootingProblem<double>> problem_;
-  std::unique_ptr<robot::Datad>
-      jacobian_data_;  ///< setCameraReference's workspace (no allocation per MPC step)
+  /// setCameraReference's workspaces, so that an MPC step allocates nothing.
+  std::unique_ptr<robot::Datad> jacobian_data_;
+  Eigen::Matrix<double, 6, Eigen::Dynamic> jacobian_;
+  std::vector<Eigen::VectorXd> v_ref_;  ///< knots + 1 joint velocities J+ V
+  Eigen::VectorXd x_ref_;
+  /// Per knot (the terminal last), the costs a reference moves; the velocity cost may be null.
+  struct KnotCosts {
+    FramePlacementCost<double>* placement = nullptr;
+    FrameVelocityCost<double>* velocity = nullptr;
+    StateCost<double>* state = nullptr;
+  };
+  std::vector<KnotCosts> knot_costs_;
 };
 
 enum class MpcStatus {
@@ -122,6 +132,7 @@ class MpcController {
   Duration time_budget_;
   RealClock real_clock_;
   Clock* clock_;
+  Eigen::VectorXd q_;  ///< the measured configuration (a workspace)
   int last_iterations_ = 0;
   bool warm_ = false;
   std::vector<Eigen::VectorXd> xs_, us_;

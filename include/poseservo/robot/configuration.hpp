@@ -11,7 +11,8 @@ namespace poseservo::robot {
 
 /// q (+) v: the configuration reached from q by moving with velocity v for unit time.
 template <class S>
-typename Model<S>::VectorX integrate(const Model<S>& model, const Eigen::Ref<const typename Model<S>::VectorX>& q,
+typename Model<S>::VectorX integrate(const Model<S>& model,
+                                     const Eigen::Ref<const typename Model<S>::VectorX>& q,
                                      const Eigen::Ref<const typename Model<S>::VectorX>& v) {
   (void)model;
   return q + v;
@@ -19,10 +20,29 @@ typename Model<S>::VectorX integrate(const Model<S>& model, const Eigen::Ref<con
 
 /// q1 (-) q0: the velocity that takes q0 to q1 in unit time.
 template <class S>
-typename Model<S>::VectorX difference(const Model<S>& model, const Eigen::Ref<const typename Model<S>::VectorX>& q0,
+typename Model<S>::VectorX difference(const Model<S>& model,
+                                      const Eigen::Ref<const typename Model<S>::VectorX>& q0,
                                       const Eigen::Ref<const typename Model<S>::VectorX>& q1) {
   (void)model;
   return q1 - q0;
+}
+
+/// q (+) v into `out` (nq entries, written in place: no allocation).
+template <class S>
+void integrateInto(const Model<S>& model, const Eigen::Ref<const typename Model<S>::VectorX>& q,
+                   const Eigen::Ref<const typename Model<S>::VectorX>& v,
+                   Eigen::Ref<typename Model<S>::VectorX> out) {
+  (void)model;
+  out = q + v;
+}
+
+/// q1 (-) q0 into `out` (nv entries, written in place: no allocation).
+template <class S>
+void differenceInto(const Model<S>& model, const Eigen::Ref<const typename Model<S>::VectorX>& q0,
+                    const Eigen::Ref<const typename Model<S>::VectorX>& q1,
+                    Eigen::Ref<typename Model<S>::VectorX> out) {
+  (void)model;
+  out = q1 - q0;
 }
 
 /// Jacobians of integrate w.r.t. q and v (identity for Euclidean joints), nv x nv.

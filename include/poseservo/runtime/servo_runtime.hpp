@@ -58,6 +58,12 @@ struct ServoRuntimeConfig {
   int frame_queue = 4;             ///< frames between the camera and perception (overwrite-oldest)
   double log_rate = 100.0;         ///< Hz of the control log
   double max_log_seconds = 600.0;  ///< s of control log kept (preallocated; later ticks are not logged)
+  /// Scheduling, best effort (ServoRuntimeResult says what held; core/thread_scheduling.hpp):
+  /// SCHED_FIFO priority of the MPC thread, below a driver's 1 kHz thread (SimulatedRobot: 80), so
+  /// that the renderer, tracker and localizer never preempt a step; 0: normal scheduling.
+  int mpc_priority = 70;
+  std::vector<int> control_cpus;     ///< CPUs of the robot and MPC threads; empty: any
+  std::vector<int> perception_cpus;  ///< CPUs of the camera, perception and OLT worker threads; empty: any
 };
 void readConfig(ConfigMap& map, ServoRuntimeConfig& config);
 
@@ -86,6 +92,8 @@ struct ServoRuntimeResult {
   std::vector<ControlSample> control;
   std::vector<PerceptionSample> perception;
   std::vector<double> mpc_seconds;      ///< wall time of each MPC step
+  bool mpc_realtime = false;            ///< the MPC thread got SCHED_FIFO at mpc_priority
+  bool pinned = false;                  ///< every thread asked for got its CPUs
   std::vector<float> callback_seconds;  ///< wall time of each robot callback (max_log_seconds' worth)
   double duration = 0;                  ///< s of robot time run
   long ticks = 0, missed_deadlines = 0, watchdog_trips = 0, safe_hold_ticks = 0, stale_estimate_ticks = 0;
@@ -181,6 +189,7 @@ class ServoRuntime {
   std::atomic<bool> safe_hold_{false};  // robot thread → MPC thread: freeze the integral
   std::atomic<double> estimate_time_{-1.0};
   std::atomic<bool> running_{false}, robot_done_{false}, stop_requested_{false};
+  std::atomic<bool> pinned_{true};  // every thread's pinCurrentThread held
   std::atomic<double> robot_time_{0.0};
   std::atomic<long> out_of_order_{0}, camera_frames_{0};
 
