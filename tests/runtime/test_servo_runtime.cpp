@@ -111,7 +111,15 @@ ServoSceneConfig smallScene() {
 struct Rig {
   robot::Modeld model = test::pandaModel();
   Eigen::VectorXd q0 = pandaReadyPose();
-  ServoRuntimeConfig config;
+  ServoRuntimeConfig config = [] {
+    ServoRuntimeConfig c;
+#ifdef POSESERVO_UNDER_SANITIZER
+    // An instrumented MPC step is ~10x slower: at SCHED_FIFO it would take a core from the
+    // camera and the tracker for most of every period.
+    c.mpc_priority = 0;
+#endif
+    return c;
+  }();
   ServoScene scene{model, config.controller.ocp.camera_frame, q0, smallScene()};
   SimulatedRobot robot{model, PlantConfig{}, q0};
   RenderedHandCamera camera{scene, model, config.controller.ocp.camera_frame, robot.truth(), {15.0}};
