@@ -1,5 +1,8 @@
 #include "poseservo/control/servo.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include <Eigen/Cholesky>
 
 #include "poseservo/core/config.hpp"
@@ -197,14 +200,20 @@ MpcStatus MpcController::step(Timestamp stamp, const Eigen::VectorXd& x, const C
         robot::computeGeneralizedGravity(servo_.model(), data, x.head(servo_.model().nq));
     xs_.assign(std::size_t(T + 1), x);
     us_.assign(std::size_t(T), g);
+    unshifted_ = 0.0;
   } else {
-    // Shift by one knot; the first state is the measurement.
-    for (int t = 0; t < T; ++t) xs_[std::size_t(t)] = solver_.xs()[std::size_t(t + 1)];
-    xs_.back() = solver_.xs().back();
-    for (int t = 0; t + 1 < T; ++t) us_[std::size_t(t)] = solver_.us()[std::size_t(t + 1)];
-    us_.back() = solver_.us().back();
+    // Shift by the knots that have passed since the last shift: one per step at the knot rate;
+    // at 500 Hz on 10 ms knots, one every fifth step (the time not yet shifted is carried). The
+    // last knot is held and the first state is the measurement.
+    const double dt = servo_.config().dt;
+    unshifted_ += std::max(0.0, toSeconds(stamp - last_stamp_));
+    const int shift = std::clamp(int(std::floor(unshifted_ / dt + 0.5)), 0, T);
+    unshifted_ = shift == T ? 0.0 : unshifted_ - shift * dt;  // a long pause: start the count afresh
+    for (int t = 0; t <= T; ++t) xs_[std::size_t(t)] = solver_.xs()[std::size_t(std::min(t + shift, T))];
+    for (int t = 0; t < T; ++t) us_[std::size_t(t)] = solver_.us()[std::size_t(std::min(t + shift, T - 1))];
     xs_.front() = x;
   }
+  last_stamp_ = stamp;
   const Timestamp started = clock_->now();
   last_iterations_ = 0;
   bool feasible = false;

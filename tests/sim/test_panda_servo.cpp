@@ -141,6 +141,26 @@ TEST(ServoVirtual, FollowsAnObjectAtConstantVelocityWithoutLag) {
   EXPECT_GT(lagging.position_error_median, 0.01);
 }
 
+// The MPC at 500 Hz on the same 10 ms knots follows the object as closely as at 100 Hz (its warm
+// start shifts one knot every fifth step; shifting a knot every step, as before, passes as well:
+// the step's iteration corrects the guess).
+TEST(ServoVirtual, FollowsAtFiveHundredHertzAsAtOneHundred) {
+  const robot::Modeld model = test::pandaModel();
+  ServoRunConfig config;
+  config.duration = 5.0;
+  config.scene.object.motion = "linear", config.scene.object.amplitude = 0.1;
+  config.scene.object.period = 5.0;
+  const ServoRunResult at100 = runServoVirtual(model, config);
+  config.controller.mpc_rate = 500.0;
+  const ServoRunResult at500 = runServoVirtual(model, config);
+  EXPECT_EQ(at500.mpc_failures, 0);
+  EXPECT_EQ(at500.watchdog_trips, 0);
+  EXPECT_LT(maxPositionError(at500, 3.0), 0.002) << at500.position_error_median;
+  EXPECT_LT(at500.position_error_median, at100.position_error_median + 0.0005)
+      << "100 Hz: " << at100.position_error_median;
+  EXPECT_LE(at500.max_torque_ratio, 1.0 + 1e-12);
+}
+
 TEST(ServoVirtual, RejectsAConstantTorqueDisturbance) {
   const robot::Modeld model = test::pandaModel();
   ServoRunConfig config;

@@ -132,7 +132,9 @@ class MpcController {
   Duration time_budget_;
   RealClock real_clock_;
   Clock* clock_;
-  Eigen::VectorXd q_;  ///< the measured configuration (a workspace)
+  Eigen::VectorXd q_;       ///< the measured configuration (a workspace)
+  Timestamp last_stamp_;    ///< of the last step: the warm start shifts by the knots passed since
+  double unshifted_ = 0.0;  ///< s passed and not yet shifted (MPC steps shorter than a knot)
   int last_iterations_ = 0;
   bool warm_ = false;
   std::vector<Eigen::VectorXd> xs_, us_;
