@@ -72,19 +72,13 @@ void DdsRgbdPublisher::publish(const RgbdFrame& frame, const CameraIntrinsics& i
   publishInfo(info);
   if (!frame.color.empty()) {
     const cv::Mat color = frame.color.isContinuous() ? frame.color : frame.color.clone();
-    const ImageView view = viewOf(color, stamp);
-    const std::string encoding(view.encoding);  // the message points into it until the write
-    const sensor_msgs_msg_dds__Image_ m = imageMessage(view, config_.frame_id, encoding);
-    write(impl_->color, &m, config_.color_topic);
+    publishRaw(viewOf(color, stamp), false);
   }
   if (!frame.depth.empty() && impl_->depth.get() > 0) {
     const cv::Mat depth = config_.depth_encoding == "16UC1" ? depthToMillimetres(frame.depth)
                           : frame.depth.isContinuous()      ? frame.depth
                                                             : frame.depth.clone();
-    const ImageView view = viewOf(depth, stamp);
-    const std::string encoding(view.encoding);  // the message points into it until the write
-    const sensor_msgs_msg_dds__Image_ m = imageMessage(view, config_.frame_id, encoding);
-    write(impl_->depth, &m, config_.depth_topic);
+    publishRaw(viewOf(depth, stamp), true);
   }
 }
 

@@ -67,6 +67,9 @@ int bytesPerPixel(std::string_view encoding) {
 
 namespace {
 
+// The largest image side accepted, checked before anything is allocated (as for BOP's PNGs).
+constexpr std::uint32_t kMaxImageSide = 16384;
+
 bool isDepthEncoding(std::string_view e) { return e == "16UC1" || e == "32FC1"; }
 
 }  // namespace
@@ -83,8 +86,9 @@ std::string checkImage(const ImageView& image, bool depth) {
                   " encoding");
   if (image.width == 0 || image.height == 0)
     return concat("size ", image.width, "x", image.height, " is empty");
-  if (image.width > 16384 || image.height > 16384)
-    return concat("size ", image.width, "x", image.height, " is larger than 16384 pixels a side");
+  if (image.width > kMaxImageSide || image.height > kMaxImageSide)
+    return concat("size ", image.width, "x", image.height, " is larger than ", kMaxImageSide,
+                  " pixels a side");
   if (image.is_bigendian > 1) return concat("is_bigendian ", int(image.is_bigendian), " is not 0 or 1");
   const std::uint64_t row = std::uint64_t(image.width) * std::uint64_t(bytes);
   if (image.step < row)
@@ -212,8 +216,9 @@ std::string checkFiniteK(const std::array<double, 9>& k) {
 }  // namespace
 
 std::string cameraModelFromInfo(const CameraInfoView& info, bool rectified, CameraModelFromInfo& model) {
-  if (info.width == 0 || info.height == 0 || info.width > 16384 || info.height > 16384)
-    return concat("size ", info.width, "x", info.height, " is empty or larger than 16384 pixels a side");
+  if (info.width == 0 || info.height == 0 || info.width > kMaxImageSide || info.height > kMaxImageSide)
+    return concat("size ", info.width, "x", info.height, " is empty or larger than ", kMaxImageSide,
+                  " pixels a side");
   if (info.binning_x > 1 || info.binning_y > 1)
     return concat("binning ", info.binning_x, "x", info.binning_y,
                   " is not supported (publish unbinned images)");

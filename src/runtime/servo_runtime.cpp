@@ -110,7 +110,6 @@ void ServoRuntime::start() {
           "ServoRuntime: without perception, setKnownObjectPose is needed");
   started_ = true;
   running_.store(true);
-  pinned_ = true;
   auto pin = [this](const std::vector<int>& cpus) {
     if (!pinCurrentThread(cpus)) pinned_.store(false);
   };
