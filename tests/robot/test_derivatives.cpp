@@ -84,6 +84,30 @@ TEST(Derivatives, AbaMatchesFiniteDifferences) {
   }
 }
 
+TEST(Derivatives, AbaDerivativesWithoutAbaEqualThoseAtAbasAccelerations) {
+  // computeABADerivatives gets ddq = M^-1 (tau - b) from the derivative passes at a = 0 and
+  // moves them to a = ddq; computeABADerivativesAt runs them at ABA's ddq directly.
+  for (const auto& [name, model] : cases()) {
+    Datad fused(model), at(model);
+    for (int trial = 0; trial < 5; ++trial) {
+      const VectorXd q = randomConfiguration(model, test::robotRng());
+      const VectorXd v = test::randomVector(model.nv), tau = test::randomVector(model.nv, 5.0);
+      computeABADerivatives(model, fused, q, v, tau);
+      const VectorXd ddq = aba(model, at, q, v, tau);
+      computeABADerivativesAt(model, at, q, v, ddq);
+      const auto near = [](const auto& a, const auto& b) { return (a - b).norm() <= 1e-11 * (1 + b.norm()); };
+      EXPECT_TRUE(near(fused.ddq, ddq)) << name;
+      EXPECT_TRUE(near(fused.tau, tau)) << name;
+      EXPECT_TRUE(near(fused.dtau_dq, at.dtau_dq)) << name;
+      EXPECT_TRUE(near(fused.dtau_dv, at.dtau_dv)) << name;
+      EXPECT_TRUE(near(fused.ddq_dq, at.ddq_dq)) << name;
+      EXPECT_TRUE(near(fused.ddq_dv, at.ddq_dv)) << name;
+      EXPECT_TRUE(near(fused.Minv, at.Minv)) << name;
+      EXPECT_TRUE(near(fused.M, at.M)) << name;
+    }
+  }
+}
+
 TEST(Derivatives, GravityMatchesRneaAndFiniteDifferences) {
   for (const auto& [name, model] : cases()) {
     Datad data(model), fd_data(model);
@@ -107,14 +131,19 @@ TEST(Derivatives, GravityMatchesRneaAndFiniteDifferences) {
 }
 
 TEST(Derivatives, RneaDerivativeInAccelerationIsTheMassMatrix) {
-  const auto all = cases();
-  const Modeld& model = all.front().model;
-  Datad data(model);
-  const VectorXd q = randomConfiguration(model, test::robotRng()), v = test::randomVector(7);
-  const MatrixXd da = centralDifference(model, VectorXd(VectorXd::Zero(7)), false, [&](const VectorXd& a) {
-    return VectorXd(rnea(model, data, q, v, a));
-  });
-  EXPECT_TRUE(crba(model, data, q).isApprox(da, 1e-8));
+  // On every model (the branched one has zeros between the fingers): CRBA's M, the derivative
+  // passes' M and d tau / d a by differences.
+  for (const auto& [name, model] : cases()) {
+    Datad data(model), derivatives(model);
+    const VectorXd q = randomConfiguration(model, test::robotRng()), v = test::randomVector(model.nv);
+    const MatrixXd da =
+        centralDifference(model, VectorXd(VectorXd::Zero(model.nv)), false,
+                          [&](const VectorXd& a) { return VectorXd(rnea(model, data, q, v, a)); });
+    const MatrixXd M = crba(model, data, q);
+    EXPECT_TRUE(M.isApprox(da, 1e-8)) << name;
+    computeRNEADerivatives(model, derivatives, q, v, VectorXd(VectorXd::Zero(model.nv)));
+    EXPECT_LT((derivatives.M - M).norm(), 1e-12 * M.norm()) << name;
+  }
 }
 
 }  // namespace

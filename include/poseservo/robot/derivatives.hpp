@@ -7,6 +7,13 @@
 /// move. With composite sums over subtrees (inertia, momentum, (v x*) I and I (v x)) every entry
 /// costs a few 6-vector dot products: O(n^2) with a small constant.
 /// ABA derivatives follow: d ddq = -M^-1 d tau (at ddq = ABA), d ddq / d tau = M^-1.
+///
+/// The products I (v x) enter only as C + C^T, which is [0, p^; -p^, B] with p the linear
+/// momentum and B a symmetric 3x3 block: its subtree sums cost 9 numbers, not 36.
+/// computeABADerivatives runs no ABA: the passes at a = 0 give b(q, v) and M, ddq = M^-1 (tau - b)
+/// from the inverse it needs anyway, and since the accelerations and forces are linear in a the
+/// passes move to a = ddq by da_k = da_parent + S_k ddq_k and, per subtree,
+/// d F_k = Ic_k da_k + sum over the strict subtree j of Ic_j S_j ddq_j.
 
 #include "poseservo/robot/dynamics.hpp"
 
@@ -16,7 +23,8 @@ namespace poseservo::robot {
 template <class S>
 void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                             const VectorXRef<S>& v, const VectorXRef<S>& a);
-/// data.ddq, data.ddq_dq, data.ddq_dv, data.Minv (= d ddq / d tau), data.M.
+/// data.ddq, data.ddq_dq, data.ddq_dv, data.Minv (= d ddq / d tau), data.M; also data.dtau_dq,
+/// data.dtau_dv, data.tau (= tau) and the world placements data.oMi.
 template <class S>
 void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                            const VectorXRef<S>& v, const VectorXRef<S>& tau);

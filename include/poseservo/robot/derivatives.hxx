@@ -6,41 +6,51 @@
 namespace poseservo::robot {
 namespace detail {
 
-/// I (v x) by 3x3 blocks: [m I, -h^; h^, I_o] [w^, v^; 0, w^] = [m w^, m v^ - h^ w^; h^ w^, h^ v^ + I_o w^]
-/// (a third of the multiplications of the 6x6 product).
+/// C + C^T with C = I (v x), the only form of C the derivatives need, for a motion v = [l; w]
+/// and I = [m 1, -h^; h^, I_o]. With W = w^, V = l^ and a^ b^ = b a^T - (a . b) 1:
+///   C = [m W, m V - h^ W; h^ W, h^ V + I_o W],
+///   C + C^T = [0, p^; -p^, B],  p = m l - h x w (the linear momentum of I v),
+///   B = l h^T + h l^T - 2 (h . l) 1 + I_o W + (I_o W)^T.
+/// Both blocks are linear in (I, v), so subtree sums are sums of p (the momentum's, already
+/// summed) and of B: 9 numbers instead of C's 36. This returns B.
 template <class S>
-inline Matrix6<S> inertiaTimesCrossMotion(const Inertia<S>& I, const Vector6<S>& m) {
+inline Eigen::Matrix<S, 3, 3> symmetricCrossBlock(const Inertia<S>& I, const Vector6<S>& m) {
   using Matrix3 = Eigen::Matrix<S, 3, 3>;
-  const Matrix3 V = SO3<S>::hat(m.template head<3>()), W = SO3<S>::hat(m.template tail<3>());
-  const Matrix3 H = SO3<S>::hat(I.first_moment);
-  const Matrix3 HW = H * W;
-  Matrix6<S> C;
-  C.template block<3, 3>(0, 0) = I.mass * W;
-  C.template block<3, 3>(0, 3) = I.mass * V - HW;
-  C.template block<3, 3>(3, 0) = HW;
-  C.template block<3, 3>(3, 3).noalias() = H * V + I.rotational * W;
-  return C;
+  const auto l = m.template head<3>(), w = m.template tail<3>();
+  const auto& Io = I.rotational;
+  const auto& h = I.first_moment;
+  Matrix3 IW;  // column j = I_o (w x e_j)
+  IW.col(0) = w(2) * Io.col(1) - w(1) * Io.col(2);
+  IW.col(1) = w(0) * Io.col(2) - w(2) * Io.col(0);
+  IW.col(2) = w(1) * Io.col(0) - w(0) * Io.col(1);
+  Matrix3 B = IW + IW.transpose();
+  B.noalias() += l * h.transpose() + h * l.transpose();
+  B.diagonal().array() -= S(2) * h.dot(l);
+  return B;
 }
 
-}  // namespace detail
-
+/// (C + C^T) x from p and B (symmetricCrossBlock): [p x x_w; x_l x p + B x_w].
 template <class S>
-void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
+inline Vector6<S> symmetricCrossTimes(const Eigen::Matrix<S, 3, 1>& p, const Eigen::Matrix<S, 3, 3>& B,
+                                      const Vector6<S>& x) {
+  Vector6<S> r;
+  r.template head<3>() = p.cross(x.template tail<3>());
+  r.template tail<3>() = x.template head<3>().cross(p);
+  r.template tail<3>().noalias() += B * x.template tail<3>();
+  return r;
+}
+
+/// Forward pass: world placements and axes S_i, velocities, accelerations (gravity as the
+/// base's acceleration), and per body its world inertia, momentum, force and B.
+template <class S>
+void rneaDerivativesForward(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                             const VectorXRef<S>& v, const VectorXRef<S>& a) {
-  detail::checkData(model, data, "computeRNEADerivatives");
-  detail::checkSize(q.size(), model.nq, "computeRNEADerivatives", "q");
-  detail::checkSize(v.size(), model.nv, "computeRNEADerivatives", "v");
-  detail::checkSize(a.size(), model.nv, "computeRNEADerivatives", "a");
-  const int n = model.njoints;
-  // Forward: world-frame axes S_i, velocities, accelerations (gravity as base acceleration),
-  // and each body's force, momentum, inertia and C_i = I_i (v_i x). The other product the
-  // derivation needs, B_i = (v_i x*) I_i, is -C_i^T because I_i is symmetric.
-  const Vector6<S> a0 = detail::gravityAcceleration(model);
-  for (int i = 1; i < n; ++i) {
+  const Vector6<S> a0 = gravityAcceleration(model);
+  for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
-    detail::updatePlacement(model, data, i, q(i - 1));
+    updatePlacement(model, data, i, q(i - 1));
     const int parent = model.parents[k];
-    const Vector6<S> Si = actMotion(data.oMi[k], detail::jointMotionSubspace<S>(model.joint_types[k]));
+    const Vector6<S> Si = worldMotionSubspace(data.oMi[k], model.joint_types[k]);
     data.oS[k] = Si;
     if (parent > 0) {
       data.ov[k] = data.ov[std::size_t(parent)] + Si * v(i - 1);
@@ -54,30 +64,44 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
     I = model.inertias[k].transformed(data.oMi[k]);
     data.oh[k] = I * data.ov[k];
     data.of[k] = I * data.oa[k] + crossForce(data.ov[k], data.oh[k]);
-    data.oCc[k] = detail::inertiaTimesCrossMotion(I, data.ov[k]);  // C_i = I_i (v_i x)
+    data.oB[k] = symmetricCrossBlock(I, data.ov[k]);
   }
-  // Backward: composites over each subtree, summed in place into the parent.
-  for (int i = n - 1; i > 0; --i) {
+}
+
+/// Backward pass: subtree sums in place (force, momentum, inertia, B), tau, Ic_i S_i, the
+/// per-joint vector rC_i = (Cc + Cc^T) S_i + S_i x* H_i, and the mass matrix
+/// M(j, i) = S_j . Ic_i S_i for j = i and each ancestor j (armature on the diagonal).
+template <class S>
+void rneaDerivativesBackward(const Model<S>& model, Data<S>& data, const VectorXRef<S>& a) {
+  for (int i = model.njoints - 1; i > 0; --i) {
     const auto k = std::size_t(i);
     const Vector6<S>& Si = data.oS[k];
     data.tau(i - 1) = Si.dot(data.of[k]) + model.armature(i - 1) * a(i - 1);
-    data.rI[k] = data.Ycrb[k] * Si;  // Ic S_i
+    data.rI[k] = data.Ycrb[k] * Si;
     // (Cc^T - Bc^T) S_i + S_i x* H_i (Bc^T S_i = -Cc S_i): with (u x S_i) . H = u . (S_i x* H),
     // each column's terms in u and S_k below become single dot products with it.
-    data.rC[k] = data.oCc[k].transpose() * Si + data.oCc[k] * Si + crossForce(Si, data.oh[k]);
+    data.rC[k] =
+        symmetricCrossTimes<S>(data.oh[k].template head<3>(), data.oB[k], Si) + crossForce(Si, data.oh[k]);
+    data.M(i - 1, i - 1) = Si.dot(data.rI[k]) + model.armature(i - 1);
+    for (int j = model.parents[k]; j > 0; j = model.parents[std::size_t(j)])
+      data.M(j - 1, i - 1) = data.M(i - 1, j - 1) = data.oS[std::size_t(j)].dot(data.rI[k]);
     const int parent = model.parents[k];
     if (parent > 0) {
       const auto p = std::size_t(parent);
       data.of[p] += data.of[k];
       data.oh[p] += data.oh[k];
       data.Ycrb[p] += data.Ycrb[k];
-      data.oCc[p] += data.oCc[k];
+      data.oB[p] += data.oB[k];
     }
   }
-  // Each column k: joints in the subtree of k use their own composites; strict ancestors of k
-  // see the derivative of the whole subtree force of k. The mass matrix comes for free:
-  // M(k, i) = S_k . Ic_i S_i for i in the subtree of k.
-  for (int kj = 1; kj < n; ++kj) {
+}
+
+/// Column pass: d tau / d q_k and d tau / d v_k. Joints in the subtree of k use their own
+/// composites; strict ancestors of k see the derivative of the whole subtree force of k.
+template <class S>
+void rneaDerivativesColumns(const Model<S>& model, Data<S>& data) {
+  const Vector6<S> a0 = gravityAcceleration(model);
+  for (int kj = 1; kj < model.njoints; ++kj) {
     const auto k = std::size_t(kj);
     const int parent = model.parents[k];
     const Vector6<S> vp = parent > 0 ? data.ov[std::size_t(parent)] : Vector6<S>::Zero();
@@ -89,13 +113,10 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
       const auto i = std::size_t(ij);
       data.dtau_dq(ij - 1, kj - 1) = data.rI[i].dot(y) + data.rC[i].dot(u);
       data.dtau_dv(ij - 1, kj - 1) = -data.rC[i].dot(Sk) - S(2) * data.rI[i].dot(u);
-      data.M(kj - 1, ij - 1) = data.M(ij - 1, kj - 1) = Sk.dot(data.rI[i]);
     }
-    data.M(kj - 1, kj - 1) += model.armature(kj - 1);
     if (parent == 0) continue;
-    const Matrix6<S>& Cc = data.oCc[k];
     const Vector6<S> dF_dq = crossForce(Sk, data.of[k]) + data.Ycrb[k] * y - crossForce(u, data.oh[k]) +
-                             Cc.transpose() * u + Cc * u;
+                             symmetricCrossTimes<S>(data.oh[k].template head<3>(), data.oB[k], u);
     // -(Cc^T + Cc) S_k + S_k x* H_k, with rC[k] = (Cc^T + Cc) S_k + S_k x* H_k from above.
     const Vector6<S> dF_dv = S(2) * (crossForce(Sk, data.oh[k]) - data.Ycrb[k] * u) - data.rC[k];
     for (int ij = parent; ij > 0; ij = model.parents[std::size_t(ij)]) {
@@ -103,14 +124,57 @@ void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXR
       data.dtau_dv(ij - 1, kj - 1) = data.oS[std::size_t(ij)].dot(dF_dv);
     }
   }
-  // Joints on different branches do not interact.
-  for (int kj = 1; kj < n; ++kj)
-    for (int ij = 1; ij < n; ++ij)
+}
+
+/// Joints on different branches do not interact: zeros there (nothing to do for a chain).
+template <class S>
+void zeroUnrelatedJoints(const Model<S>& model, Data<S>& data) {
+  bool chain = true;
+  for (int i = 2; i < model.njoints && chain; ++i) chain = model.parents[std::size_t(i)] == i - 1;
+  if (chain) return;
+  for (int kj = 1; kj < model.njoints; ++kj)
+    for (int ij = 1; ij < model.njoints; ++ij)
       if (!model.supports(kj, ij) && !model.supports(ij, kj)) {
         data.dtau_dq(ij - 1, kj - 1) = S(0);
         data.dtau_dv(ij - 1, kj - 1) = S(0);
         data.M(ij - 1, kj - 1) = S(0);
       }
+}
+
+/// Turns the passes run at a = 0 into those at a = ddq, without running them again. The
+/// accelerations grow by da_k = da_parent + S_k ddq_k; a subtree's force by
+/// sum over its bodies m of I_m da_m = Ic_k da_k + sum over the strict subtree j of Ic_j S_j ddq_j.
+template <class S>
+void addJointAccelerations(const Model<S>& model, Data<S>& data) {
+  for (int i = 1; i < model.njoints; ++i) {
+    const auto k = std::size_t(i);
+    const int parent = model.parents[k];
+    data.c[k] = data.oS[k] * data.ddq(i - 1);
+    if (parent > 0) data.c[k] += data.c[std::size_t(parent)];
+    data.oa[k] += data.c[k];
+    data.U[k].setZero();  // sum of Ic_j S_j ddq_j over the strict subtree
+  }
+  for (int i = model.njoints - 1; i > 0; --i) {
+    const auto k = std::size_t(i);
+    data.of[k] += data.Ycrb[k] * data.c[k] + data.U[k];
+    const int parent = model.parents[k];
+    if (parent > 0) data.U[std::size_t(parent)] += data.rI[k] * data.ddq(i - 1) + data.U[k];
+  }
+}
+
+}  // namespace detail
+
+template <class S>
+void computeRNEADerivatives(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
+                            const VectorXRef<S>& v, const VectorXRef<S>& a) {
+  detail::checkData(model, data, "computeRNEADerivatives");
+  detail::checkSize(q.size(), model.nq, "computeRNEADerivatives", "q");
+  detail::checkSize(v.size(), model.nv, "computeRNEADerivatives", "v");
+  detail::checkSize(a.size(), model.nv, "computeRNEADerivatives", "a");
+  detail::rneaDerivativesForward(model, data, q, v, a);
+  detail::rneaDerivativesBackward(model, data, a);
+  detail::rneaDerivativesColumns(model, data);
+  detail::zeroUnrelatedJoints(model, data);
 }
 
 template <class S>
@@ -174,8 +238,22 @@ void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRe
   detail::checkSize(q.size(), model.nq, "computeABADerivatives", "q");
   detail::checkSize(v.size(), model.nv, "computeABADerivatives", "v");
   detail::checkSize(tau.size(), model.nv, "computeABADerivatives", "tau");
-  aba(model, data, q, v, tau);
-  computeABADerivativesAt(model, data, q, v, data.ddq);  // nothing below writes data.ddq until the end
+  // No ABA pass: the RNEA passes at a = 0 give b(q, v) (in data.tau) and M, ddq = M^-1 (tau - b)
+  // comes from the inverse needed anyway, and the passes are moved to a = ddq by
+  // addJointAccelerations before the columns.
+  data.u.setZero();
+  detail::rneaDerivativesForward(model, data, q, v, VectorXRef<S>(data.u));
+  detail::rneaDerivativesBackward(model, data, VectorXRef<S>(data.u));
+  detail::zeroUnrelatedJoints(model, data);  // M's zeros before it is inverted
+  spd::invert(data.M, data.L, data.Minv);
+  data.u = tau - data.tau;
+  data.ddq.noalias() = data.Minv.lazyProduct(data.u);
+  data.tau = tau;
+  detail::addJointAccelerations(model, data);
+  detail::rneaDerivativesColumns(model, data);
+  detail::zeroUnrelatedJoints(model, data);
+  data.ddq_dq.noalias() = -data.Minv.lazyProduct(data.dtau_dq);
+  data.ddq_dv.noalias() = -data.Minv.lazyProduct(data.dtau_dv);
 }
 
 }  // namespace poseservo::robot

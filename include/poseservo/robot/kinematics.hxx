@@ -16,6 +16,22 @@ inline Vector6<S> jointMotionSubspace(JointType type, S scale = S(1)) {
   return m;
 }
 
+/// The joint's motion subspace in world coordinates, oMi = X_{world, i}: [p x z; z] for a
+/// revolute joint, [z; 0] for a prismatic one (z = the joint axis, p = its origin).
+template <class S>
+inline Vector6<S> worldMotionSubspace(const SE3<S>& oMi, JointType type) {
+  Vector6<S> s;
+  const auto z = oMi.rotationMatrix().col(2);
+  if (type == JointType::revolute) {
+    s.template tail<3>() = z;
+    s.template head<3>() = oMi.translation().cross(z);
+  } else {
+    s.template head<3>() = z;
+    s.template tail<3>().setZero();
+  }
+  return s;
+}
+
 /// X_{parent, i}(q) = placement * jointTransform, specialised to avoid a full SE3 product.
 template <class S>
 inline SE3<S> jointPlacement(const SE3<S>& placement, JointType type, S qi) {
@@ -159,7 +175,7 @@ void computeJointJacobians(const Model<S>& model, Data<S>& data) {
   detail::checkData(model, data, "computeJointJacobians");
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
-    data.J.col(i - 1) = actMotion(data.oMi[k], detail::jointMotionSubspace<S>(model.joint_types[k]));
+    data.J.col(i - 1) = detail::worldMotionSubspace(data.oMi[k], model.joint_types[k]);
   }
 }
 
@@ -183,7 +199,7 @@ void computeJointJacobiansTimeVariation(const Model<S>& model, Data<S>& data,
   forwardKinematics(model, data, q, v);
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
-    const Vector6<S> Si = actMotion(data.oMi[k], detail::jointMotionSubspace<S>(model.joint_types[k]));
+    const Vector6<S> Si = detail::worldMotionSubspace(data.oMi[k], model.joint_types[k]);
     data.J.col(i - 1) = Si;
     // d/dt of a world Jacobian column: the world velocity of its body crossed with it.
     data.dJ.col(i - 1) = crossMotion(actMotion(data.oMi[k], data.v[k]), Si);

@@ -125,7 +125,7 @@ struct Data {
   std::vector<Vector6<Scalar>> pA, c, U;
   VectorX D, u;
   std::vector<Vector6<Scalar>> oS, ov, oa, of, oh;  // world-frame RNEA quantities (derivatives)
-  std::vector<Matrix6<Scalar>> oCc;                 // composite I (v x), world frame
+  std::vector<Eigen::Matrix<Scalar, 3, 3>> oB;      // composite angular block of I (v x) + its transpose
   std::vector<Vector6<Scalar>> rI, rC;              // Ic S_i and (Cc^T + Cc) S_i + S_i x* H_i (derivatives)
   std::vector<Eigen::Matrix<Scalar, 3, 1>> oH;      // composite first moment sum m c, world frame
   VectorX Mc;                                       // composite mass per joint (index i - 1)
