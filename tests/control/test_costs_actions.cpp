@@ -258,6 +258,32 @@ TEST_F(PandaActions, EulerModelDerivativesMatchFiniteDifferences) {
   EXPECT_TRUE(d->xnext.head(7).isApprox(x.head(7) + 0.01 * v_next, 1e-12));
 }
 
+TEST_F(PandaActions, CalcWithDiffEqualsCalcThenCalcDiff) {
+  // The fused path takes its accelerations from the derivative passes (M^-1 (tau - b)) instead
+  // of ABA: the same numbers to rounding, for a running and a terminal knot.
+  for (const double dt : {0.01, 0.0}) {
+    const IntegratedActionModelEuler<double> euler(makeDifferential(), dt);
+    auto separate = euler.createData(), fused = euler.createData();
+    for (int trial = 0; trial < 5; ++trial) {
+      const VectorXd x = randomState(), u = test::randomVector(7, 5.0);
+      euler.calc(*separate, x, u);
+      euler.calcDiff(*separate, x, u);
+      euler.calcWithDiff(*fused, x, u);
+      const auto near = [](const auto& a, const auto& b) { return (a - b).norm() <= 1e-11 * (1 + b.norm()); };
+      EXPECT_NEAR(fused->cost, separate->cost, 1e-12 * (1 + std::abs(separate->cost))) << dt;
+      EXPECT_TRUE(near(fused->xnext, separate->xnext)) << dt;
+      EXPECT_TRUE(near(fused->Fx, separate->Fx)) << dt;
+      EXPECT_TRUE(near(fused->Fu, separate->Fu)) << dt;
+      EXPECT_TRUE(near(fused->Lx, separate->Lx)) << dt;
+      EXPECT_TRUE(near(fused->Lu, separate->Lu)) << dt;
+      EXPECT_TRUE(near(fused->Lxx, separate->Lxx)) << dt;
+      EXPECT_TRUE(near(fused->Lxu, separate->Lxu)) << dt;
+      EXPECT_TRUE(near(fused->Luu, separate->Luu)) << dt;
+      EXPECT_EQ(fused->euler_dt, separate->euler_dt);
+    }
+  }
+}
+
 TEST_F(PandaActions, Rk4ModelDerivativesMatchFiniteDifferences) {
   const IntegratedActionModelRK4<double> rk4(makeDifferential(), 0.01);
   expectDiscreteDerivativesMatch(rk4, randomState(), test::randomVector(7, 5.0));

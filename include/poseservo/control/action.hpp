@@ -48,6 +48,12 @@ class ActionModel {
   virtual void calc(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const = 0;
   /// Fx, Fu, Lx, Lu, Lxx, Lxu, Luu (after calc at the same point).
   virtual void calcDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const = 0;
+  /// calc and calcDiff at one point. A model overrides it when both together cost less than
+  /// one after the other (the free-dynamics knots: no ABA pass besides the derivatives').
+  virtual void calcWithDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const {
+    calc(data, x, u);
+    calcDiff(data, x, u);
+  }
 
   /// x1 (-) x0 into `dx` (resized to ndx only when its size differs: the solvers' workspaces
   /// are not reallocated).

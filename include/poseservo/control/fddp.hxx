@@ -102,8 +102,7 @@ bool SolverFDDP<S>::computeDirection(const std::vector<VectorX<S>>& xs, const st
   us_ = us;
   is_feasible_ = false;
   reg_ = S(config.regularization_init);
-  cost_ = problem_.calc(xs_, us_);
-  problem_.calcDiff(xs_, us_);
+  cost_ = problem_.calcWithDiff(xs_, us_);
   computeGaps();
   return backwardPass();
 }
@@ -140,7 +139,7 @@ bool SolverFDDP<S>::backwardPass() {
       Vx_[i].noalias() -= K_[i].transpose() * Qu_[i];
       Vx_[i].noalias() -= Qxu_ * k_[i];
       Vx_[i].noalias() += K_[i].transpose() * Quuk_[i];
-      QxuK_.noalias() = Qxu_ * K_[i];
+      QxuK_.noalias() = Qxu_.lazyProduct(K_[i]);
       Qxx_ -= QxuK_ + QxuK_.transpose();
       Qxx_.noalias() += K_[i].transpose() * Quu_ * K_[i];
       for (int j : free_[i]) stop_ += Qu_[i](j) * Qu_[i](j);
@@ -153,7 +152,7 @@ bool SolverFDDP<S>::backwardPass() {
       Quuk_[i].noalias() = Quu_ * k_[i];
       Vx_[i] = Qx_;
       Vx_[i].noalias() -= KT_ * Qu_[i];
-      Qxx_.noalias() -= Qxu_ * K_[i];
+      Qxx_.noalias() -= Qxu_.lazyProduct(K_[i]);
       stop_ += Qu_[i].squaredNorm();
     }
     Vxx_[i] = S(0.5) * (Qxx_ + Qxx_.transpose());
@@ -197,14 +196,16 @@ void SolverFDDP<S>::quadraticQ(const ActionData<S>& d, const MatrixX<S>& V) {
   Qxx_.bottomRightCorner(n, n).noalias() += dt2 * V.topLeftCorner(n, n) +
                                             dt * (V.topRightCorner(n, n) + V.bottomLeftCorner(n, n)) +
                                             V.bottomRightCorner(n, n);
-  ATW_.noalias() = A.transpose() * W_;
+  // Coefficient-based products: at 7 and 14 rows Eigen's blocked GEMM spends more on packing
+  // than on the arithmetic.
+  ATW_.noalias() = A.transpose().lazyProduct(W_);
   C_ = P_ + S(0.5) * ATW_;
-  CA_.noalias() = C_ * A;
+  CA_.noalias() = C_.lazyProduct(A);
   Qxx_ += CA_ + CA_.transpose();
   C_ = P_ + ATW_;
-  Qxu_.noalias() += C_ * B;
-  WB_.noalias() = W_ * B;
-  Quu_.noalias() += B.transpose() * WB_;
+  Qxu_.noalias() += C_.lazyProduct(B);
+  WB_.noalias() = W_.lazyProduct(B);
+  Quu_.noalias() += B.transpose().lazyProduct(WB_);
 }
 
 template <class S>
@@ -375,12 +376,13 @@ SolverStatus SolverFDDP<S>::solve(const std::vector<VectorX<S>>& init_xs,
   is_feasible_ = feasible;
   reg_ = S(config.regularization_init);
   const int budget = max_iterations >= 0 ? max_iterations : config.max_iterations;
-  cost_ = problem_.calc(xs_, us_);
+  // The first iteration's values and derivatives in one evaluation of the knots.
+  cost_ = budget > 0 ? problem_.calcWithDiff(xs_, us_) : problem_.calc(xs_, us_);
   if (!allFinite()) return SolverStatus::invalid_input;
   bool recalc = true;
   for (iterations_ = 0; iterations_ < budget; ++iterations_) {
     if (recalc) {
-      problem_.calcDiff(xs_, us_);
+      if (iterations_ > 0) problem_.calcDiff(xs_, us_);
       computeGaps();
       if (!is_feasible_ && gapNorm() < S(config.gap_tolerance)) is_feasible_ = true;
     }

@@ -38,6 +38,9 @@ class DifferentialActionModelFreeFwdDynamics {
   void calc(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
   /// Derivatives at (x, u); calc() must have been called at the same point.
   void calcDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+  /// calc and calcDiff at once: the accelerations come out of the derivative passes
+  /// (computeABADerivatives) instead of a separate ABA; equal to calc + calcDiff to rounding.
+  void calcWithDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
   /// The cost alone, without the dynamics (data.a, Fx, Fu are left as they are): for terminal
   /// knots, whose integrator does not move. calcCostDiff after calcCost at the same point.
   void calcCost(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
@@ -76,6 +79,7 @@ class IntegratedActionModelEuler final : public ActionModel<S> {
   std::unique_ptr<ActionData<S>> createData() const override;
   void calc(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const override;
   void calcDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const override;
+  void calcWithDiff(ActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const override;
   void difference(const VectorX<S>& x0, const VectorX<S>& x1, VectorX<S>& dx) const override;
   void integrate(const VectorX<S>& x, const VectorX<S>& dx, VectorX<S>& out) const override;
   using ActionModel<S>::difference;
@@ -86,6 +90,11 @@ class IntegratedActionModelEuler final : public ActionModel<S> {
   S dt() const { return dt_; }
 
  private:
+  /// The Euler step after the differential calc: xnext and the cost.
+  void integrateStep(IntegratedActionData<S>& data, const VectorX<S>& x) const;
+  /// The Euler chain rule after the differential calcDiff.
+  void chainDerivatives(IntegratedActionData<S>& data) const;
+
   std::unique_ptr<DifferentialActionModelFreeFwdDynamics<S>> differential_;
   S dt_;
 };

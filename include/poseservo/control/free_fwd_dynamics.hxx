@@ -64,6 +64,27 @@ void DifferentialActionModelFreeFwdDynamics<S>::calcDiff(DifferentialActionData<
 }
 
 template <class S>
+void DifferentialActionModelFreeFwdDynamics<S>::calcWithDiff(DifferentialActionData<S>& d,
+                                                             const VectorX<S>& x, const VectorX<S>& u) const {
+  const robot::Model<S>& m = *model_;
+  const int nv = m.nv;
+  const auto q = x.head(m.nq);
+  const auto v = x.tail(nv);
+  d.tau = u - m.damping.cwiseProduct(v);
+  robot::computeABADerivatives(m, d.robot, q, v, d.tau);
+  d.a = d.robot.ddq;
+  robot::updateGlobalPlacements(m, d.robot);
+  costs_.calc(d.costs, d.robot, x, u);
+  d.cost = d.costs.cost;
+  d.Fx.leftCols(nv) = d.robot.ddq_dq;
+  d.Fx.rightCols(nv) = d.robot.ddq_dv;
+  d.Fx.rightCols(nv).noalias() -= d.robot.Minv * m.damping.asDiagonal();
+  d.Fu = d.robot.Minv;
+  robot::computeJointJacobians(m, d.robot);
+  costDerivatives(d, x, u);
+}
+
+template <class S>
 void DifferentialActionModelFreeFwdDynamics<S>::costDerivatives(DifferentialActionData<S>& d,
                                                                 const VectorX<S>& x,
                                                                 const VectorX<S>& u) const {
@@ -109,7 +130,6 @@ template <class S>
 void IntegratedActionModelEuler<S>::calc(ActionData<S>& data, const VectorX<S>& x,
                                          const VectorX<S>& u) const {
   auto& d = static_cast<IntegratedActionData<S>&>(data);
-  const robot::Model<S>& m = differential_->model();
   if (dt_ == S(0)) {  // a terminal knot: the state does not move, no dynamics needed
     differential_->calcCost(*d.differential, x, u);
     d.xnext = x;
@@ -117,6 +137,12 @@ void IntegratedActionModelEuler<S>::calc(ActionData<S>& data, const VectorX<S>& 
     return;
   }
   differential_->calc(*d.differential, x, u);
+  integrateStep(d, x);
+}
+
+template <class S>
+void IntegratedActionModelEuler<S>::integrateStep(IntegratedActionData<S>& d, const VectorX<S>& x) const {
+  const robot::Model<S>& m = differential_->model();
   // In place (no temporaries): v_next, then q (+) dt v_next.
   d.xnext.tail(m.nv) = x.tail(m.nv) + dt_ * d.differential->a;
   d.dq = dt_ * d.xnext.tail(m.nv);
@@ -128,7 +154,6 @@ template <class S>
 void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<S>& x,
                                              const VectorX<S>& u) const {
   auto& d = static_cast<IntegratedActionData<S>&>(data);
-  const int nv = differential_->model().nv;
   DifferentialActionData<S>& dd = *d.differential;
   if (dt_ == S(0)) {
     differential_->calcCostDiff(dd, x, u);
@@ -143,6 +168,27 @@ void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<
     return;
   }
   differential_->calcDiff(dd, x, u);
+  chainDerivatives(d);
+}
+
+template <class S>
+void IntegratedActionModelEuler<S>::calcWithDiff(ActionData<S>& data, const VectorX<S>& x,
+                                                 const VectorX<S>& u) const {
+  if (dt_ == S(0)) {
+    calc(data, x, u);
+    calcDiff(data, x, u);
+    return;
+  }
+  auto& d = static_cast<IntegratedActionData<S>&>(data);
+  differential_->calcWithDiff(*d.differential, x, u);
+  integrateStep(d, x);
+  chainDerivatives(d);
+}
+
+template <class S>
+void IntegratedActionModelEuler<S>::chainDerivatives(IntegratedActionData<S>& d) const {
+  const int nv = differential_->model().nv;
+  const DifferentialActionData<S>& dd = *d.differential;
   // v' = v + dt a, q' = q + dt v' (Euclidean joints: integrate's Jacobians are identities).
   const S dt2 = dt_ * dt_;
   d.Fx.topRows(nv) = dt2 * dd.Fx;

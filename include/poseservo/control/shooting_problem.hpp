@@ -31,6 +31,8 @@ class ShootingProblem {
   S calc(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us);
   /// Derivatives at every knot (after calc at the same trajectory).
   void calcDiff(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us);
+  /// calc and calcDiff together (each knot's calcWithDiff); returns the total cost.
+  S calcWithDiff(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us);
   /// The states reached from x0 by applying us.
   std::vector<VectorX<S>> rollout(const std::vector<VectorX<S>>& us);
 
@@ -43,7 +45,9 @@ class ShootingProblem {
 
  private:
   /// calc (or calcDiff) of every knot, on the pool's threads when there is one.
-  void evaluateKnots(bool derivatives, const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us);
+  enum class Evaluation { value, derivatives, both };
+  void evaluateKnots(Evaluation what, const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us);
+  S totalCost() const;
 
   VectorX<S> x0_;
   std::vector<std::unique_ptr<ActionModel<S>>> running_;

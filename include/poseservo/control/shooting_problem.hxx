@@ -37,17 +37,24 @@ void ShootingProblem<S>::setThreads(int threads) {
 }
 
 template <class S>
-void ShootingProblem<S>::evaluateKnots(bool derivatives, const std::vector<VectorX<S>>& xs,
+void ShootingProblem<S>::evaluateKnots(Evaluation what, const std::vector<VectorX<S>>& xs,
                                        const std::vector<VectorX<S>>& us) {
   const auto knot = [&](int t) {
     const bool terminal = t == T();
     ActionModel<S>& model = terminal ? *terminal_ : *running_[std::size_t(t)];
     ActionData<S>& data = terminal ? *terminal_data_ : *running_data_[std::size_t(t)];
     const VectorX<S>& u = terminal ? zero_u_ : us[std::size_t(t)];
-    if (derivatives)
-      model.calcDiff(data, xs[std::size_t(t)], u);
-    else
-      model.calc(data, xs[std::size_t(t)], u);
+    switch (what) {
+      case Evaluation::value:
+        model.calc(data, xs[std::size_t(t)], u);
+        break;
+      case Evaluation::derivatives:
+        model.calcDiff(data, xs[std::size_t(t)], u);
+        break;
+      case Evaluation::both:
+        model.calcWithDiff(data, xs[std::size_t(t)], u);
+        break;
+    }
   };
   if (pool_)
     pool_->run(T() + 1, knot);
@@ -57,7 +64,18 @@ void ShootingProblem<S>::evaluateKnots(bool derivatives, const std::vector<Vecto
 
 template <class S>
 S ShootingProblem<S>::calc(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us) {
-  evaluateKnots(false, xs, us);
+  evaluateKnots(Evaluation::value, xs, us);
+  return totalCost();
+}
+
+template <class S>
+S ShootingProblem<S>::calcWithDiff(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us) {
+  evaluateKnots(Evaluation::both, xs, us);
+  return totalCost();
+}
+
+template <class S>
+S ShootingProblem<S>::totalCost() const {
   S cost = S(0);
   for (int t = 0; t < T(); ++t) cost += running_data_[std::size_t(t)]->cost;
   return cost + terminal_data_->cost;
@@ -65,7 +83,7 @@ S ShootingProblem<S>::calc(const std::vector<VectorX<S>>& xs, const std::vector<
 
 template <class S>
 void ShootingProblem<S>::calcDiff(const std::vector<VectorX<S>>& xs, const std::vector<VectorX<S>>& us) {
-  evaluateKnots(true, xs, us);
+  evaluateKnots(Evaluation::derivatives, xs, us);
 }
 
 template <class S>
