@@ -139,7 +139,7 @@ bool SolverFDDP<S>::backwardPass() {
       Vx_[i].noalias() -= K_[i].transpose() * Qu_[i];
       Vx_[i].noalias() -= Qxu_ * k_[i];
       Vx_[i].noalias() += K_[i].transpose() * Quuk_[i];
-      QxuK_.noalias() = Qxu_.lazyProduct(K_[i]);
+      QxuK_.noalias() = Qxu_ * K_[i];
       Qxx_ -= QxuK_ + QxuK_.transpose();
       Qxx_.noalias() += K_[i].transpose() * Quu_ * K_[i];
       for (int j : free_[i]) stop_ += Qu_[i](j) * Qu_[i](j);
@@ -152,7 +152,7 @@ bool SolverFDDP<S>::backwardPass() {
       Quuk_[i].noalias() = Quu_ * k_[i];
       Vx_[i] = Qx_;
       Vx_[i].noalias() -= KT_ * Qu_[i];
-      Qxx_.noalias() -= Qxu_.lazyProduct(K_[i]);
+      Qxx_.noalias() -= Qxu_ * K_[i];
       stop_ += Qu_[i].squaredNorm();
     }
     Vxx_[i] = S(0.5) * (Qxx_ + Qxx_.transpose());
@@ -196,16 +196,14 @@ void SolverFDDP<S>::quadraticQ(const ActionData<S>& d, const MatrixX<S>& V) {
   Qxx_.bottomRightCorner(n, n).noalias() += dt2 * V.topLeftCorner(n, n) +
                                             dt * (V.topRightCorner(n, n) + V.bottomLeftCorner(n, n)) +
                                             V.bottomRightCorner(n, n);
-  // Coefficient-based products: at 7 and 14 rows Eigen's blocked GEMM spends more on packing
-  // than on the arithmetic.
-  ATW_.noalias() = A.transpose().lazyProduct(W_);
+  ATW_.noalias() = A.transpose() * W_;
   C_ = P_ + S(0.5) * ATW_;
-  CA_.noalias() = C_.lazyProduct(A);
+  CA_.noalias() = C_ * A;
   Qxx_ += CA_ + CA_.transpose();
   C_ = P_ + ATW_;
-  Qxu_.noalias() += C_.lazyProduct(B);
-  WB_.noalias() = W_.lazyProduct(B);
-  Quu_.noalias() += B.transpose().lazyProduct(WB_);
+  Qxu_.noalias() += C_ * B;
+  WB_.noalias() = W_ * B;
+  Quu_.noalias() += B.transpose() * WB_;
 }
 
 template <class S>
