@@ -55,6 +55,11 @@ class DifferentialActionModelFreeFwdDynamics {
   int nu() const { return model_->nv; }
 
  private:
+  /// The costs at the world placements already in data.robot: data.costs and data.cost.
+  void costsAtPlacements(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+  /// Fx, Fu and the costs' derivatives from the ABA derivatives in data.robot (whose world
+  /// placements they left).
+  void derivativesFromAba(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
   /// Costs' derivatives into data.L.. (the robot data prepared for them).
   void costDerivatives(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
 

@@ -42,6 +42,13 @@ void DifferentialActionModelFreeFwdDynamics<S>::calc(DifferentialActionData<S>& 
   d.tau = u - m.damping.cwiseProduct(v);
   d.a = robot::aba(m, d.robot, q, v, d.tau);
   robot::updateGlobalPlacements(m, d.robot);  // ABA left the local placements of q
+  costsAtPlacements(d, x, u);
+}
+
+template <class S>
+void DifferentialActionModelFreeFwdDynamics<S>::costsAtPlacements(DifferentialActionData<S>& d,
+                                                                  const VectorX<S>& x,
+                                                                  const VectorX<S>& u) const {
   costs_.calc(d.costs, d.robot, x, u);
   d.cost = d.costs.cost;
 }
@@ -55,6 +62,15 @@ void DifferentialActionModelFreeFwdDynamics<S>::calcDiff(DifferentialActionData<
   const auto v = x.tail(nv);
   // calc() at this point already ran ABA: reuse its accelerations.
   robot::computeABADerivativesAt(m, d.robot, q, v, d.a);
+  derivativesFromAba(d, x, u);
+}
+
+template <class S>
+void DifferentialActionModelFreeFwdDynamics<S>::derivativesFromAba(DifferentialActionData<S>& d,
+                                                                   const VectorX<S>& x,
+                                                                   const VectorX<S>& u) const {
+  const robot::Model<S>& m = *model_;
+  const int nv = m.nv;
   d.Fx.leftCols(nv) = d.robot.ddq_dq;
   d.Fx.rightCols(nv) = d.robot.ddq_dv;
   d.Fx.rightCols(nv).noalias() -= d.robot.Minv * m.damping.asDiagonal();
@@ -67,21 +83,13 @@ template <class S>
 void DifferentialActionModelFreeFwdDynamics<S>::calcWithDiff(DifferentialActionData<S>& d,
                                                              const VectorX<S>& x, const VectorX<S>& u) const {
   const robot::Model<S>& m = *model_;
-  const int nv = m.nv;
   const auto q = x.head(m.nq);
-  const auto v = x.tail(nv);
+  const auto v = x.tail(m.nv);
   d.tau = u - m.damping.cwiseProduct(v);
-  robot::computeABADerivatives(m, d.robot, q, v, d.tau);
+  robot::computeABADerivatives(m, d.robot, q, v, d.tau);  // also the world placements of q
   d.a = d.robot.ddq;
-  robot::updateGlobalPlacements(m, d.robot);
-  costs_.calc(d.costs, d.robot, x, u);
-  d.cost = d.costs.cost;
-  d.Fx.leftCols(nv) = d.robot.ddq_dq;
-  d.Fx.rightCols(nv) = d.robot.ddq_dv;
-  d.Fx.rightCols(nv).noalias() -= d.robot.Minv * m.damping.asDiagonal();
-  d.Fu = d.robot.Minv;
-  robot::computeJointJacobians(m, d.robot);
-  costDerivatives(d, x, u);
+  costsAtPlacements(d, x, u);
+  derivativesFromAba(d, x, u);
 }
 
 template <class S>
@@ -174,9 +182,8 @@ void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<
 template <class S>
 void IntegratedActionModelEuler<S>::calcWithDiff(ActionData<S>& data, const VectorX<S>& x,
                                                  const VectorX<S>& u) const {
-  if (dt_ == S(0)) {
-    calc(data, x, u);
-    calcDiff(data, x, u);
+  if (dt_ == S(0)) {  // a terminal knot has no dynamics to share
+    ActionModel<S>::calcWithDiff(data, x, u);
     return;
   }
   auto& d = static_cast<IntegratedActionData<S>&>(data);

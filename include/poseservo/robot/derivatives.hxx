@@ -244,14 +244,13 @@ void computeABADerivatives(const Model<S>& model, Data<S>& data, const VectorXRe
   data.u.setZero();
   detail::rneaDerivativesForward(model, data, q, v, VectorXRef<S>(data.u));
   detail::rneaDerivativesBackward(model, data, VectorXRef<S>(data.u));
-  detail::zeroUnrelatedJoints(model, data);  // M's zeros before it is inverted
+  detail::zeroUnrelatedJoints(model, data);  // before M is inverted; no pass below writes there
   spd::invert(data.M, data.L, data.Minv);
   data.u = tau - data.tau;
   data.ddq.noalias() = data.Minv.lazyProduct(data.u);
   data.tau = tau;
   detail::addJointAccelerations(model, data);
   detail::rneaDerivativesColumns(model, data);
-  detail::zeroUnrelatedJoints(model, data);
   data.ddq_dq.noalias() = -data.Minv.lazyProduct(data.dtau_dq);
   data.ddq_dv.noalias() = -data.Minv.lazyProduct(data.dtau_dv);
 }
