@@ -104,7 +104,8 @@ int main(int argc, char** argv) try {
 
   // Localize every N-th frame; keep the targets of those frames with their visibility.
   std::vector<bop::Result> results;
-  std::vector<double> frame_ms, vote_ms, correct_scores, wrong_scores, absent_scores;
+  std::vector<double> frame_ms, vote_ms, cluster_ms, verify_ms, refine_ms, preprocess_ms, correct_scores,
+      wrong_scores, absent_scores;
   struct TargetInfo {
     bop::Target target;
     double visib = 1;
@@ -132,6 +133,10 @@ int main(int argc, char** argv) try {
                                              : localizer.detect(frame);
       frame_ms.push_back(rgb_only ? rgb_localizer.lastMilliseconds() : localizer.timing().total_ms);
       vote_ms.push_back(rgb_only ? 0.0 : localizer.timing().vote_ms);
+      preprocess_ms.push_back(rgb_only ? 0.0 : localizer.timing().preprocess_ms);
+      cluster_ms.push_back(rgb_only ? 0.0 : localizer.timing().cluster_ms);
+      verify_ms.push_back(rgb_only ? 0.0 : localizer.timing().verify_ms);
+      refine_ms.push_back(rgb_only ? 0.0 : localizer.timing().refine_ms);
       for (const auto& d : detections) {
         // Correct = ADD-S below a tenth of the diameter against a ground-truth instance.
         bool correct = false;
@@ -203,6 +208,17 @@ int main(int argc, char** argv) try {
   std::printf("time per frame (%zu objects): median %.1f ms, p90 %.1f ms (voting median %.1f ms)\n",
               models.ids().size(), quantile(frame_ms, 0.5), quantile(frame_ms, 0.9), quantile(vote_ms, 0.5));
   summary["ms_median"] = quantile(frame_ms, 0.5), summary["ms_p90"] = quantile(frame_ms, 0.9);
+  if (!rgb_only) {
+    std::printf(
+        "  stages, median ms: scene %.1f, voting %.1f, clustering %.1f, verification %.1f, refinement %.1f\n",
+        quantile(preprocess_ms, 0.5), quantile(vote_ms, 0.5), quantile(cluster_ms, 0.5),
+        quantile(verify_ms, 0.5), quantile(refine_ms, 0.5));
+    summary["stage_ms_median"] = {{"scene", quantile(preprocess_ms, 0.5)},
+                                  {"voting", quantile(vote_ms, 0.5)},
+                                  {"clustering", quantile(cluster_ms, 0.5)},
+                                  {"verification", quantile(verify_ms, 0.5)},
+                                  {"refinement", quantile(refine_ms, 0.5)}};
+  }
 
   if (!absent.empty() && !stopRequested()) {
     // None of our objects is in these frames: every detection is a false positive.

@@ -1,4 +1,4 @@
-// The PPF localizer proper: scene cloud and normals, support-plane removal, voting, SE(3)
+// The PPF localizer proper: scene cloud and normals, support-plane removal, SE(3)
 // clustering, planar-face candidates, ICP and the tracker's refinement; the public class.
 #include "poseservo/perception/ppf_localizer.hpp"
 
@@ -50,6 +50,7 @@ void visitRangedFields(Config& c, Visit&& visit) {
   visit("nms_distance", c.nms_distance, Range::closed(0, 100));
   visit("time_budget_ms", c.time_budget_ms, Range::closed(0, 1e7));
   visit("threads", c.threads, Range::closed(1, 64));
+  visit("color_gate_fraction", c.color_gate_fraction, Range::unit());
 }
 
 /// 0 (the model's own step) or a step of at least 1 mm: finer would take for ever.
@@ -66,6 +67,7 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
     map.fail("scene_sampling_step",
              detail::concat("expected ", kSamplingStepRange, ", got ", c.scene_sampling_step));
   map.field("remove_support_plane", c.remove_support_plane)
+      .field("color_gate", c.color_gate)
       .field("tracker_refinement", c.tracker_refinement)
       .field("tracker", c.tracker);
 }
@@ -76,14 +78,30 @@ const PpfLocalizer::Impl::Object& PpfLocalizer::Impl::object(int obj_id) const {
   throw InvalidArgument(detail::concat("PpfLocalizer: object ", obj_id, " was not added"));
 }
 
+namespace {
+// The colour class of the 3 x 3 mean of a BGR image around (u, v) (inside the image).
+std::uint8_t colorClassAround(const cv::Mat& color, int u, int v) {
+  int sum[3] = {0, 0, 0}, n = 0;
+  for (int y = std::max(0, v - 1); y <= std::min(color.rows - 1, v + 1); ++y)
+    for (int x = std::max(0, u - 1); x <= std::min(color.cols - 1, u + 1); ++x, ++n) {
+      const cv::Vec3b& bgr = color.at<cv::Vec3b>(y, x);
+      sum[0] += bgr[0], sum[1] += bgr[1], sum[2] += bgr[2];
+    }
+  const float scale = 1.f / (255.f * float(std::max(1, n)));
+  return std::uint8_t(
+      ppf_detail::colorClass(float(sum[2]) * scale, float(sum[1]) * scale, float(sum[0]) * scale));
+}
+}  // namespace
+
 float PpfLocalizer::Impl::depthAt(const cv::Mat& depth, int u, int v) {
   if (u < 0 || v < 0 || u >= depth.cols || v >= depth.rows) return 0.f;
   const float z = depth.at<float>(v, u);
   return std::isfinite(z) && z > 0 ? z : 0.f;
 }
 
-void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, double step) {
+void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, const cv::Mat& color, double step) {
   scene.clear();
+  scene_has_color = !color.empty();
   const float max_depth = float(config.max_depth);
   // Back-project every pixel on a grid about half a voxel apart at the median depth.
   std::vector<float> valid;
@@ -111,27 +129,45 @@ void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, double step) {
       pixels.push_back({(std::int64_t(c.x()) << 40) | (std::int64_t(c.y()) << 20) | c.z(), u, v, p});
     }
   std::sort(pixels.begin(), pixels.end(), [](const Pixel& a, const Pixel& b) { return a.voxel < b.voxel; });
-  Eigen::Matrix3Xf neighbours(3, 49);
-  for (std::size_t i = 0; i < pixels.size();) {
-    std::size_t j = i;
-    Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-    while (j < pixels.size() && pixels[j].voxel == pixels[i].voxel) sum += pixels[j++].p;
-    const Eigen::Vector3f p = sum / float(j - i);
-    // Normal from a 7 x 7 pixel neighbourhood of the voxel's middle pixel spanning normal_radius.
-    const Pixel& centre = pixels[(i + j) / 2];
-    const float z = centre.p.z();
-    const int spacing = std::max(1, int(camera.fx() * config.normal_radius / double(z) / 3.0));
-    int count = 0;
-    for (int dv = -3; dv <= 3; ++dv)
-      for (int du = -3; du <= 3; ++du) {
-        const int u = centre.u + du * spacing, v = centre.v + dv * spacing;
-        const float zn = depthAt(depth, u, v);
-        if (zn <= 0 || double(std::abs(zn - z)) > 2 * config.normal_radius) continue;
-        neighbours.col(count++) = camera.unproject(Eigen::Vector2d(u, v), zn).cast<float>();
-      }
-    Eigen::Vector3f normal;
-    if (pcaNormal(neighbours, count, p, normal)) scene.push_back({p, normal});
-    i = j;
+  std::vector<std::size_t> voxel_starts;
+  for (std::size_t i = 0; i < pixels.size(); ++i)
+    if (i == 0 || pixels[i].voxel != pixels[i - 1].voxel) voxel_starts.push_back(i);
+  voxel_starts.push_back(pixels.size());
+  const std::size_t voxels = voxel_starts.size() - 1;
+  // Each voxel's mean, with the normal of a 7 x 7 pixel neighbourhood of its middle pixel spanning
+  // normal_radius; the voxels are split between the voting threads, their points joined in order.
+  const auto pointsOfVoxels = [&](std::size_t first, std::size_t last, std::vector<ScenePoint>& out) {
+    Eigen::Matrix3Xf neighbours(3, 49);
+    for (std::size_t k = first; k < last; ++k) {
+      const std::size_t i = voxel_starts[k], j = voxel_starts[k + 1];
+      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+      for (std::size_t q = i; q < j; ++q) sum += pixels[q].p;
+      const Eigen::Vector3f p = sum / float(j - i);
+      const Pixel& centre = pixels[(i + j) / 2];
+      const float z = centre.p.z();
+      const int spacing = std::max(1, int(camera.fx() * config.normal_radius / double(z) / 3.0));
+      int count = 0;
+      for (int dv = -3; dv <= 3; ++dv)
+        for (int du = -3; du <= 3; ++du) {
+          const int u = centre.u + du * spacing, v = centre.v + dv * spacing;
+          const float zn = depthAt(depth, u, v);
+          if (zn <= 0 || double(std::abs(zn - z)) > 2 * config.normal_radius) continue;
+          neighbours.col(count++) = camera.unproject(Eigen::Vector2d(u, v), zn).cast<float>();
+        }
+      Eigen::Vector3f normal;
+      if (pcaNormal(neighbours, count, p, normal))
+        out.push_back(
+            {p, normal, scene_has_color ? colorClassAround(color, centre.u, centre.v) : std::uint8_t(0)});
+    }
+  };
+  const int threads = vote_pool ? vote_pool->threads() : 1;
+  if (threads == 1 || voxels < 256) {
+    pointsOfVoxels(0, voxels, scene);
+  } else {
+    std::vector<std::vector<ScenePoint>> parts(static_cast<std::size_t>(threads));
+    const auto share = [&](int w) { return std::size_t(w) * voxels / std::size_t(threads); };
+    vote_pool->run(threads, [&](int w) { pointsOfVoxels(share(w), share(w + 1), parts[std::size_t(w)]); });
+    for (const auto& part : parts) scene.insert(scene.end(), part.begin(), part.end());
   }
   if (config.remove_support_plane) removeSupportPlane();
 }
@@ -185,91 +221,11 @@ std::vector<ScenePoint> PpfLocalizer::Impl::resample(double step) const {
     Eigen::Vector3f p = Eigen::Vector3f::Zero(), n = Eigen::Vector3f::Zero();
     while (j < keyed.size() && keyed[j].voxel == keyed[i].voxel)
       p += scene[keyed[j].index].p, n += scene[keyed[j++].index].n;
-    if (n.norm() > 1e-3f) out.push_back({p / float(j - i), n.normalized()});
+    if (n.norm() > 1e-3f)
+      out.push_back({p / float(j - i), n.normalized(), scene[keyed[(i + j) / 2].index].color_class});
     i = j;
   }
   return out;
-}
-
-// The reference points are split into one contiguous share per thread, and the shares'
-// hypotheses joined in order: the same hypotheses in the same order for any thread count.
-std::vector<Hypothesis> PpfLocalizer::Impl::vote(const Object& object, const std::vector<ScenePoint>& cloud) {
-  const std::size_t stride = std::size_t(std::max(1, config.reference_stride));
-  const std::size_t references = (cloud.size() + stride - 1) / stride;
-  const int threads = int(vote_workspaces.size());
-  const auto share = [&](int w) { return std::size_t(w) * references / std::size_t(threads) * stride; };
-  const auto run = [&](int w) {
-    VoteWorkspace& workspace = vote_workspaces[std::size_t(w)];
-    workspace.hypotheses.clear();
-    voteReferences(object, cloud, share(w), std::min(cloud.size(), share(w + 1)), workspace);
-  };
-  if (vote_pool && references >= std::size_t(threads))
-    vote_pool->run(threads, run);
-  else
-    for (int w = 0; w < threads; ++w) run(w);
-  std::vector<Hypothesis> hypotheses;
-  for (const VoteWorkspace& w : vote_workspaces)
-    hypotheses.insert(hypotheses.end(), w.hypotheses.begin(), w.hypotheses.end());
-  return hypotheses;
-}
-
-void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<ScenePoint>& cloud,
-                                        std::size_t first, std::size_t end, VoteWorkspace& w) const {
-  const PpfModel& model = *object.model;
-  const int alpha_bins = model.config().angle_bins;
-  const float alpha_scale = float(alpha_bins) / (2 * kPi);
-  const auto model_points = std::size_t(model.points().cols());
-  std::vector<float>& accumulator = w.accumulator;
-  accumulator.resize(model_points * std::size_t(alpha_bins));
-  const float max_distance2 = float(model.diameter() * model.diameter());
-  const std::size_t stride = std::size_t(std::max(1, config.reference_stride));
-  for (std::size_t r = first; r < end; r += stride) {
-    const ScenePoint& ref = cloud[r];
-    const Eigen::Matrix3f R_s = ppf_detail::alignToX(ref.n);
-    std::fill(accumulator.begin(), accumulator.end(), 0.f);
-    for (std::size_t j = 0; j < cloud.size(); ++j) {
-      if (j == r || (cloud[j].p - ref.p).squaredNorm() > max_distance2) continue;
-      const int key = model.featureKey(ref.p, ref.n, cloud[j].p, cloud[j].n);
-      if (key < 0) continue;
-      const float alpha_s = ppf_detail::pairAngle(ref.p, R_s, cloud[j].p);
-      for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e) {
-        float a = (alpha_s - e->alpha) * alpha_scale;  // in (-bins, bins)
-        if (a < 0) a += float(alpha_bins);
-        const int bin = std::min(alpha_bins - 1, int(a));
-        accumulator[std::size_t(e->point) * std::size_t(alpha_bins) + std::size_t(bin)] += 1.f;
-      }
-    }
-    // Peaks with their neighbouring alpha bins (Vidal's neighbour voting, done at read-out); the
-    // bins wrap round without a division (a modulo per bin: 2-3 % of the vote).
-    float best = 0;
-    w.peaks.clear();
-    for (std::size_t m = 0; m < model_points; ++m) {
-      const float* row = accumulator.data() + m * std::size_t(alpha_bins);
-      for (int b = 0; b < alpha_bins; ++b) {
-        if (row[b] == 0) continue;
-        const float next = row[b + 1 == alpha_bins ? 0 : b + 1],
-                    previous = row[b == 0 ? alpha_bins - 1 : b - 1];
-        const float v = row[b] + 0.5f * (next + previous);
-        if (v >= float(config.peak_fraction) * best) {
-          w.peaks.push_back({v, std::uint32_t(m * std::size_t(alpha_bins) + std::size_t(b))});
-          best = std::max(best, v);
-        }
-      }
-    }
-    std::sort(w.peaks.begin(), w.peaks.end(), [](const auto& x, const auto& y) {
-      return x.first > y.first || (x.first == y.first && x.second < y.second);
-    });
-    for (std::size_t k = 0; k < w.peaks.size() && int(k) < config.peaks_per_reference &&
-                            w.peaks[k].first >= float(config.peak_fraction) * best;
-         ++k) {
-      const std::size_t m = w.peaks[k].second / std::size_t(alpha_bins);
-      const int bin = int(w.peaks[k].second % std::uint32_t(alpha_bins));
-      const float alpha = (float(bin) + 0.5f) / alpha_scale;
-      w.hypotheses.push_back({ppf_detail::poseFromVote(model.points().col(Eigen::Index(m)),
-                                                       object.model_frames[m], ref.p, R_s, alpha),
-                              w.peaks[k].first});
-    }
-  }
 }
 
 // Greedy clustering in SE(3), heaviest first; each cluster's pose is its vote-weighted mean.
@@ -413,8 +369,10 @@ std::vector<Candidate> PpfLocalizer::Impl::candidatesFor(const Object& object, d
   const bool hinted = std::any_of(hints.begin(), hints.end(), [&](const LocalizerHint& h) {
     return h.obj_id == object.obj_id && ((h.X_CO && h.X_CO->allFinite()) || h.box);
   });
-  std::vector<ScenePoint> cloud = object_step > step * 1.2 ? resample(object_step) : scene;
+  std::vector<ScenePoint> cloud =
+      colorGated(object, object_step > step * 1.2 ? resample(object_step) : scene);
   if (hinted) cloud = withinHints(object, cloud, hints);
+  timing.voting_points += int(cloud.size());
   auto hypotheses = vote(object, cloud);
   timing.vote_ms += msSince(t0);
   t0 = Clock::now();
@@ -466,14 +424,21 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
                                                             int share) {
   const auto t0 = Clock::now();
   auto by_score = [](const auto& a, const auto& b) { return a.check.score > b.check.score; };
-  for (auto& c : candidates) {
+  // Candidates are independent: both steps are spread over the voting threads.
+  const auto each = [&](std::vector<Candidate>& list, auto&& body) {
+    if (vote_pool)
+      vote_pool->run(int(list.size()), [&](int i) { body(list[std::size_t(i)]); });
+    else
+      for (auto& c : list) body(c);
+  };
+  each(candidates, [&](Candidate& c) {
     if (config.time_budget_ms > 0 && msSince(start) > config.time_budget_ms) {
       c.check = {};
-      continue;
+      return;
     }
     c.X_CO = icp(object, c.X_CO, frame.depth);
     c.check = check(object, c.X_CO, frame, false);
-  }
+  });
   std::sort(candidates.begin(), candidates.end(), by_score);
   // A few orientations per placement: more would crowd out other instances and look-alikes;
   // fewer would lose the orientation only colour can tell.
@@ -486,10 +451,10 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
     });
     if (same_place < config.orientations_per_placement) distinct.push_back(c);
   }
-  for (auto& c : distinct) {
+  each(distinct, [&](Candidate& c) {
     c.X_CO = bestSymmetry(object, c.X_CO, frame);
     c.check = check(object, c.X_CO, frame, true);
-  }
+  });
   std::sort(distinct.begin(), distinct.end(), by_score);
   timing.verify_ms += msSince(t0);
   return distinct;
@@ -519,7 +484,7 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
   std::vector<Detection> detections;
   if (objects.empty()) return detections;
   const double step = sceneStep();
-  preprocess(frame.depth, step);
+  preprocess(frame.depth, frame.color, step);
   timing.scene_points = int(scene.size());
   timing.reference_points = int((scene.size() + std::size_t(std::max(1, config.reference_stride)) - 1) /
                                 std::size_t(std::max(1, config.reference_stride)));
@@ -595,6 +560,9 @@ void PpfLocalizer::addObject(int obj_id, std::shared_ptr<const PpfModel> model,
   for (Eigen::Index i = 0; i < object.model->points().cols(); ++i)
     points.push_back({object.model->points().col(i), object.model->normals().col(i)});
   object.faces = planarPatches(points, 0.5 * object.model->distanceStep(), object.model->diameter(), 12, 8);
+  object.color_gated = object.model->textured();
+  object.plausible_colors =
+      ppf_detail::plausibleColorClasses(object.model->colorPoints(), impl_->config.color_gate_fraction);
   object.tracker_index = impl_->tracker.addObject(std::to_string(obj_id), std::move(view_model));
   impl_->objects.push_back(std::move(object));
 }

@@ -1,9 +1,11 @@
 #pragma once
-// Internal to the PPF localizer's three files (ppf_model.cpp, ppf_verification.cpp,
+// Internal to the PPF localizer's files (ppf_model.cpp, ppf_voting.cpp, ppf_verification.cpp,
 // ppf_localizer.cpp): the scene-side types and the localizer's workspace (Impl).
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <vector>
 
@@ -26,11 +28,13 @@ inline double msSince(Clock::time_point start) {
 
 struct ScenePoint {
   Eigen::Vector3f p, n;
+  std::uint8_t color_class = 0;  ///< colorClass of the image around the point (0 without colour)
 };
 
 struct Hypothesis {
   SE3d X_CO;
   float votes;
+  std::uint32_t reference = 0;  // index of the scene point that voted for it
 };
 
 // A planar patch: points of similar normal and offset; centroid, unit normal, in-plane principal axes.
@@ -120,12 +124,15 @@ struct PpfLocalizer::Impl {
     std::vector<Eigen::Matrix3f> model_frames;  // alignToX of each model normal
     int tracker_index = -1;
     std::vector<PlanarPatch> faces;  // the model's large flat faces (for views that show one plane)
+    // The colour classes its surface can show; gated: textured, so the gate applies.
+    std::array<bool, ppf_detail::kColorClasses> plausible_colors{};
+    bool color_gated = false;
   };
 
-  // One voting thread's workspace: the (model point, alpha bin) accumulator, the peaks of one
-  // reference point, and the hypotheses of its share of the reference points.
+  // One voting thread's workspace: the accumulator, the peaks of one reference point, and the
+  // hypotheses of its share of the reference points.
   struct VoteWorkspace {
-    std::vector<float> accumulator;
+    ppf_detail::AlphaVotes votes;
     std::vector<std::pair<float, std::uint32_t>> peaks;
     std::vector<Hypothesis> hypotheses;
   };
@@ -136,6 +143,7 @@ struct PpfLocalizer::Impl {
   Tracker tracker;
   PpfTiming timing;
   std::vector<ScenePoint> scene;
+  bool scene_has_color = false;  // the frame had a colour image: the points carry colour classes
   std::vector<VoteWorkspace> vote_workspaces;  // one per voting thread
   std::unique_ptr<ForkJoinPool> vote_pool;     // config.threads > 1
 
@@ -152,7 +160,7 @@ struct PpfLocalizer::Impl {
 
   static float depthAt(const cv::Mat& depth, int u, int v);
 
-  void preprocess(const cv::Mat& depth, double step);
+  void preprocess(const cv::Mat& depth, const cv::Mat& color, double step);
 
   void removeSupportPlane();
 
@@ -161,9 +169,9 @@ struct PpfLocalizer::Impl {
   std::vector<ScenePoint> resample(double step) const;
 
   std::vector<Hypothesis> vote(const Object& object, const std::vector<ScenePoint>& cloud);
-  // The votes of the reference points r = first, first + stride, ... < end into `w`.
+  // The votes of the reference points r = first, first + step, ... into `w`.
   void voteReferences(const Object& object, const std::vector<ScenePoint>& cloud, std::size_t first,
-                      std::size_t end, VoteWorkspace& w) const;
+                      std::size_t step, VoteWorkspace& w) const;
 
   // Greedy clustering in SE(3), heaviest first; each cluster's pose is its vote-weighted mean.
   // Symmetric poses of a symmetric shape are one placement: map each hypothesis to the variant whose
@@ -190,6 +198,9 @@ struct PpfLocalizer::Impl {
   // The object's hints as a filter on scene points: near a hinted pose's centre or in a hinted box.
   std::vector<ScenePoint> withinHints(const Object& object, const std::vector<ScenePoint>& cloud,
                                       const std::vector<LocalizerHint>& hints) const;
+
+  // The points whose colour the object can show (all of them when the gate does not apply).
+  std::vector<ScenePoint> colorGated(const Object& object, std::vector<ScenePoint> cloud) const;
 
   double sceneStep() const;
   std::vector<Candidate> candidatesFor(const Object& object, double step,

@@ -60,6 +60,106 @@ TEST(PpfGeometry, AVoteOfTheTrueAngleGivesTheTruePose) {
   }
 }
 
+// Colour classes by hand: hue sectors of 22.5 degrees from red, three saturation bands, grey
+// below 0.2 saturation, unknown below 0.1 value; shading (a gain) keeps the class.
+TEST(PpfGeometry, ColourClassesByHandAndUnderShading) {
+  using ppf_detail::colorClass;
+  EXPECT_EQ(colorClass(1, 0, 0), 2 + 3 * 0 + 2);        // red, hue 0
+  EXPECT_EQ(colorClass(0, 1, 0), 2 + 3 * 5 + 2);        // green, hue 120 deg: sector 5
+  EXPECT_EQ(colorClass(0, 0, 1), 2 + 3 * 10 + 2);       // blue, hue 240 deg: sector 10
+  EXPECT_EQ(colorClass(1, 0, 1), 2 + 3 * 13 + 2);       // magenta, hue 300 deg: sector 13
+  EXPECT_EQ(colorClass(1, 0.7f, 0.7f), 2 + 3 * 0 + 0);  // pale red, saturation 0.3
+  EXPECT_EQ(colorClass(1, 0.5f, 0), 2 + 3 * 1 + 2);     // orange, hue 30 deg: sector 1
+  EXPECT_EQ(colorClass(0.5f, 0.5f, 0.5f), 1);
+  EXPECT_EQ(colorClass(0.9f, 0.8f, 0.8f), 1);  // saturation 0.11
+  EXPECT_EQ(colorClass(0.05f, 0, 0), 0);       // too dark for a hue
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0.2f, 1.f);
+  for (int i = 0; i < 200; ++i) {
+    const float r = u(rng), g = u(rng), b = u(rng);
+    EXPECT_EQ(colorClass(0.6f * r, 0.6f * g, 0.6f * b), colorClass(r, g, b)) << r << " " << g << " " << b;
+  }
+}
+
+TEST(PpfGeometry, PlausibleColourClassesAreTheModelsAndTheirNeighbours) {
+  using ppf_detail::colorClass;
+  std::vector<PpfModel::ColorPoint> red(100, {Eigen::Vector3f::Zero(), Eigen::Vector3f::UnitZ(), {1, 0, 0}});
+  const auto plausible = ppf_detail::plausibleColorClasses(red, 0.05);
+  EXPECT_TRUE(plausible[0]);  // unknown: always
+  EXPECT_TRUE(plausible[std::size_t(colorClass(1, 0, 0))]);
+  EXPECT_TRUE(plausible[2 + 3 * 1 + 1]);   // next sector, next band
+  EXPECT_TRUE(plausible[2 + 3 * 15 + 2]);  // the sector before red, round the circle
+  EXPECT_FALSE(plausible[2 + 3 * 2 + 2]);  // two sectors away
+  EXPECT_FALSE(plausible[2 + 3 * 0 + 0]);  // two bands paler
+  EXPECT_FALSE(plausible[1]);              // grey
+  EXPECT_FALSE(plausible[std::size_t(colorClass(0, 1, 0))]);
+  // Half red, half green: both; at a fraction above a half, neither.
+  std::vector<PpfModel::ColorPoint> two = red;
+  for (int i = 0; i < 50; ++i) two[std::size_t(i)].rgb = {0, 1, 0};
+  EXPECT_TRUE(ppf_detail::plausibleColorClasses(two, 0.4)[std::size_t(colorClass(0, 1, 0))]);
+  EXPECT_TRUE(ppf_detail::plausibleColorClasses(two, 0.4)[std::size_t(colorClass(1, 0, 0))]);
+  EXPECT_FALSE(ppf_detail::plausibleColorClasses(two, 0.6)[std::size_t(colorClass(1, 0, 0))]);
+  // A pale model can look grey (specular light, a dull camera), a grey one does not look coloured.
+  std::vector<PpfModel::ColorPoint> pale(
+      10, {Eigen::Vector3f::Zero(), Eigen::Vector3f::UnitZ(), {1, 0.7f, 0.7f}});
+  EXPECT_TRUE(ppf_detail::plausibleColorClasses(pale, 0.05)[1]);
+  std::vector<PpfModel::ColorPoint> white(10, {Eigen::Vector3f::Zero(), Eigen::Vector3f::UnitZ(), {1, 1, 1}});
+  const auto grey = ppf_detail::plausibleColorClasses(white, 0.05);
+  EXPECT_TRUE(grey[1]);
+  EXPECT_FALSE(grey[2 + 3 * 0 + 0]);
+}
+
+// The accumulator's read-out against the plain definition: every bin with votes whose count plus
+// half of each neighbour's (wrapping round) is >= fraction x the best, best first, ties by index.
+TEST(PpfGeometry, AlphaVotesPeaksEqualThePlainDefinitionWithWrappingBins) {
+  const int bins = 30;
+  const std::size_t points = 37;  // rows that do not fill the last 64-slot block
+  std::mt19937 rng(11);
+  ppf_detail::AlphaVotes votes;
+  std::vector<std::pair<float, std::uint32_t>> peaks;
+  for (int trial = 0; trial < 20; ++trial) {
+    votes.prepare(points, bins);
+    std::vector<int> count(points * bins, 0);
+    std::uniform_int_distribution<std::size_t> point(0, points - 1);
+    std::uniform_int_distribution<int> bin(0, bins - 1), edge(0, 1);
+    for (int k = 0; k < 3000; ++k) {
+      const std::size_t m = point(rng);
+      // A third of the votes on the first or last bin: the wrap-round neighbours matter.
+      const int b = k % 3 == 0 ? (edge(rng) ? 0 : bins - 1) : bin(rng);
+      votes.add(m, b), ++count[m * bins + std::size_t(b)];
+    }
+    for (int k = 0; k < 40 + trial; ++k) votes.add(5, 0), ++count[5 * bins];  // one clear peak, at a wrap
+    float best = 0;
+    const auto value = [&](std::size_t m, int b) {
+      return float(count[m * bins + std::size_t(b)]) +
+             0.5f * float(count[m * bins + std::size_t((b + 1) % bins)] +
+                          count[m * bins + std::size_t((b + bins - 1) % bins)]);
+    };
+    for (std::size_t m = 0; m < points; ++m)
+      for (int b = 0; b < bins; ++b)
+        if (count[m * bins + std::size_t(b)]) best = std::max(best, value(m, b));
+    std::vector<std::pair<float, std::uint32_t>> expected;
+    for (std::size_t m = 0; m < points; ++m)
+      for (int b = 0; b < bins; ++b)
+        if (count[m * bins + std::size_t(b)] && value(m, b) >= 0.75f * best)
+          expected.push_back({value(m, b), std::uint32_t(m * bins + std::size_t(b))});
+    std::sort(expected.begin(), expected.end(), [](const auto& x, const auto& y) {
+      return x.first > y.first || (x.first == y.first && x.second < y.second);
+    });
+    votes.peaks(0.75f, peaks);
+    ASSERT_EQ(peaks, expected) << trial;
+    EXPECT_EQ(peaks.front().second, 5u * bins);
+    EXPECT_EQ(votes.count(5, 0), count[5 * bins]);
+  }
+  // Counts saturate, so twice a count plus its neighbours stays within 16 bits.
+  votes.prepare(points, bins);
+  for (int k = 0; k < 9000; ++k) votes.add(3, 7);
+  EXPECT_EQ(votes.count(3, 7), ppf_detail::AlphaVotes::kMaxVotes);
+  votes.peaks(0.75f, peaks);
+  ASSERT_EQ(peaks.size(), 1u);
+  EXPECT_EQ(peaks[0].first, float(ppf_detail::AlphaVotes::kMaxVotes));
+}
+
 TEST(PpfModel, FeatureKeysAreRigidInvariantAndTheTableHoldsCappedPairs) {
   const TriangleMesh mesh = loadObject("textured_box");
   PpfModelConfig config;
@@ -223,9 +323,9 @@ TEST(PpfLocalizer, FindsTheBoxOnAClutteredTableFromSeveralViews) {
   EXPECT_GT(localizer.timing().scene_points, 100);
 }
 
-// The voting split across threads (each its share of the reference points, joined in order)
-// finds exactly what one thread finds: the box and the can looked for on three views; and
-// detectOnly looks for the objects asked for only.
+// The voting split across threads (the reference points dealt out in turn, the hypotheses joined
+// in reference order; candidates verified in parallel) finds exactly what one thread finds: the box and the
+// can looked for on three views; and detectOnly looks for the objects asked for only.
 TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
   TableScene s;
   const auto can_mesh = std::make_shared<const TriangleMesh>(loadObject("labelled_can"));
@@ -260,6 +360,34 @@ TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
   EXPECT_EQ(only_can[0].obj_id, 8);
   EXPECT_THROW(two.detectOnly(frame, {99}), InvalidArgument);
   EXPECT_TRUE(two.detectOnly(frame, {}).empty());  // an image without targets: nothing looked for
+}
+
+// The colour gate: the box votes only with points its texture can show, so the can and the ball
+// beside it mostly drop out of its vote, and it is found as without the gate; without a colour
+// image the gate does not apply.
+TEST(PpfLocalizer, TheColourGateVotesWithTheObjectsColoursOnlyAndFindsTheSame) {
+  TableScene s;
+  PpfLocalizerConfig config;
+  PpfLocalizer gated(s.camera, config);
+  config.color_gate = false;
+  PpfLocalizer open(s.camera, config);
+  for (PpfLocalizer* localizer : {&gated, &open}) localizer->addObject(7, s.box_ppf, s.box_views);
+  for (double azimuth : {0.3, 2.6}) {
+    SE3d X_CO;
+    RgbdFrame frame = s.render(BoxScene::cameraPose(azimuth, 0.7), &X_CO);
+    const auto a = gated.detect(frame), b = open.detect(frame);
+    ASSERT_EQ(a.size(), 1u) << azimuth;
+    ASSERT_EQ(b.size(), 1u) << azimuth;
+    EXPECT_LT(translationError(a[0].X_CO, X_CO), 0.01) << azimuth;
+    EXPECT_LT(rotationErrorDeg(a[0].X_CO, X_CO), 3.0) << azimuth;
+    EXPECT_LT(translationError(a[0].X_CO, b[0].X_CO), 0.005) << azimuth;
+    const int gated_points = gated.timing().voting_points, all_points = open.timing().voting_points;
+    EXPECT_LT(gated_points, 0.9 * all_points) << azimuth;
+    EXPECT_GT(gated_points, 0.2 * all_points) << azimuth;  // the box's own points stay
+    frame.color = cv::Mat();
+    gated.detect(frame), open.detect(frame);
+    EXPECT_EQ(gated.timing().voting_points, open.timing().voting_points) << azimuth;
+  }
 }
 
 TEST(PpfLocalizer, ABoxSeenFromStraightAboveIsPlacedByItsTopFace) {

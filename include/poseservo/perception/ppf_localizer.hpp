@@ -7,6 +7,7 @@
 ///
 /// Model/Data split: `PpfModel` is immutable (built once per mesh, cached on disk, shared between
 /// threads); a `PpfLocalizer` owns its workspaces and is one thread's localizer.
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -125,6 +126,50 @@ std::vector<SE3d> shapeSymmetries(const std::vector<Eigen::Vector3f>& points, fl
 /// gain and offset of the lighting. 1 for an untextured model or no colour image, 0 with < 20 points.
 double colorAgreement(const PpfModel& model, const PinholeCamerad& camera, const SE3d& X_CO,
                       const RgbdFrame& frame, double inlier_distance, std::size_t stride = 1);
+
+/// Colour classes of the vote's colour gate, from RGB in [0, 1]: 0 = unknown (value < 0.1, too dark
+/// for a hue: a shadow or a black part, any object may be there), 1 = grey (saturation < 0.2),
+/// 2 + 3 sector + band = chromatic (16 hue sectors of 22.5 degrees from red, saturation bands
+/// [0.2, 0.45), [0.45, 0.7), [0.7, 1]). Shading scales a surface's value, not its hue or saturation,
+/// so a class belongs to the surface rather than to its lighting.
+inline constexpr int kHueSectors = 16, kSaturationBands = 3;
+inline constexpr int kColorClasses = 2 + kHueSectors * kSaturationBands;
+int colorClass(float r, float g, float b);
+/// The classes an object's surface can show: those whose neighbourhood (one hue sector and one
+/// saturation band either side; for grey, grey and the palest band of every hue) holds at least
+/// `min_fraction` of the colour points. Unknown is always plausible.
+std::array<bool, kColorClasses> plausibleColorClasses(const std::vector<PpfModel::ColorPoint>& points,
+                                                      double min_fraction);
+
+/// The vote accumulator of one reference point: a count per (model point, alpha bin). Each row has
+/// alpha_bins + 2 slots: the bins in slots 1..bins, slot 0 a copy of the last bin and slot bins + 1
+/// of the first (made by peaks()), so that a bin's neighbours are the slots either side; the rows lie
+/// end to end in blocks of kBlock slots after one guard slot. Counts saturate at kMaxVotes, so that
+/// twice a count plus its neighbours fits 16 bits and the read-out vectorises.
+class AlphaVotes {
+ public:
+  static constexpr std::size_t kBlock = 64;
+  static constexpr std::int16_t kMaxVotes = 8191;
+  /// Sizes for `model_points` rows of `alpha_bins` (kept when unchanged) and clears.
+  void prepare(std::size_t model_points, int alpha_bins);
+  void clear();
+  void add(std::size_t point, int bin) {
+    std::int16_t& votes = slots_[1 + point * row_slots_ + std::size_t(bin) + 1];
+    votes = std::int16_t(votes + (votes < kMaxVotes));
+  }
+  std::int16_t count(std::size_t point, int bin) const {
+    return slots_[1 + point * row_slots_ + std::size_t(bin) + 1];
+  }
+  /// Vidal's neighbour voting at read-out: every bin with votes whose count plus half of each
+  /// neighbour's (the bins wrap round) is >= fraction x the best such value, as (value,
+  /// point x alpha_bins + bin), best first, ties by lower index.
+  void peaks(float fraction, std::vector<std::pair<float, std::uint32_t>>& out);
+
+ private:
+  std::size_t model_points_ = 0, row_slots_ = 2;
+  int alpha_bins_ = 0;
+  std::vector<std::int16_t> slots_, real_slot_, block_best_;  // real_slot_: -1 for a bin, 0 for padding
+};
 }  // namespace ppf_detail
 
 /// Online settings; readConfig keys = field names.
@@ -157,6 +202,11 @@ struct PpfLocalizerConfig {
   /// Voting threads, the caller's included: each votes for its share of the reference points
   /// (same detections for any count). 1 in a loop that shares the cores with a tracker.
   int threads = 1;
+  /// Colour gate: a textured object votes only with the scene points whose colour its surface can
+  /// show (hue and saturation classes of the model's colour points, one class either side; too
+  /// dark for a hue counts as any colour). Points of other objects then neither vote nor pair.
+  bool color_gate = true;
+  double color_gate_fraction = 0.05;  ///< of the model's colour points: a class needs this many nearby
   TrackerConfig tracker{};
 };
 void readConfig(ConfigMap& map, PpfLocalizerConfig& config);
@@ -165,6 +215,7 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& config);
 struct PpfTiming {
   double preprocess_ms = 0, vote_ms = 0, cluster_ms = 0, verify_ms = 0, refine_ms = 0, total_ms = 0;
   int scene_points = 0, reference_points = 0;
+  int voting_points = 0;  ///< scene points voted on (after the colour gate), summed over the objects
 };
 
 /// Verification of one pose against a frame (what the score is made of).
