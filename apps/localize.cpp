@@ -14,6 +14,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -44,7 +45,7 @@ RgbdFrame loadFrame(const bop::ScenePaths& paths, const bop::SceneCamera& camera
 
 int main(int argc, char** argv) try {
   std::string dataset, split = "test", mode = "rgbd", config_path, model_config_path, absent, results_path,
-                       json_path, cache_option;
+                       json_path, cache_option, terms_path;
   std::vector<int> scene_filter;
   int every = 5, threads = 2;
   bool quiet = false, targets_only = false;
@@ -62,6 +63,9 @@ int main(int argc, char** argv) try {
             "DIR")
       .text("--results", results_path, "write the detections as a BOP results CSV", "FILE")
       .text("--json", json_path, "write the summary as JSON", "FILE")
+      .text("--terms", terms_path,
+            "write each detection's verification terms and whether it is correct as CSV (fitting the score)",
+            "FILE")
       .text("--cache", cache_option, "view-model cache folder", "DIR")
       .number("--threads", threads, "voting threads (2; overrides the config's threads)")
       .flag("--targets-only", targets_only,
@@ -70,7 +74,7 @@ int main(int argc, char** argv) try {
   if (!options.parse(argc, argv)) return 0;
   if (dataset.empty()) throw InvalidArgument("--dataset DIR is required (see --help)");
   require(every >= 1, "--every must be >= 1, got ", every);
-  for (const std::string& out : {results_path, json_path})
+  for (const std::string& out : {results_path, json_path, terms_path})
     if (!out.empty()) requireWritableParent(out);
   installStopSignalHandler();  // Ctrl-C / SIGTERM: score the frames done, write, exit 130 / 143
   if (mode != "rgbd" && mode != "rgb")
@@ -104,6 +108,17 @@ int main(int argc, char** argv) try {
 
   // Localize every N-th frame; keep the targets of those frames with their visibility.
   std::vector<bop::Result> results;
+  std::ostringstream terms;  // --terms: one row per detection
+  terms << "set,scene_id,im_id,obj_id,correct,score,depth_agreement,edge_agreement,visible_fraction,color_"
+           "agreement\n";
+  const auto addTerms = [&](const char* set, int scene_id, int im_id, const Detection& d, bool correct,
+                            const RgbdFrame& frame) {
+    if (terms_path.empty() || rgb_only) return;
+    const PoseVerification v = localizer.verify(d.obj_id, d.X_CO, frame);
+    terms << set << ',' << scene_id << ',' << im_id << ',' << d.obj_id << ',' << int(correct) << ','
+          << d.score << ',' << v.depth_agreement << ',' << v.edge_agreement << ',' << v.visible_fraction
+          << ',' << v.color_agreement << '\n';
+  };
   std::vector<double> frame_ms, vote_ms, cluster_ms, verify_ms, refine_ms, preprocess_ms, correct_scores,
       wrong_scores, absent_scores;
   struct TargetInfo {
@@ -145,6 +160,7 @@ int main(int argc, char** argv) try {
           if (g.obj_id == d.obj_id)
             correct = correct || eval::adds(d.X_CO, g.X_CO(), m.points, *m.neighbors) < 0.1 * m.diameter;
         (correct ? correct_scores : wrong_scores).push_back(d.score);
+        addTerms("targets", scene_id, im_id, d, correct, frame);
         bop::Result r;
         r.scene_id = scene_id, r.im_id = im_id, r.obj_id = d.obj_id, r.score = d.score;
         r.R = d.X_CO.rotationMatrix(), r.t = 1000.0 * d.X_CO.translation();
@@ -235,7 +251,10 @@ int main(int argc, char** argv) try {
         const auto detections = rgb_only ? rgb_localizer.detect(frame) : localizer.detect(frame);
         checks += long(models.ids().size());
         false_positives += long(detections.size());
-        for (const auto& d : detections) absent_scores.push_back(d.score);
+        for (const auto& d : detections) {
+          absent_scores.push_back(d.score);
+          addTerms("absent", scene_id, im_id, d, false, frame);
+        }
       }
     }
     const double rate = checks ? double(false_positives) / double(checks) : 0.0;
@@ -256,6 +275,7 @@ int main(int argc, char** argv) try {
   summary["correct_detections"] = correct_scores.size(), summary["wrong_detections"] = wrong_scores.size();
   summary["interrupted_by_signal"] = stopSignal();
   if (!json_path.empty()) writeFileAtomically(json_path, summary.dump(2) + "\n");
+  if (!terms_path.empty()) writeFileAtomically(terms_path, terms.str());
   apps::reportInterrupted("poseservo-localize", "the figures above are of the " + std::to_string(frames) +
                                                     " frames done (also in --results / --json)");
   return apps::exitStatus();

@@ -66,6 +66,12 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
   if (!validSamplingStep(c.scene_sampling_step))
     map.fail("scene_sampling_step",
              detail::concat("expected ", kSamplingStepRange, ", got ", c.scene_sampling_step));
+  map.field("score_weights", c.score_weights);
+  if (c.score_weights.size() != 5 ||
+      !std::all_of(c.score_weights.begin(), c.score_weights.end(), [](double w) { return std::isfinite(w); }))
+    map.fail("score_weights",
+             detail::concat("expected 5 finite numbers (bias, depth, edge, visible, colour), got ",
+                            c.score_weights.size(), " values"));
   map.field("remove_support_plane", c.remove_support_plane)
       .field("color_gate", c.color_gate)
       .field("tracker_refinement", c.tracker_refinement)
@@ -455,7 +461,9 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
     c.X_CO = bestSymmetry(object, c.X_CO, frame);
     c.check = check(object, c.X_CO, frame, true);
   });
-  std::sort(distinct.begin(), distinct.end(), by_score);
+  // The final order is the detection score's (the product above only ranks the geometric checks).
+  std::sort(distinct.begin(), distinct.end(),
+            [](const auto& a, const auto& b) { return a.check.confidence > b.check.confidence; });
   timing.verify_ms += msSince(t0);
   return distinct;
 }
@@ -465,7 +473,7 @@ std::vector<Candidate> PpfLocalizer::Impl::suppressDuplicates(
     const Object& object, const std::vector<Candidate>& candidates) const {
   std::vector<Candidate> accepted;
   for (const auto& c : candidates) {
-    if (int(accepted.size()) >= config.max_instances || c.check.score < config.min_score) break;
+    if (int(accepted.size()) >= config.max_instances || c.check.confidence < config.min_score) break;
     const bool duplicate = std::any_of(accepted.begin(), accepted.end(), [&](const Candidate& a) {
       return (a.X_CO.translation() - c.X_CO.translation()).norm() <
              config.nms_distance * object.model->diameter();
@@ -498,7 +506,7 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
     const auto t0 = Clock::now();
     for (auto& a : suppressDuplicates(object, candidates)) {
       if (config.tracker_refinement) refineWithTracker(object, frame, a);
-      detections.push_back({object.obj_id, a.X_CO, a.check.score});
+      detections.push_back({object.obj_id, a.X_CO, a.check.confidence});
     }
     timing.refine_ms += msSince(t0);
   }
@@ -531,6 +539,11 @@ void validate(const PpfLocalizerConfig& c) {
   });
   require(validSamplingStep(c.scene_sampling_step), "PpfLocalizerConfig.scene_sampling_step must be ",
           kSamplingStepRange, ", got ", c.scene_sampling_step);
+  require(
+      c.score_weights.size() == 5 && std::all_of(c.score_weights.begin(), c.score_weights.end(),
+                                                 [](double w) { return std::isfinite(w); }),
+      "PpfLocalizerConfig.score_weights must be 5 finite numbers (bias, depth, edge, visible, colour), got ",
+      c.score_weights.size(), " values");
   require(std::isfinite(c.roi_radius) && Range::positive(100).contains(c.roi_radius),
           "PpfLocalizerConfig.roi_radius must be in (0, 100], got ", c.roi_radius);
 }

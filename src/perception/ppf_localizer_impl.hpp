@@ -109,6 +109,13 @@ inline bool pcaNormal(const Eigen::Matrix3Xf& neighbours, int count, const Eigen
   return true;
 }
 
+// sigma(w0 + w1 depth + w2 edge + w3 visible + w4 colour): PoseVerification.confidence.
+inline double scoreProbability(const std::vector<double>& w, const PoseVerification& v) {
+  const double z = w[0] + w[1] * v.depth_agreement + w[2] * v.edge_agreement + w[3] * v.visible_fraction +
+                   w[4] * v.color_agreement;
+  return 1.0 / (1.0 + std::exp(-z));
+}
+
 }  // namespace ppf_detail
 
 using ppf_detail::Candidate;

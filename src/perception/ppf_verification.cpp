@@ -153,6 +153,7 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
   result.score = result.depth_agreement * std::sqrt(result.edge_agreement) *
                  std::min(1.0, result.visible_fraction / 0.3) *
                  std::min(1.0, std::max(0.0, result.color_agreement) / 0.75);
+  result.confidence = ppf_detail::scoreProbability(config.score_weights, result);
   return result;
 }
 

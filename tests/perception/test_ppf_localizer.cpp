@@ -362,6 +362,31 @@ TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
   EXPECT_TRUE(two.detectOnly(frame, {}).empty());  // an image without targets: nothing looked for
 }
 
+// The detection score is the logistic of the verification's terms (by hand), near 1 for the true
+// pose and near 0 a few centimetres off; zero weights give exactly one half.
+TEST(PpfLocalizer, TheScoreIsTheProbabilityFromTheVerificationTerms) {
+  TableScene s;
+  PpfLocalizer localizer(s.camera);
+  localizer.addObject(7, s.box_ppf, s.box_views);
+  SE3d X_CO;
+  const RgbdFrame frame = s.render(BoxScene::cameraPose(0.3, 0.7), &X_CO);
+  const auto& w = localizer.config().score_weights;
+  const PoseVerification v = localizer.verify(7, X_CO, frame);
+  const double z = w[0] + w[1] * v.depth_agreement + w[2] * v.edge_agreement + w[3] * v.visible_fraction +
+                   w[4] * v.color_agreement;
+  EXPECT_NEAR(v.confidence, 1 / (1 + std::exp(-z)), 1e-12);
+  EXPECT_GT(v.confidence, 0.9);
+  EXPECT_LT(localizer.verify(7, SE3d::fromTranslation({0.04, 0, 0}) * X_CO, frame).confidence, 0.1);
+  const auto detections = localizer.detect(frame);
+  ASSERT_EQ(detections.size(), 1u);
+  EXPECT_NEAR(detections[0].score, localizer.verify(7, detections[0].X_CO, frame).confidence, 1e-12);
+  PpfLocalizerConfig flat;
+  flat.score_weights = {0, 0, 0, 0, 0};
+  PpfLocalizer indifferent(s.camera, flat);
+  indifferent.addObject(7, s.box_ppf, s.box_views);
+  EXPECT_EQ(indifferent.verify(7, X_CO, frame).confidence, 0.5);
+}
+
 // The colour gate: the box votes only with points its texture can show, so the can and the ball
 // beside it mostly drop out of its vote, and it is found as without the gate; without a colour
 // image the gate does not apply.
@@ -550,6 +575,12 @@ TEST(PpfLocalizer, ConfigValuesOutOfRangeAreRefusedByName) {
       {[](PpfLocalizerConfig& c) { c.min_visible_fraction = 1.5; }, "min_visible_fraction"},
       {[](PpfLocalizerConfig& c) { c.time_budget_ms = -1; }, "time_budget_ms"},
       {[](PpfLocalizerConfig& c) { c.threads = 0; }, "threads"},
+      {[](PpfLocalizerConfig& c) { c.color_gate_fraction = 2; }, "color_gate_fraction"},
+      {[](PpfLocalizerConfig& c) {
+         c.score_weights = {1, 2};
+       },
+       "score_weights must be 5 finite numbers"},
+      {[](PpfLocalizerConfig& c) { c.score_weights[3] = std::nan(""); }, "score_weights"},
   };
   for (const auto& [edit, expected] : cases) {
     PpfLocalizerConfig config;

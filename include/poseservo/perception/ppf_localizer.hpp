@@ -192,7 +192,12 @@ struct PpfLocalizerConfig {
   int icp_iterations = 8;
   double icp_distance = 0.02;     ///< m, initial association window of ICP (shrinks to a third)
   double inlier_distance = 0.01;  ///< m, |measured - model depth| of a supporting point
-  double min_score = 0.6;         ///< detections below are dropped (calibrated: docs/LOCALIZER.md)
+  /// The detection score is the probability that a pose is right (ADD-S < 0.1 diameter): a
+  /// logistic model of the verification's terms, sigma(w0 + w1 depth_agreement + w2 edge_agreement
+  /// + w3 visible_fraction + w4 color_agreement). Defaults fitted on the tuning scenes of
+  /// docs/LOCALIZER.md (ten YCB objects, three procedural ones, frames without them).
+  std::vector<double> score_weights{-30.371, 12.855, 2.620, 11.100, 13.771};
+  double min_score = 0.7;  ///< detections less likely to be right are dropped (chosen on the tuning scenes)
   double min_visible_fraction = 0.1;
   int max_instances = 1;           ///< per object and frame
   double nms_distance = 0.5;       ///< of the diameter: same-object detections closer are duplicates
@@ -220,8 +225,12 @@ struct PpfTiming {
 
 /// Verification of one pose against a frame (what the score is made of).
 struct PoseVerification {
-  /// depth_agreement x sqrt(edge_agreement) x min(1, visible / 0.3) x min(1, max(0, color_agreement) / 0.75)
+  /// depth_agreement x sqrt(edge_agreement) x min(1, visible / 0.3) x min(1, max(0, color_agreement) / 0.75):
+  /// ranks one object's candidates
   double score = 0;
+  /// The probability that the pose is right, from PpfLocalizerConfig.score_weights (0 below
+  /// min_visible_fraction): a detection's score
+  double confidence = 0;
   double depth_agreement = 0;   ///< supporting / (supporting + free-space violations + missing)
   double edge_agreement = 0;    ///< contour points whose outside pixel is not on the object surface
   double visible_fraction = 0;  ///< of the view's surface points: in the image and not occluded
