@@ -32,6 +32,7 @@
 #include "dataset_models.hpp"
 #include "plot.hpp"
 #include "poseservo/core/atomic_file.hpp"
+#include "poseservo/core/config.hpp"
 #include "poseservo/core/data_path.hpp"
 #include "poseservo/dataset/bop.hpp"
 #include "poseservo/eval/bop_evaluation.hpp"
@@ -59,7 +60,8 @@ void plot(const std::string& path, const std::vector<double>& rates,
 }  // namespace
 
 int main(int argc, char** argv) try {
-  std::string dataset, errors_dir, out_dir = "olt_results", cache_option, localizer_kind = "replay";
+  std::string dataset, errors_dir, out_dir = "olt_results", cache_option, localizer_kind = "replay",
+                                   localizer_config;
   std::vector<double> rates{5, 10, 15, 20, 30, 60, 90, 120};
   std::vector<std::string> methods{"localizer", "tracker-init", "olt", "olt-always", "olt-notracker"};
   int scene_id = 1;
@@ -81,6 +83,7 @@ int main(int argc, char** argv) try {
       .flag("--gaussian", gaussian,
             "Gaussian localizer errors (2.9 deg, 7.1 mm medians, 1.5 % misses) instead")
       .text("--localizer", localizer_kind, "replay | ppf: the mesh-only PPF localizer on the frames")
+      .text("--localizer-config", localizer_config, "with --localizer ppf: a PpfLocalizerConfig YAML", "FILE")
       .number("--latency", latency, "s per localization (0.25)")
       .number("--corrector-cost", corrector_cost,
               "s the corrector spends per re-tracked frame (virtual time)")
@@ -163,7 +166,9 @@ int main(int argc, char** argv) try {
   std::map<std::size_t, std::vector<Detection>> ppf_answers;
   std::vector<double> ppf_ms;
   if (localizer_kind == "ppf") {
-    ppf = std::make_unique<PpfLocalizer>(camera);
+    ppf = std::make_unique<PpfLocalizer>(camera, localizer_config.empty()
+                                                     ? PpfLocalizerConfig{}
+                                                     : loadConfig<PpfLocalizerConfig>(localizer_config));
     for (int obj_id : models.ids())
       ppf->addObject(obj_id, models.ppfModel(obj_id), models.get(obj_id).view_model);
   }
