@@ -57,6 +57,12 @@ void visitRangedFields(Config& c, Visit&& visit) {
 bool validSamplingStep(double step) { return step == 0 || (step >= 0.001 && step <= 0.5); }
 constexpr const char* kSamplingStepRange = "0 (the model's step) or in [0.001, 0.5] m";
 
+/// The score's logistic model: a bias and one weight per verification term, all finite.
+bool validScoreWeights(const std::vector<double>& w) {
+  return w.size() == 5 && std::all_of(w.begin(), w.end(), [](double x) { return std::isfinite(x); });
+}
+constexpr const char* kScoreWeights = "5 finite numbers (bias, depth, edge, visible, colour)";
+
 }  // namespace
 
 void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
@@ -67,11 +73,9 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
     map.fail("scene_sampling_step",
              detail::concat("expected ", kSamplingStepRange, ", got ", c.scene_sampling_step));
   map.field("score_weights", c.score_weights);
-  if (c.score_weights.size() != 5 ||
-      !std::all_of(c.score_weights.begin(), c.score_weights.end(), [](double w) { return std::isfinite(w); }))
+  if (!validScoreWeights(c.score_weights))
     map.fail("score_weights",
-             detail::concat("expected 5 finite numbers (bias, depth, edge, visible, colour), got ",
-                            c.score_weights.size(), " values"));
+             detail::concat("expected ", kScoreWeights, ", got ", c.score_weights.size(), " values"));
   map.field("remove_support_plane", c.remove_support_plane)
       .field("color_gate", c.color_gate)
       .field("tracker_refinement", c.tracker_refinement)
@@ -539,11 +543,8 @@ void validate(const PpfLocalizerConfig& c) {
   });
   require(validSamplingStep(c.scene_sampling_step), "PpfLocalizerConfig.scene_sampling_step must be ",
           kSamplingStepRange, ", got ", c.scene_sampling_step);
-  require(
-      c.score_weights.size() == 5 && std::all_of(c.score_weights.begin(), c.score_weights.end(),
-                                                 [](double w) { return std::isfinite(w); }),
-      "PpfLocalizerConfig.score_weights must be 5 finite numbers (bias, depth, edge, visible, colour), got ",
-      c.score_weights.size(), " values");
+  require(validScoreWeights(c.score_weights), "PpfLocalizerConfig.score_weights must be ", kScoreWeights,
+          ", got ", c.score_weights.size(), " values");
   require(std::isfinite(c.roi_radius) && Range::positive(100).contains(c.roi_radius),
           "PpfLocalizerConfig.roi_radius must be in (0, 100], got ", c.roi_radius);
 }
@@ -573,7 +574,6 @@ void PpfLocalizer::addObject(int obj_id, std::shared_ptr<const PpfModel> model,
   for (Eigen::Index i = 0; i < object.model->points().cols(); ++i)
     points.push_back({object.model->points().col(i), object.model->normals().col(i)});
   object.faces = planarPatches(points, 0.5 * object.model->distanceStep(), object.model->diameter(), 12, 8);
-  object.color_gated = object.model->textured();
   object.plausible_colors =
       ppf_detail::plausibleColorClasses(object.model->colorPoints(), impl_->config.color_gate_fraction);
   object.tracker_index = impl_->tracker.addObject(std::to_string(obj_id), std::move(view_model));

@@ -131,9 +131,8 @@ struct PpfLocalizer::Impl {
     std::vector<Eigen::Matrix3f> model_frames;  // alignToX of each model normal
     int tracker_index = -1;
     std::vector<PlanarPatch> faces;  // the model's large flat faces (for views that show one plane)
-    // The colour classes its surface can show; gated: textured, so the gate applies.
+    // The colour classes its surface can show (the gate applies to textured models only).
     std::array<bool, ppf_detail::kColorClasses> plausible_colors{};
-    bool color_gated = false;
   };
 
   // One voting thread's workspace: the accumulator, the peaks of one reference point, and the

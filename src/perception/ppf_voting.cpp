@@ -108,7 +108,7 @@ void AlphaVotes::peaks(float fraction, std::vector<std::pair<float, std::uint32_
 
 std::vector<ScenePoint> PpfLocalizer::Impl::colorGated(const Object& object,
                                                        std::vector<ScenePoint> cloud) const {
-  if (!config.color_gate || !object.color_gated || !scene_has_color) return cloud;
+  if (!config.color_gate || !object.model->textured() || !scene_has_color) return cloud;
   std::erase_if(cloud, [&](const ScenePoint& s) { return !object.plausible_colors[s.color_class]; });
   return cloud;
 }
