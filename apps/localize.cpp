@@ -64,7 +64,8 @@ int main(int argc, char** argv) try {
       .text("--results", results_path, "write the detections as a BOP results CSV", "FILE")
       .text("--json", json_path, "write the summary as JSON", "FILE")
       .text("--terms", terms_path,
-            "write each detection's verification terms and whether it is correct as CSV (fitting the score)",
+            "write every colour-checked candidate's verification terms, its rank among its object's "
+            "candidates and whether it is correct as CSV (fitting score_weights)",
             "FILE")
       .text("--cache", cache_option, "view-model cache folder", "DIR")
       .number("--threads", threads, "voting threads (2; overrides the config's threads)")
@@ -108,16 +109,36 @@ int main(int argc, char** argv) try {
 
   // Localize every N-th frame; keep the targets of those frames with their visibility.
   std::vector<bop::Result> results;
-  std::ostringstream terms;  // --terms: one row per detection
-  terms << "set,scene_id,im_id,obj_id,correct,score,depth_agreement,edge_agreement,visible_fraction,color_"
-           "agreement\n";
-  const auto addTerms = [&](const char* set, int scene_id, int im_id, const Detection& d, bool correct,
-                            const RgbdFrame& frame) {
+  std::ostringstream terms;  // --terms: one row per colour-checked candidate
+  terms << "set,scene_id,im_id,obj_id,rank,correct,confidence,depth_agreement,edge_agreement,visible_"
+           "fraction,color_agreement,visib_fract\n";
+  // Correct = ADD-S below a tenth of the diameter against a ground-truth instance; visib = that
+  // object's visible fraction in the ground truth (the most visible instance; 0 when absent).
+  const auto judge = [&](int obj_id, const SE3d& X_CO, const std::vector<bop::GtEntry>& instances,
+                         const std::vector<bop::GtInfoEntry>* info) {
+    bool correct = false;
+    double visib = 0;
+    const apps::DatasetModel& m = models.get(obj_id);
+    for (std::size_t g = 0; g < instances.size(); ++g)
+      if (instances[g].obj_id == obj_id) {
+        correct = correct || eval::adds(X_CO, instances[g].X_CO(), m.points, *m.neighbors) < 0.1 * m.diameter;
+        if (info) visib = std::max(visib, (*info)[g].visib_fract);
+      }
+    return std::pair{correct, visib};
+  };
+  const auto addTerms = [&](const char* set, int scene_id, int im_id,
+                            const std::vector<bop::GtEntry>& instances,
+                            const std::vector<bop::GtInfoEntry>* info) {
     if (terms_path.empty() || rgb_only) return;
-    const PoseVerification v = localizer.verify(d.obj_id, d.X_CO, frame);
-    terms << set << ',' << scene_id << ',' << im_id << ',' << d.obj_id << ',' << int(correct) << ','
-          << d.score << ',' << v.depth_agreement << ',' << v.edge_agreement << ',' << v.visible_fraction
-          << ',' << v.color_agreement << '\n';
+    int rank = 0, previous = -1;
+    for (const PpfCandidate& c : localizer.lastCandidates()) {
+      rank = c.obj_id == previous ? rank + 1 : 0, previous = c.obj_id;
+      const auto [correct, visib] = judge(c.obj_id, c.X_CO, instances, info);
+      const PoseVerification& v = c.check;
+      terms << set << ',' << scene_id << ',' << im_id << ',' << c.obj_id << ',' << rank << ',' << int(correct)
+            << ',' << v.confidence << ',' << v.depth_agreement << ',' << v.edge_agreement << ','
+            << v.visible_fraction << ',' << v.color_agreement << ',' << visib << '\n';
+    }
   };
   std::vector<double> frame_ms, vote_ms, cluster_ms, verify_ms, refine_ms, preprocess_ms, correct_scores,
       wrong_scores, absent_scores;
@@ -153,20 +174,15 @@ int main(int argc, char** argv) try {
       verify_ms.push_back(rgb_only ? 0.0 : localizer.timing().verify_ms);
       refine_ms.push_back(rgb_only ? 0.0 : localizer.timing().refine_ms);
       for (const auto& d : detections) {
-        // Correct = ADD-S below a tenth of the diameter against a ground-truth instance.
-        bool correct = false;
-        const apps::DatasetModel& m = models.get(d.obj_id);
-        for (const auto& g : instances)
-          if (g.obj_id == d.obj_id)
-            correct = correct || eval::adds(d.X_CO, g.X_CO(), m.points, *m.neighbors) < 0.1 * m.diameter;
+        const bool correct = judge(d.obj_id, d.X_CO, instances, nullptr).first;
         (correct ? correct_scores : wrong_scores).push_back(d.score);
-        addTerms("targets", scene_id, im_id, d, correct, frame);
         bop::Result r;
         r.scene_id = scene_id, r.im_id = im_id, r.obj_id = d.obj_id, r.score = d.score;
         r.R = d.X_CO.rotationMatrix(), r.t = 1000.0 * d.X_CO.translation();
         r.time = frame_ms.back() / 1000.0;
         results.push_back(r);
       }
+      addTerms("targets", scene_id, im_id, instances, &gt_info.at(im_id));
       for (const auto& t : frame_targets) {
         double visib = 1;
         for (std::size_t g = 0; g < instances.size(); ++g)
@@ -251,10 +267,8 @@ int main(int argc, char** argv) try {
         const auto detections = rgb_only ? rgb_localizer.detect(frame) : localizer.detect(frame);
         checks += long(models.ids().size());
         false_positives += long(detections.size());
-        for (const auto& d : detections) {
-          absent_scores.push_back(d.score);
-          addTerms("absent", scene_id, im_id, d, false, frame);
-        }
+        for (const auto& d : detections) absent_scores.push_back(d.score);
+        addTerms("absent", scene_id, im_id, {}, nullptr);
       }
     }
     const double rate = checks ? double(false_positives) / double(checks) : 0.0;

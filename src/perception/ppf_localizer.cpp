@@ -492,6 +492,7 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
                                                   const std::vector<int>* only) {
   const auto start = Clock::now();
   timing = {};
+  last_candidates.clear();
   checkFrame(frame, camera, false, true, "PpfLocalizer: frame");
   std::vector<Detection> detections;
   if (objects.empty()) return detections;
@@ -507,6 +508,7 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
     if (only && std::find(only->begin(), only->end(), object.obj_id) == only->end()) continue;
     std::vector<Candidate> candidates = candidatesFor(object, step, hints, share);
     candidates = verifyCandidates(object, std::move(candidates), frame, start, share);
+    for (const auto& c : candidates) last_candidates.push_back({object.obj_id, c.X_CO, c.check});
     const auto t0 = Clock::now();
     for (auto& a : suppressDuplicates(object, candidates)) {
       if (config.tracker_refinement) refineWithTracker(object, frame, a);
@@ -603,6 +605,7 @@ PoseVerification PpfLocalizer::verify(int obj_id, const SE3d& X_CO, const RgbdFr
 }
 
 const PpfTiming& PpfLocalizer::timing() const { return impl_->timing; }
+const std::vector<PpfCandidate>& PpfLocalizer::lastCandidates() const { return impl_->last_candidates; }
 const PpfLocalizerConfig& PpfLocalizer::config() const { return impl_->config; }
 
 }  // namespace poseservo

@@ -148,6 +148,7 @@ struct PpfLocalizer::Impl {
   std::vector<Object> objects;
   Tracker tracker;
   PpfTiming timing;
+  std::vector<PpfCandidate> last_candidates;
   std::vector<ScenePoint> scene;
   bool scene_has_color = false;  // the frame had a colour image: the points carry colour classes
   std::vector<VoteWorkspace> vote_workspaces;  // one per voting thread

@@ -127,16 +127,40 @@ TEST(AppSignals, SynthLocalizeAndTrackKeepWhatTheyDidAndExitWith128PlusTheSignal
                            " --every 1000 --quiet --cache " + cache + " > /dev/null 2>&1";
   ASSERT_EQ(std::system(warm.c_str()), 0);
 
-  const fs::path localize_json = dir / "localize.json";
+  const fs::path localize_json = dir / "localize.json", terms_csv = dir / "terms.csv";
   const auto [localize_code, localize_seconds] =
       runAndInterrupt({POSESERVO_LOCALIZE, "--dataset", root.string(), "--every", "1", "--json",
-                       localize_json.string(), "--cache", cache},
+                       localize_json.string(), "--terms", terms_csv.string(), "--cache", cache},
                       0.0, SIGTERM, " frame 2:");  // its progress line of the third frame
   EXPECT_EQ(localize_code, 143);
   EXPECT_LT(localize_seconds, 1.0);
   const nlohmann::json localized = readJson(localize_json);
   EXPECT_EQ(localized["interrupted_by_signal"], 15);
   EXPECT_GT(int(localized["frames"]), 0);
+  // The frames done keep their candidates' terms: one row each, ranked from 0 within each
+  // frame's object, twelve fields.
+  std::ifstream terms(terms_csv);
+  std::string line;
+  ASSERT_TRUE(std::getline(terms, line));
+  EXPECT_EQ(
+      line,
+      "set,scene_id,im_id,obj_id,rank,correct,confidence,depth_agreement,edge_agreement,visible_fraction,"
+      "color_agreement,visib_fract");
+  int rows = 0;
+  std::string previous_group;
+  int previous_rank = -1;
+  while (std::getline(terms, line)) {
+    std::vector<std::string> fields;
+    std::stringstream split(line);
+    for (std::string f; std::getline(split, f, ',');) fields.push_back(f);
+    ASSERT_EQ(fields.size(), 12u) << line;
+    const std::string group = fields[1] + "/" + fields[2] + "/" + fields[3];
+    const int rank = std::stoi(fields[4]);
+    EXPECT_EQ(rank, group == previous_group ? previous_rank + 1 : 0) << line;
+    previous_group = group, previous_rank = rank;
+    ++rows;
+  }
+  EXPECT_GT(rows, 0);
 
   // --basin makes the run long enough to be interrupted: the signal comes once the sequence is
   // tracked (its summary line printed), during the basin trials.

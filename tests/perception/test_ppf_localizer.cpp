@@ -387,6 +387,36 @@ TEST(PpfLocalizer, TheScoreIsTheProbabilityFromTheVerificationTerms) {
   EXPECT_EQ(indifferent.verify(7, X_CO, frame).confidence, 0.5);
 }
 
+// lastCandidates: every colour-checked pose of the last call, best first by the score the
+// detection carries; without the tracker refinement the detection is the first of them. A call
+// that looks for nothing leaves none.
+TEST(PpfLocalizer, TheLastCandidatesAreTheScoredPosesWithTheDetectionFirst) {
+  TableScene s;
+  PpfLocalizerConfig config;
+  config.tracker_refinement = false;
+  PpfLocalizer localizer(s.camera, config);
+  localizer.addObject(7, s.box_ppf, s.box_views);
+  SE3d X_CO;
+  const RgbdFrame frame = s.render(BoxScene::cameraPose(1.4, 0.7), &X_CO);
+  const auto detections = localizer.detect(frame);
+  ASSERT_EQ(detections.size(), 1u);
+  const auto& candidates = localizer.lastCandidates();
+  ASSERT_GE(candidates.size(), 2u);
+  EXPECT_LE(candidates.size(), std::size_t(config.color_candidates));
+  EXPECT_TRUE(candidates[0].X_CO.matrix() == detections[0].X_CO.matrix());
+  EXPECT_EQ(candidates[0].check.confidence, detections[0].score);
+  for (std::size_t i = 0; i < candidates.size(); ++i) {
+    EXPECT_EQ(candidates[i].obj_id, 7);
+    if (i > 0) EXPECT_LE(candidates[i].check.confidence, candidates[i - 1].check.confidence) << i;
+    EXPECT_NEAR(candidates[i].check.confidence, localizer.verify(7, candidates[i].X_CO, frame).confidence,
+                1e-12)
+        << i;
+  }
+  EXPECT_LT(translationError(candidates[0].X_CO, X_CO), 0.01);
+  localizer.detectOnly(frame, {});
+  EXPECT_TRUE(localizer.lastCandidates().empty());
+}
+
 // The colour gate: the box votes only with points its texture can show, so the can and the ball
 // beside it mostly drop out of its vote, and it is found as without the gate; without a colour
 // image the gate does not apply.

@@ -237,6 +237,13 @@ struct PoseVerification {
   double color_agreement = 1;  ///< correlation of model and image colours at supported points (1: untextured)
 };
 
+/// A colour-checked candidate of the last detect call: what the score ranks and thresholds.
+struct PpfCandidate {
+  int obj_id = 0;
+  SE3d X_CO;  ///< after ICP and the choice among shape symmetries (before the tracker refinement)
+  PoseVerification check;
+};
+
 class PpfLocalizer {
  public:
   explicit PpfLocalizer(const PinholeCamerad& camera, const PpfLocalizerConfig& config = {});
@@ -266,6 +273,9 @@ class PpfLocalizer {
   /// Scores a pose of object `obj_id` (added before) against the frame.
   PoseVerification verify(int obj_id, const SE3d& X_CO, const RgbdFrame& frame) const;
   const PpfTiming& timing() const;
+  /// Every colour-checked candidate of the last detect call, per object best first (the first
+  /// of each object that clears min_score is its detection): data for fitting score_weights.
+  const std::vector<PpfCandidate>& lastCandidates() const;
   const PpfLocalizerConfig& config() const;
 
  private:
