@@ -57,11 +57,13 @@ void visitRangedFields(Config& c, Visit&& visit) {
 bool validSamplingStep(double step) { return step == 0 || (step >= 0.001 && step <= 0.5); }
 constexpr const char* kSamplingStepRange = "0 (the model's step) or in [0.001, 0.5] m";
 
-/// The score's logistic model: a bias and one weight per verification term, all finite.
+/// The score's logistic model: a bias, one weight per verification term and one for the
+/// visible x colour product, all finite.
 bool validScoreWeights(const std::vector<double>& w) {
-  return w.size() == 5 && std::all_of(w.begin(), w.end(), [](double x) { return std::isfinite(x); });
+  return w.size() == 6 && std::all_of(w.begin(), w.end(), [](double x) { return std::isfinite(x); });
 }
-constexpr const char* kScoreWeights = "5 finite numbers (bias, depth, edge, visible, colour)";
+constexpr const char* kScoreWeights =
+    "6 finite numbers (bias, depth, edge, visible, colour, visible x colour)";
 
 }  // namespace
 
@@ -78,6 +80,7 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
              detail::concat("expected ", kScoreWeights, ", got ", c.score_weights.size(), " values"));
   map.field("remove_support_plane", c.remove_support_plane)
       .field("color_gate", c.color_gate)
+      .field("partial_face_candidates", c.partial_face_candidates)
       .field("tracker_refinement", c.tracker_refinement)
       .field("tracker", c.tracker);
 }
@@ -400,32 +403,6 @@ std::vector<Candidate> PpfLocalizer::Impl::candidatesFor(const Object& object, d
   return candidates;
 }
 
-// A view that shows one flat face gives point pairs nothing to go on: also lay each of the
-// model's large faces onto each large scene patch (four turns about the normal).
-void PpfLocalizer::Impl::addFaceCandidates(const Object& object, const std::vector<ScenePoint>& cloud,
-                                           std::vector<Candidate>& candidates) const {
-  if (object.faces.empty()) return;
-  const double step_o = object.model->distanceStep();
-  for (const auto& patch : planarPatches(cloud, 0.5 * step_o, object.model->diameter(), 8, 3)) {
-    for (const auto& face : object.faces) {
-      // The whole face in view, no more and no less (a partly seen face has other faces beside it).
-      if (std::abs(patch.extent1 - face.extent1) > 0.25 * face.extent1 + 0.5 * step_o ||
-          std::abs(patch.extent2 - face.extent2) > 0.25 * face.extent2 + 0.5 * step_o)
-        continue;
-      for (int turn = 0; turn < 4; ++turn) {
-        const double angle = turn * std::numbers::pi / 2;
-        const Eigen::Vector3d s1 = std::cos(angle) * patch.axis1 + std::sin(angle) * patch.axis2;
-        const Eigen::Vector3d s2 = patch.normal.cross(s1);
-        Eigen::Matrix3d S, F;
-        S << s1, s2, patch.normal;
-        F << face.axis1, face.normal.cross(face.axis1), face.normal;
-        const SO3d R = SO3d::projectFromMatrix(S * F.transpose());
-        candidates.push_back({SE3d(R, patch.centroid - R.matrix() * face.centroid), 0.0, {}});
-      }
-    }
-  }
-}
-
 // Geometry first (ICP, depth and silhouette) for every candidate, then colour and the choice among
 // shape symmetries for the best few; best first.
 std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object,
@@ -452,14 +429,21 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
   std::sort(candidates.begin(), candidates.end(), by_score);
   // A few orientations per placement: more would crowd out other instances and look-alikes;
   // fewer would lose the orientation only colour can tell.
+  // The partial-face candidates get slots (and orientations per placement) of their own: many of
+  // them fit the geometry of a face well, and they would crowd the clusters out of the colour
+  // check.
   std::vector<Candidate> distinct;
   const double nms = config.nms_distance * object.model->diameter();
+  const int cluster_slots = std::max(1, config.color_candidates * share), face_slots = 4 * share;
+  int clusters_taken = 0, faces_taken = 0;
   for (const auto& c : candidates) {
-    if (int(distinct.size()) >= std::max(1, config.color_candidates * share)) break;
+    if (clusters_taken >= cluster_slots && faces_taken >= face_slots) break;
+    int& taken = c.partial_face ? faces_taken : clusters_taken;
+    if (taken >= (c.partial_face ? face_slots : cluster_slots)) continue;
     const auto same_place = std::count_if(distinct.begin(), distinct.end(), [&](const Candidate& d) {
-      return (d.X_CO.translation() - c.X_CO.translation()).norm() < nms;
+      return d.partial_face == c.partial_face && (d.X_CO.translation() - c.X_CO.translation()).norm() < nms;
     });
-    if (same_place < config.orientations_per_placement) distinct.push_back(c);
+    if (same_place < config.orientations_per_placement) distinct.push_back(c), ++taken;
   }
   each(distinct, [&](Candidate& c) {
     c.X_CO = bestSymmetry(object, c.X_CO, frame);
@@ -468,6 +452,13 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
   // The final order is the detection score's (the product above only ranks the geometric checks).
   std::sort(distinct.begin(), distinct.end(),
             [](const auto& a, const auto& b) { return a.check.confidence > b.check.confidence; });
+  // The partial-face candidates are a fallback: they place a box that no cluster can, but where a
+  // cluster is confident, theirs is the less precise placement within the face.
+  if (std::any_of(distinct.begin(), distinct.end(), [&](const Candidate& c) {
+        return !c.partial_face && c.check.confidence >= config.min_score;
+      }))
+    std::stable_partition(distinct.begin(), distinct.end(),
+                          [](const Candidate& c) { return !c.partial_face; });
   timing.verify_ms += msSince(t0);
   return distinct;
 }
@@ -508,7 +499,7 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
     if (only && std::find(only->begin(), only->end(), object.obj_id) == only->end()) continue;
     std::vector<Candidate> candidates = candidatesFor(object, step, hints, share);
     candidates = verifyCandidates(object, std::move(candidates), frame, start, share);
-    for (const auto& c : candidates) last_candidates.push_back({object.obj_id, c.X_CO, c.check});
+    for (const auto& c : candidates) last_candidates.push_back({object.obj_id, c.X_CO, c.check, c.partial_face});
     const auto t0 = Clock::now();
     for (auto& a : suppressDuplicates(object, candidates)) {
       if (config.tracker_refinement) refineWithTracker(object, frame, a);

@@ -42,6 +42,10 @@ struct PlanarPatch {
   Eigen::Vector3d centroid, normal, axis1, axis2;
   double extent1 = 0, extent2 = 0;  // standard deviations along the axes
   int count = 0;
+  // Convex outline, counter-clockwise about the normal, in (axis1, axis2) coordinates about the
+  // centroid, with the corners that turn by less than 20 degrees dropped: a rectangle's outline
+  // is its four corners, whatever the noise along its sides.
+  std::vector<Eigen::Vector2d> outline;
 };
 
 // Greedy grouping of points (positions, unit normals) into planar patches of at least `min_count`.
@@ -80,6 +84,12 @@ std::vector<PlanarPatch> planarPatches(const Points& points, double offset_toler
     patch.extent1 = std::sqrt(std::max(0.0, eig.eigenvalues()(2)));
     patch.extent2 = std::sqrt(std::max(0.0, eig.eigenvalues()(1)));
     patch.count = int(members.size());
+    std::vector<Eigen::Vector2d> in_plane;
+    for (std::size_t j : members) {
+      const Eigen::Vector3d d = points[j].p.template cast<double>() - c;
+      in_plane.emplace_back(d.dot(patch.axis1), d.dot(patch.axis2));
+    }
+    patch.outline = simplifiedHull(std::move(in_plane), 0.35);
     patches.push_back(patch);
   }
   std::sort(patches.begin(), patches.end(), [](const auto& a, const auto& b) { return a.count > b.count; });
@@ -91,6 +101,7 @@ struct Candidate {
   SE3d X_CO;
   double votes = 0;
   PoseVerification check;
+  bool partial_face = false;  // laid along a partly hidden face's outline (addPartialFaceCandidates)
 };
 
 // Smallest-eigenvalue direction of the neighbourhood's covariance, facing the camera.
@@ -109,10 +120,10 @@ inline bool pcaNormal(const Eigen::Matrix3Xf& neighbours, int count, const Eigen
   return true;
 }
 
-// sigma(w0 + w1 depth + w2 edge + w3 visible + w4 colour): PoseVerification.confidence.
+// sigma(w0 + w1 depth + w2 edge + w3 visible + w4 colour + w5 visible colour): PoseVerification.confidence.
 inline double scoreProbability(const std::vector<double>& w, const PoseVerification& v) {
   const double z = w[0] + w[1] * v.depth_agreement + w[2] * v.edge_agreement + w[3] * v.visible_fraction +
-                   w[4] * v.color_agreement;
+                   w[4] * v.color_agreement + w[5] * v.visible_fraction * v.color_agreement;
   return 1.0 / (1.0 + std::exp(-z));
 }
 
@@ -176,6 +187,10 @@ struct PpfLocalizer::Impl {
   std::vector<ScenePoint> resample(double step) const;
 
   std::vector<Hypothesis> vote(const Object& object, const std::vector<ScenePoint>& cloud);
+  void addPartialFaceCandidates(const Object& object, const PlanarPatch& patch,
+                                std::vector<Candidate>& candidates) const;
+  static Candidate faceOnto(const PlanarPatch& face, const Eigen::Vector3d& axis1_C,
+                            const Eigen::Vector3d& normal_C, const Eigen::Vector3d& centroid_C);
   // The votes of the reference points r = first, first + step, ... into `w`.
   void voteReferences(const Object& object, const std::vector<ScenePoint>& cloud, std::size_t first,
                       std::size_t step, VoteWorkspace& w) const;

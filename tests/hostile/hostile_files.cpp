@@ -121,7 +121,7 @@ std::vector<HostileCase> yamlConfigCases() {
                                {"nms_distance", {"-1"}},
                                {"peak_fraction", {"0", "2"}},
                                {"color_gate_fraction", {"1.5", "-0.1"}},
-                               {"score_weights", {"[1, 2]", "[1, 2, 3, 4, .nan]", "x"}}});
+                               {"score_weights", {"[1, 2]", "[1, 2, 3, 4, 5, .nan]", "x"}}});
   addYaml<ServoRuntimeConfig>(cases, "ServoRuntimeConfig",
                               {{"controller.mpc_rate", {"0", "-100"}},
                                {"controller.mpc_iterations", {"0"}},

@@ -111,6 +111,35 @@ TEST(PpfGeometry, PlausibleColourClassesAreTheModelsAndTheirNeighbours) {
 
 // The accumulator's read-out against the plain definition: every bin with votes whose count plus
 // half of each neighbour's (wrapping round) is >= fraction x the best, best first, ties by index.
+// The outline of a noisy sampling of a rectangle is its four corners (counter-clockwise, turns of
+// 90 degrees); a disc's has no such corners; degenerate inputs come back as they are.
+TEST(PpfGeometry, TheSimplifiedOutlineOfARectangleIsItsCornersAndADiscIsNotOne) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<Eigen::Vector2d> rectangle, disc;
+  // A model face's points lie on a voxel grid (5 mm here), jittered by a millimetre.
+  for (double x = -0.08; x <= 0.08 + 1e-9; x += 0.005)
+    for (double y = -0.03; y <= 0.03 + 1e-9; y += 0.005)
+      rectangle.emplace_back(x + 0.001 * u(rng), y + 0.001 * u(rng));
+  for (int i = 0; i < 2000; ++i) {
+    const double angle = M_PI * u(rng), radius = 0.05 * std::sqrt(0.5 + 0.5 * u(rng));
+    disc.emplace_back(radius * std::cos(angle), radius * std::sin(angle));
+  }
+  const auto outline = ppf_detail::simplifiedHull(rectangle, 0.35);
+  ASSERT_EQ(outline.size(), 4u);
+  for (std::size_t i = 0; i < 4; ++i) {
+    EXPECT_NEAR(std::abs(outline[i].x()), 0.08, 0.004) << i;
+    EXPECT_NEAR(std::abs(outline[i].y()), 0.03, 0.004) << i;
+    EXPECT_NEAR(ppf_detail::outlineTurn(outline, i), M_PI / 2, 0.1) << i;  // counter-clockwise
+  }
+  EXPECT_TRUE(ppf_detail::rectangularOutline(outline));
+  const auto round = ppf_detail::simplifiedHull(disc, 0.35);
+  EXPECT_GT(round.size(), 8u);
+  EXPECT_FALSE(ppf_detail::rectangularOutline(round));
+  EXPECT_TRUE(ppf_detail::simplifiedHull({}, 0.35).empty());
+  EXPECT_EQ(ppf_detail::simplifiedHull({{1, 2}, {3, 4}}, 0.35).size(), 2u);
+}
+
 TEST(PpfGeometry, AlphaVotesPeaksEqualThePlainDefinitionWithWrappingBins) {
   const int bins = 30;
   const std::size_t points = 37;  // rows that do not fill the last 64-slot block
@@ -373,7 +402,7 @@ TEST(PpfLocalizer, TheScoreIsTheProbabilityFromTheVerificationTerms) {
   const auto& w = localizer.config().score_weights;
   const PoseVerification v = localizer.verify(7, X_CO, frame);
   const double z = w[0] + w[1] * v.depth_agreement + w[2] * v.edge_agreement + w[3] * v.visible_fraction +
-                   w[4] * v.color_agreement;
+                   w[4] * v.color_agreement + w[5] * v.visible_fraction * v.color_agreement;
   EXPECT_NEAR(v.confidence, 1 / (1 + std::exp(-z)), 1e-12);
   EXPECT_GT(v.confidence, 0.9);
   EXPECT_LT(localizer.verify(7, SE3d::fromTranslation({0.04, 0, 0}) * X_CO, frame).confidence, 0.1);
@@ -381,7 +410,7 @@ TEST(PpfLocalizer, TheScoreIsTheProbabilityFromTheVerificationTerms) {
   ASSERT_EQ(detections.size(), 1u);
   EXPECT_NEAR(detections[0].score, localizer.verify(7, detections[0].X_CO, frame).confidence, 1e-12);
   PpfLocalizerConfig flat;
-  flat.score_weights = {0, 0, 0, 0, 0};
+  flat.score_weights = {0, 0, 0, 0, 0, 0};
   PpfLocalizer indifferent(s.camera, flat);
   indifferent.addObject(7, s.box_ppf, s.box_views);
   EXPECT_EQ(indifferent.verify(7, X_CO, frame).confidence, 0.5);
@@ -402,12 +431,15 @@ TEST(PpfLocalizer, TheLastCandidatesAreTheScoredPosesWithTheDetectionFirst) {
   ASSERT_EQ(detections.size(), 1u);
   const auto& candidates = localizer.lastCandidates();
   ASSERT_GE(candidates.size(), 2u);
-  EXPECT_LE(candidates.size(), std::size_t(config.color_candidates));
+  EXPECT_LE(candidates.size(), std::size_t(config.color_candidates + 4));  // clusters, partial faces
   EXPECT_TRUE(candidates[0].X_CO.matrix() == detections[0].X_CO.matrix());
   EXPECT_EQ(candidates[0].check.confidence, detections[0].score);
+  EXPECT_FALSE(candidates[0].partial_face);  // a confident cluster comes first
   for (std::size_t i = 0; i < candidates.size(); ++i) {
     EXPECT_EQ(candidates[i].obj_id, 7);
-    if (i > 0) EXPECT_LE(candidates[i].check.confidence, candidates[i - 1].check.confidence) << i;
+    if (i > 0 && candidates[i].partial_face == candidates[i - 1].partial_face)
+      EXPECT_LE(candidates[i].check.confidence, candidates[i - 1].check.confidence) << i;
+    if (i > 0) EXPECT_GE(candidates[i].partial_face, candidates[i - 1].partial_face) << i;
     EXPECT_NEAR(candidates[i].check.confidence, localizer.verify(7, candidates[i].X_CO, frame).confidence,
                 1e-12)
         << i;
@@ -456,6 +488,35 @@ TEST(PpfLocalizer, ABoxSeenFromStraightAboveIsPlacedByItsTopFace) {
   ASSERT_EQ(detections.size(), 1u);
   EXPECT_LT(translationError(detections[0].X_CO, X_CO), 0.005);
   EXPECT_LT(rotationErrorDeg(detections[0].X_CO, X_CO), 2.0);
+}
+
+// The box lying on its largest face, seen from straight above with the image border cutting that
+// face: the face is laid along the visible part's sides as well, but where a cluster places the
+// box confidently, those candidates come after it and the detection is the one found without them.
+TEST(PpfLocalizer, PartialFaceCandidatesComeAfterAConfidentCluster) {
+  TableScene s;
+  s.scene.setPose(s.box, SE3d(SO3d::exp(Eigen::Vector3d(M_PI / 2, 0, 0)), Eigen::Vector3d(0, 0, 0.03)));
+  s.scene.commit();
+  PpfLocalizerConfig config;
+  PpfLocalizer localizer(s.camera, config);
+  config.partial_face_candidates = false;
+  PpfLocalizer whole_faces_only(s.camera, config);
+  for (PpfLocalizer* l : {&localizer, &whole_faces_only}) l->addObject(7, s.box_ppf, s.box_views);
+  SE3d X_CO;
+  const RgbdFrame frame =
+      s.render(SE3d::fromTranslation({0.25, 0, 0}) * BoxScene::cameraPose(0.3, 1.55), &X_CO);
+  EXPECT_LT(localizer.verify(7, X_CO, frame).visible_fraction, 0.8);  // the border cuts the face
+  const auto detections = localizer.detect(frame), without = whole_faces_only.detect(frame);
+  ASSERT_EQ(detections.size(), 1u);
+  ASSERT_EQ(without.size(), 1u);
+  EXPECT_LT(translationError(detections[0].X_CO, X_CO), 0.01);
+  EXPECT_LT(rotationErrorDeg(detections[0].X_CO, X_CO), 3.0);
+  EXPECT_LT(translationError(detections[0].X_CO, without[0].X_CO), 1e-9);
+  const auto& candidates = localizer.lastCandidates();
+  EXPECT_TRUE(
+      std::any_of(candidates.begin(), candidates.end(), [](const auto& c) { return c.partial_face; }));
+  EXPECT_TRUE(std::none_of(whole_faces_only.lastCandidates().begin(), whole_faces_only.lastCandidates().end(),
+                           [](const auto& c) { return c.partial_face; }));
 }
 
 TEST(PpfLocalizer, AnAbsentObjectIsNotFound) {
@@ -609,7 +670,7 @@ TEST(PpfLocalizer, ConfigValuesOutOfRangeAreRefusedByName) {
       {[](PpfLocalizerConfig& c) {
          c.score_weights = {1, 2};
        },
-       "score_weights must be 5 finite numbers"},
+       "score_weights must be 6 finite numbers"},
       {[](PpfLocalizerConfig& c) { c.score_weights[3] = std::nan(""); }, "score_weights"},
   };
   for (const auto& [edit, expected] : cases) {

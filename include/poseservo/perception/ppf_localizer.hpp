@@ -141,6 +141,17 @@ int colorClass(float r, float g, float b);
 std::array<bool, kColorClasses> plausibleColorClasses(const std::vector<PpfModel::ColorPoint>& points,
                                                       double min_fraction);
 
+/// Counter-clockwise convex hull of 2-D points (Andrew's monotone chain), then the corners that
+/// turn by less than `min_turn` rad dropped one by one, the shallowest first: the outline of a
+/// noisy sampling of a rectangle becomes its four corners. Fewer than three points are returned
+/// as they are.
+std::vector<Eigen::Vector2d> simplifiedHull(std::vector<Eigen::Vector2d> points, double min_turn);
+/// The turn (rad, positive to the left) of a closed polygon at its corner i.
+double outlineTurn(const std::vector<Eigen::Vector2d>& polygon, std::size_t i);
+/// Whether a simplified outline is a rectangle's: at most eight corners, at least three of them
+/// turning by more than 60 degrees (a disc's turns by ~20 degrees at each).
+bool rectangularOutline(const std::vector<Eigen::Vector2d>& outline);
+
 /// The vote accumulator of one reference point: a count per (model point, alpha bin). Each row has
 /// alpha_bins + 2 slots: the bins in slots 1..bins, slot 0 a copy of the last bin and slot bins + 1
 /// of the first (made by peaks()), so that a bin's neighbours are the slots either side; the rows lie
@@ -186,6 +197,9 @@ struct PpfLocalizerConfig {
   int peaks_per_reference = 3;       ///< ... at most this many
   double cluster_translation = 0.1;  ///< of the diameter
   double cluster_rotation = 0.35;    ///< rad
+  /// A scene patch smaller than a model face (the face partly hidden) is laid along its outline's
+  /// longest sides as well (a box two thirds under another object, its largest face up).
+  bool partial_face_candidates = true;
   int verified_clusters = 48;  ///< heaviest clusters per object refined by ICP and checked geometrically
   int color_candidates = 12;   ///< of those, the best checked for colour and shape symmetries
   int orientations_per_placement = 4;  ///< of those, at most this many within nms_distance of each other
@@ -194,10 +208,13 @@ struct PpfLocalizerConfig {
   double inlier_distance = 0.01;  ///< m, |measured - model depth| of a supporting point
   /// The detection score is the probability that a pose is right (ADD-S < 0.1 diameter): a
   /// logistic model of the verification's terms, sigma(w0 + w1 depth_agreement + w2 edge_agreement
-  /// + w3 visible_fraction + w4 color_agreement). Defaults fitted on the tuning scenes of
-  /// docs/LOCALIZER.md (ten YCB objects, three procedural ones, frames without them).
-  std::vector<double> score_weights{-30.371, 12.855, 2.620, 11.100, 13.771};
-  double min_score = 0.7;  ///< detections less likely to be right are dropped (chosen on the tuning scenes)
+  /// + w3 visible_fraction + w4 color_agreement + w5 visible_fraction color_agreement). The
+  /// product term (w5 < 0) lets colour count for more when little of the object is in view: an
+  /// occluded object has little geometry left to be judged by. Defaults fitted on every
+  /// colour-checked candidate (lastCandidates) of the tuning scenes of docs/LOCALIZER.md (ten YCB
+  /// objects, three procedural ones, frames without them).
+  std::vector<double> score_weights{-28.393, 9.109, 4.033, 14.412, 20.316, -14.250};
+  double min_score = 0.6;  ///< detections less likely to be right are dropped (chosen on the tuning scenes)
   double min_visible_fraction = 0.1;
   int max_instances = 1;           ///< per object and frame
   double nms_distance = 0.5;       ///< of the diameter: same-object detections closer are duplicates
@@ -242,6 +259,7 @@ struct PpfCandidate {
   int obj_id = 0;
   SE3d X_CO;  ///< after ICP and the choice among shape symmetries (before the tracker refinement)
   PoseVerification check;
+  bool partial_face = false;  ///< laid along a partly hidden face (PpfLocalizerConfig.partial_face_candidates)
 };
 
 class PpfLocalizer {
@@ -273,8 +291,10 @@ class PpfLocalizer {
   /// Scores a pose of object `obj_id` (added before) against the frame.
   PoseVerification verify(int obj_id, const SE3d& X_CO, const RgbdFrame& frame) const;
   const PpfTiming& timing() const;
-  /// Every colour-checked candidate of the last detect call, per object best first (the first
-  /// of each object that clears min_score is its detection): data for fitting score_weights.
+  /// Every colour-checked candidate of the last detect call, per object in the order they are
+  /// taken: by confidence, and the partial-face ones after the others when one of those clears
+  /// min_score (the first of each object that clears min_score is its detection). Data for
+  /// fitting score_weights.
   const std::vector<PpfCandidate>& lastCandidates() const;
   const PpfLocalizerConfig& config() const;
 
