@@ -499,7 +499,8 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
     if (only && std::find(only->begin(), only->end(), object.obj_id) == only->end()) continue;
     std::vector<Candidate> candidates = candidatesFor(object, step, hints, share);
     candidates = verifyCandidates(object, std::move(candidates), frame, start, share);
-    for (const auto& c : candidates) last_candidates.push_back({object.obj_id, c.X_CO, c.check, c.partial_face});
+    for (const auto& c : candidates)
+      last_candidates.push_back({object.obj_id, c.X_CO, c.check, c.partial_face});
     const auto t0 = Clock::now();
     for (auto& a : suppressDuplicates(object, candidates)) {
       if (config.tracker_refinement) refineWithTracker(object, frame, a);
