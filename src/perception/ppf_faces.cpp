@@ -70,8 +70,8 @@ void PpfLocalizer::Impl::addFaceCandidates(const Object& object, const std::vect
   for (std::size_t k = 0; k < patches.size(); ++k) {
     const PlanarPatch& patch = patches[k];
     bool whole = false;
-    for (const auto& face : object.faces) {
-      if (k >= 3) break;
+    for (std::size_t f = 0; k < 3 && f < object.faces.size(); ++f) {
+      const PlanarPatch& face = object.faces[f];
       // The whole face in view, no more and no less (a partly seen face has other faces beside it).
       if (std::abs(patch.extent1 - face.extent1) > 0.25 * face.extent1 + 0.5 * step_o ||
           std::abs(patch.extent2 - face.extent2) > 0.25 * face.extent2 + 0.5 * step_o)

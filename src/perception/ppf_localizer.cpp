@@ -16,7 +16,6 @@
 namespace poseservo {
 
 using ppf_detail::Clock;
-using ppf_detail::kPi;
 using ppf_detail::msSince;
 using ppf_detail::pcaNormal;
 using ppf_detail::planarPatches;
@@ -439,7 +438,8 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
   for (const auto& c : candidates) {
     if (clusters_taken >= cluster_slots && faces_taken >= face_slots) break;
     int& taken = c.partial_face ? faces_taken : clusters_taken;
-    if (taken >= (c.partial_face ? face_slots : cluster_slots)) continue;
+    const int slots = c.partial_face ? face_slots : cluster_slots;
+    if (taken >= slots) continue;
     const auto same_place = std::count_if(distinct.begin(), distinct.end(), [&](const Candidate& d) {
       return d.partial_face == c.partial_face && (d.X_CO.translation() - c.X_CO.translation()).norm() < nms;
     });

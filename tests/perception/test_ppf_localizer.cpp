@@ -437,9 +437,12 @@ TEST(PpfLocalizer, TheLastCandidatesAreTheScoredPosesWithTheDetectionFirst) {
   EXPECT_FALSE(candidates[0].partial_face);  // a confident cluster comes first
   for (std::size_t i = 0; i < candidates.size(); ++i) {
     EXPECT_EQ(candidates[i].obj_id, 7);
-    if (i > 0 && candidates[i].partial_face == candidates[i - 1].partial_face)
-      EXPECT_LE(candidates[i].check.confidence, candidates[i - 1].check.confidence) << i;
-    if (i > 0) EXPECT_GE(candidates[i].partial_face, candidates[i - 1].partial_face) << i;
+    if (i > 0) {
+      if (candidates[i].partial_face == candidates[i - 1].partial_face) {
+        EXPECT_LE(candidates[i].check.confidence, candidates[i - 1].check.confidence) << i;
+      }
+      EXPECT_GE(candidates[i].partial_face, candidates[i - 1].partial_face) << i;
+    }
     EXPECT_NEAR(candidates[i].check.confidence, localizer.verify(7, candidates[i].X_CO, frame).confidence,
                 1e-12)
         << i;

@@ -259,8 +259,8 @@ struct PpfCandidate {
   int obj_id = 0;
   SE3d X_CO;  ///< after ICP and the choice among shape symmetries (before the tracker refinement)
   PoseVerification check;
-  bool partial_face =
-      false;  ///< laid along a partly hidden face (PpfLocalizerConfig.partial_face_candidates)
+  /// Laid along a partly hidden face (PpfLocalizerConfig.partial_face_candidates).
+  bool partial_face = false;
 };
 
 class PpfLocalizer {
