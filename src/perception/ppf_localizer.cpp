@@ -79,6 +79,7 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
              detail::concat("expected ", kScoreWeights, ", got ", c.score_weights.size(), " values"));
   map.field("remove_support_plane", c.remove_support_plane)
       .field("color_gate", c.color_gate)
+      .field("vote_once_per_bin", c.vote_once_per_bin)
       .field("partial_face_candidates", c.partial_face_candidates)
       .field("tracker_refinement", c.tracker_refinement)
       .field("tracker", c.tracker);
@@ -146,46 +147,66 @@ void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, const cv::Mat& color, 
     if (i == 0 || pixels[i].voxel != pixels[i - 1].voxel) voxel_starts.push_back(i);
   voxel_starts.push_back(pixels.size());
   const std::size_t voxels = voxel_starts.size() - 1;
-  // Each voxel's mean, with the normal of a 7 x 7 pixel neighbourhood of its middle pixel spanning
-  // normal_radius; the voxels are split between the voting threads, their points joined in order.
+  // Each voxel's mean, and its middle pixel (where its normal is estimated).
+  std::vector<VoxelMean> means(voxels);
+  for (std::size_t k = 0; k < voxels; ++k) {
+    const std::size_t i = voxel_starts[k], j = voxel_starts[k + 1];
+    Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+    for (std::size_t q = i; q < j; ++q) sum += pixels[q].p;
+    const Pixel& centre = pixels[(i + j) / 2];
+    means[k] = {sum / float(j - i), centre.p, centre.u, centre.v};
+  }
+  // The normal of a 7 x 7 pixel neighbourhood of a voxel's middle pixel spanning normal_radius.
+  const auto pointOf = [&](const VoxelMean& m, Eigen::Matrix3Xf& neighbours, ScenePoint& out) {
+    const float z = m.centre.z();
+    const int spacing = std::max(1, int(camera.fx() * config.normal_radius / double(z) / 3.0));
+    int count = 0;
+    for (int dv = -3; dv <= 3; ++dv)
+      for (int du = -3; du <= 3; ++du) {
+        const int u = m.u + du * spacing, v = m.v + dv * spacing;
+        const float zn = depthAt(depth, u, v);
+        if (zn <= 0 || double(std::abs(zn - z)) > 2 * config.normal_radius) continue;
+        neighbours.col(count++) = camera.unproject(Eigen::Vector2d(u, v), zn).cast<float>();
+      }
+    if (!pcaNormal(neighbours, count, m.p, out.n)) return false;
+    out.p = m.p;
+    out.color_class = scene_has_color ? colorClassAround(color, m.u, m.v) : std::uint8_t(0);
+    return true;
+  };
+  // The support plane is found on a sample of the voxels and removed before the normals of the
+  // rest are estimated: on a table top it is most of the view.
+  if (config.remove_support_plane) removeSupportPlane(means, pointOf);
+  // The voxels are split between the voting threads, their points joined in order.
   const auto pointsOfVoxels = [&](std::size_t first, std::size_t last, std::vector<ScenePoint>& out) {
     Eigen::Matrix3Xf neighbours(3, 49);
-    for (std::size_t k = first; k < last; ++k) {
-      const std::size_t i = voxel_starts[k], j = voxel_starts[k + 1];
-      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-      for (std::size_t q = i; q < j; ++q) sum += pixels[q].p;
-      const Eigen::Vector3f p = sum / float(j - i);
-      const Pixel& centre = pixels[(i + j) / 2];
-      const float z = centre.p.z();
-      const int spacing = std::max(1, int(camera.fx() * config.normal_radius / double(z) / 3.0));
-      int count = 0;
-      for (int dv = -3; dv <= 3; ++dv)
-        for (int du = -3; du <= 3; ++du) {
-          const int u = centre.u + du * spacing, v = centre.v + dv * spacing;
-          const float zn = depthAt(depth, u, v);
-          if (zn <= 0 || double(std::abs(zn - z)) > 2 * config.normal_radius) continue;
-          neighbours.col(count++) = camera.unproject(Eigen::Vector2d(u, v), zn).cast<float>();
-        }
-      Eigen::Vector3f normal;
-      if (pcaNormal(neighbours, count, p, normal))
-        out.push_back(
-            {p, normal, scene_has_color ? colorClassAround(color, centre.u, centre.v) : std::uint8_t(0)});
-    }
+    for (std::size_t k = first; k < last; ++k)
+      if (ScenePoint point; pointOf(means[k], neighbours, point)) out.push_back(point);
   };
   const int threads = vote_pool ? vote_pool->threads() : 1;
-  if (threads == 1 || voxels < 256) {
-    pointsOfVoxels(0, voxels, scene);
+  const std::size_t kept = means.size();
+  if (threads == 1 || kept < 256) {
+    pointsOfVoxels(0, kept, scene);
   } else {
     std::vector<std::vector<ScenePoint>> parts(static_cast<std::size_t>(threads));
-    const auto share = [&](int w) { return std::size_t(w) * voxels / std::size_t(threads); };
+    const auto share = [&](int w) { return std::size_t(w) * kept / std::size_t(threads); };
     vote_pool->run(threads, [&](int w) { pointsOfVoxels(share(w), share(w + 1), parts[std::size_t(w)]); });
     for (const auto& part : parts) scene.insert(scene.end(), part.begin(), part.end());
   }
-  if (config.remove_support_plane) removeSupportPlane();
 }
 
-void PpfLocalizer::Impl::removeSupportPlane() {
-  const std::size_t n = scene.size();
+// RANSAC on the points (with normals) of an even sample of at most kPlaneSample voxels: the plane
+// with most inliers of parallel normal. If it holds plane_min_fraction of the sample, every voxel
+// on it or behind it (seen from the camera) is dropped.
+void PpfLocalizer::Impl::removeSupportPlane(
+    std::vector<VoxelMean>& means,
+    const std::function<bool(const VoxelMean&, Eigen::Matrix3Xf&, ScenePoint&)>& pointOf) const {
+  constexpr std::size_t kPlaneSample = 4000;
+  std::vector<ScenePoint> sample;
+  Eigen::Matrix3Xf neighbours(3, 49);
+  const std::size_t every = std::max<std::size_t>(1, (means.size() + kPlaneSample - 1) / kPlaneSample);
+  for (std::size_t k = 0; k < means.size(); k += every)
+    if (ScenePoint point; pointOf(means[k], neighbours, point)) sample.push_back(point);
+  const std::size_t n = sample.size();
   if (n < 50) return;
   std::mt19937 rng(7);
   std::uniform_int_distribution<std::size_t> pick(0, n - 1);
@@ -194,20 +215,37 @@ void PpfLocalizer::Impl::removeSupportPlane() {
   Eigen::Vector3f best_normal = Eigen::Vector3f::Zero();
   float best_offset = 0;
   for (int it = 0; it < config.plane_iterations; ++it) {
-    const Eigen::Vector3f &a = scene[pick(rng)].p, &b = scene[pick(rng)].p, &c = scene[pick(rng)].p;
+    const Eigen::Vector3f &a = sample[pick(rng)].p, &b = sample[pick(rng)].p, &c = sample[pick(rng)].p;
     Eigen::Vector3f normal = (b - a).cross(c - a);
     if (normal.norm() < 1e-9f) continue;
     normal.normalize();
     const float offset = normal.dot(a);
     std::size_t count = 0;
-    for (const auto& s : scene)
+    for (const auto& s : sample)
       count += std::abs(normal.dot(s.p) - offset) < threshold && std::abs(normal.dot(s.n)) > 0.9f;
     if (count > best_count) best_count = count, best_normal = normal, best_offset = offset;
   }
   if (double(best_count) < config.plane_min_fraction * double(n)) return;
+  // The best hypothesis rests on three points: refit it to its inliers (least squares, twice).
+  for (int refit = 0; refit < 2; ++refit) {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+    std::size_t count = 0;
+    for (const auto& s : sample)
+      if (std::abs(best_normal.dot(s.p) - best_offset) < threshold && std::abs(best_normal.dot(s.n)) > 0.9f)
+        centroid += s.p.cast<double>(), scatter += s.p.cast<double>() * s.p.cast<double>().transpose(),
+            ++count;
+    if (count < 3) break;
+    centroid /= double(count);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter / double(count) -
+                                                             centroid * centroid.transpose());
+    Eigen::Vector3f normal = eig.eigenvectors().col(0).cast<float>();
+    if (normal.dot(best_normal) < 0) normal = -normal;
+    best_normal = normal, best_offset = normal.dot(centroid.cast<float>());
+  }
   // Orient the plane towards the camera (the origin): drop the plane and everything behind it.
   if (best_offset > 0) best_normal = -best_normal, best_offset = -best_offset;
-  std::erase_if(scene, [&](const ScenePoint& s) { return best_normal.dot(s.p) - best_offset < threshold; });
+  std::erase_if(means, [&](const VoxelMean& m) { return best_normal.dot(m.p) - best_offset < threshold; });
 }
 
 // Votes of every reference point for (model point, alpha); returns the best poses.

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <numbers>
 #include <vector>
 
@@ -150,6 +151,11 @@ struct PpfLocalizer::Impl {
   // hypotheses of its share of the reference points.
   struct VoteWorkspace {
     ppf_detail::AlphaVotes votes;
+    // vote_once_per_bin: per feature key, the scene angle bins the current reference point has
+    // voted with (bit b = bin b), and the keys to clear before the next one.
+    std::vector<std::uint64_t> voted_bins;
+    std::vector<int> voted_keys;
+    std::int64_t votes_cast = 0;  // for its share of the reference points
     std::vector<std::pair<float, std::uint32_t>> peaks;
     std::vector<Hypothesis> hypotheses;
   };
@@ -180,7 +186,14 @@ struct PpfLocalizer::Impl {
 
   void preprocess(const cv::Mat& depth, const cv::Mat& color, double step);
 
-  void removeSupportPlane();
+  // A scene voxel before its normal: the mean of its pixels' points and its middle pixel.
+  struct VoxelMean {
+    Eigen::Vector3f p, centre;
+    int u, v;
+  };
+  void removeSupportPlane(
+      std::vector<VoxelMean>& means,
+      const std::function<bool(const VoxelMean&, Eigen::Matrix3Xf&, ScenePoint&)>& pointOf) const;
 
   // Votes of every reference point for (model point, alpha); returns the best poses.
   // The scene cloud at an object's own step (voxel means of the finer base cloud).

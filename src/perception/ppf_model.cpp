@@ -23,7 +23,7 @@ namespace poseservo {
 
 namespace {
 constexpr char kMagic[4] = {'P', 'S', 'P', 'F'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2: angles in 1/65536 turns
 
 }  // namespace
 
@@ -161,21 +161,6 @@ void PpfModel::prepareQuantizer() {
     const double angle = std::acos(std::clamp(-1.0 + 2.0 * i / kCosTable, -1.0, 1.0));
     cos_bins_[std::size_t(i)] = std::uint8_t(std::min(angle_bins_ - 1, int(angle / step)));
   }
-}
-
-int PpfModel::featureKey(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Eigen::Vector3f& p2,
-                         const Eigen::Vector3f& n2) const {
-  const int a = angle_bins_;
-  auto quantize = [this](float c) {
-    return int(cos_bins_[std::size_t((std::clamp(c, -1.f, 1.f) + 1.f) * (0.5f * kCosTable) + 0.5f)]);
-  };
-  const Eigen::Vector3f d = p2 - p1;
-  const float dist = d.norm();
-  const float step = float(distanceStep());
-  const int dist_bin = int(dist / step);
-  if (dist < 1e-6f || dist_bin >= distance_bins_) return -1;
-  const Eigen::Vector3f u = d / dist;
-  return ((dist_bin * a + quantize(n1.dot(u))) * a + quantize(n2.dot(u))) * a + quantize(n1.dot(n2));
 }
 
 namespace {
@@ -349,7 +334,8 @@ void PpfModel::buildPairTable(const std::vector<Eigen::Vector3f>& points,
       const std::uint64_t next = std::uint64_t(kept[k]) * full[k] / std::min(full[k], cap);
       if (kept[k] < cap && seen[k] == next)
         table_[table_offsets_[k] + kept[k]++] = {
-            std::uint16_t(i), ppf_detail::pairAngle(points[std::size_t(i)], R, points[std::size_t(j)])};
+            std::uint16_t(i),
+            ppf_detail::angleTurns(ppf_detail::pairAngle(points[std::size_t(i)], R, points[std::size_t(j)]))};
       ++seen[k];
     }
   }

@@ -123,6 +123,7 @@ std::vector<Hypothesis> PpfLocalizer::Impl::vote(const Object& object, const std
   const auto run = [&](int w) {
     VoteWorkspace& workspace = vote_workspaces[std::size_t(w)];
     workspace.hypotheses.clear();
+    workspace.votes_cast = 0;
     voteReferences(object, cloud, std::size_t(w) * stride, std::size_t(threads) * stride, workspace);
   };
   if (vote_pool && references >= std::size_t(threads))
@@ -130,8 +131,10 @@ std::vector<Hypothesis> PpfLocalizer::Impl::vote(const Object& object, const std
   else
     for (int w = 0; w < threads; ++w) run(w);
   std::vector<Hypothesis> hypotheses;
-  for (const VoteWorkspace& w : vote_workspaces)
+  for (const VoteWorkspace& w : vote_workspaces) {
     hypotheses.insert(hypotheses.end(), w.hypotheses.begin(), w.hypotheses.end());
+    timing.votes += w.votes_cast;
+  }
   std::stable_sort(hypotheses.begin(), hypotheses.end(),
                    [](const Hypothesis& a, const Hypothesis& b) { return a.reference < b.reference; });
   return hypotheses;
@@ -143,21 +146,30 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
   const int alpha_bins = model.config().angle_bins;
   const float alpha_scale = float(alpha_bins) / (2 * kPi);
   w.votes.prepare(std::size_t(model.points().cols()), alpha_bins);
+  const bool once = config.vote_once_per_bin && alpha_bins <= 64;
+  if (once) w.voted_bins.assign(std::size_t(model.featureBinCount()), 0);
   const float max_distance2 = float(model.diameter() * model.diameter());
   for (std::size_t r = first; r < cloud.size(); r += step) {
     const ScenePoint& ref = cloud[r];
     const Eigen::Matrix3f R_s = ppf_detail::alignToX(ref.n);
     w.votes.clear();
+    for (const int key : w.voted_keys) w.voted_bins[std::size_t(key)] = 0;
+    w.voted_keys.clear();
     for (std::size_t j = 0; j < cloud.size(); ++j) {
       if (j == r || (cloud[j].p - ref.p).squaredNorm() > max_distance2) continue;
       const int key = model.featureKey(ref.p, ref.n, cloud[j].p, cloud[j].n);
       if (key < 0) continue;
-      const float alpha_s = ppf_detail::pairAngle(ref.p, R_s, cloud[j].p);
-      for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e) {
-        float a = (alpha_s - e->alpha) * alpha_scale;  // in (-bins, bins)
-        if (a < 0) a += float(alpha_bins);
-        w.votes.add(e->point, std::min(alpha_bins - 1, int(a)));
+      const std::uint16_t alpha_s = ppf_detail::angleTurns(ppf_detail::pairAngle(ref.p, R_s, cloud[j].p));
+      if (once) {
+        std::uint64_t& voted = w.voted_bins[std::size_t(key)];
+        const std::uint64_t bit = std::uint64_t(1) << ppf_detail::turnBin(alpha_s, alpha_bins);
+        if (voted & bit) continue;
+        if (!voted) w.voted_keys.push_back(key);
+        voted |= bit;
       }
+      w.votes_cast += model.entriesEnd(key) - model.entriesBegin(key);
+      for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e)
+        w.votes.add(e->point, ppf_detail::turnBin(std::uint16_t(alpha_s - e->alpha), alpha_bins));
     }
     w.votes.peaks(float(config.peak_fraction), w.peaks);
     for (std::size_t k = 0; k < w.peaks.size() && int(k) < config.peaks_per_reference; ++k) {

@@ -60,6 +60,34 @@ TEST(PpfGeometry, AVoteOfTheTrueAngleGivesTheTruePose) {
   }
 }
 
+// Angles as 1/65536 turns by hand; the 16-bit difference of two, binned, is floor of their
+// difference modulo 2 pi times bins / 2 pi (away from bin edges, which the rounding may move).
+TEST(PpfGeometry, AngleTurnsAndTheirDifferenceBinLikeTheAngleDifference) {
+  constexpr float kPi = 3.14159265f;
+  EXPECT_EQ(ppf_detail::angleTurns(0.f), 0);
+  EXPECT_EQ(ppf_detail::angleTurns(kPi / 2), 16384);
+  EXPECT_EQ(ppf_detail::angleTurns(-kPi / 2), 49152);
+  EXPECT_EQ(ppf_detail::angleTurns(kPi), 32768);
+  EXPECT_EQ(ppf_detail::angleTurns(-kPi), 32768);
+  EXPECT_EQ(ppf_detail::turnBin(0, 30), 0);
+  EXPECT_EQ(ppf_detail::turnBin(65535, 30), 29);
+  EXPECT_EQ(ppf_detail::turnBin(32768, 30), 15);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> angle(-kPi, kPi);
+  int checked = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    const float a = angle(rng), b = angle(rng);
+    float difference = a - b;
+    if (difference < 0) difference += 2 * kPi;
+    const float exact = difference * 30 / (2 * kPi);
+    if (std::abs(exact - std::round(exact)) < 1e-3f) continue;  // at a bin edge
+    const auto turns = std::uint16_t(ppf_detail::angleTurns(a) - ppf_detail::angleTurns(b));
+    EXPECT_EQ(ppf_detail::turnBin(turns, 30), int(exact) % 30) << a << " " << b;
+    ++checked;
+  }
+  EXPECT_GT(checked, 1900);
+}
+
 // Colour classes by hand: hue sectors of 22.5 degrees from red, three saturation bands, grey
 // below 0.2 saturation, unknown below 0.1 value; shading (a gain) keeps the class.
 TEST(PpfGeometry, ColourClassesByHandAndUnderShading) {
@@ -389,6 +417,35 @@ TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
   EXPECT_EQ(only_can[0].obj_id, 8);
   EXPECT_THROW(two.detectOnly(frame, {99}), InvalidArgument);
   EXPECT_TRUE(two.detectOnly(frame, {}).empty());  // an image without targets: nothing looked for
+}
+
+// Scene pairs of one reference point that share a feature key and a scene angle bin vote once
+// (Hinterstoisser et al. 2016): fewer votes, the same box found. The support plane goes before
+// the normals are estimated: the table is most of the points without its removal.
+TEST(PpfLocalizer, VotingOncePerBinCastsFewerVotesAndFindsTheSameBox) {
+  TableScene s;
+  PpfLocalizerConfig once, every, with_table;
+  every.vote_once_per_bin = false;
+  with_table.remove_support_plane = false;
+  PpfLocalizer a(s.camera, once), b(s.camera, every), c(s.camera, with_table);
+  for (PpfLocalizer* localizer : {&a, &b, &c}) localizer->addObject(7, s.box_ppf, s.box_views);
+  int found = 0;
+  for (double azimuth : {0.3, 2.6, 4.0}) {
+    SE3d X_CO;
+    const RgbdFrame frame = s.render(BoxScene::cameraPose(azimuth, 0.7), &X_CO);
+    const auto with_once = a.detect(frame), without = b.detect(frame);
+    EXPECT_LT(a.timing().votes, b.timing().votes) << azimuth;
+    EXPECT_GT(a.timing().votes, b.timing().votes / 10) << azimuth;
+    EXPECT_EQ(a.timing().scene_points, b.timing().scene_points);
+    c.detect(frame);
+    EXPECT_LT(2 * a.timing().scene_points, c.timing().scene_points) << azimuth;
+    if (with_once.empty() || without.empty()) continue;
+    EXPECT_LT(translationError(with_once[0].X_CO, X_CO), 0.01) << azimuth;
+    EXPECT_LT(rotationErrorDeg(with_once[0].X_CO, X_CO), 3.0) << azimuth;
+    EXPECT_LT(translationError(with_once[0].X_CO, without[0].X_CO), 0.01) << azimuth;
+    ++found;
+  }
+  EXPECT_GE(found, 2);
 }
 
 // The detection score is the logistic of the verification's terms (by hand), near 1 for the true

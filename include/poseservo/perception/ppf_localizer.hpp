@@ -7,6 +7,7 @@
 ///
 /// Model/Data split: `PpfModel` is immutable (built once per mesh, cached on disk, shared between
 /// threads); a `PpfLocalizer` owns its workspaces and is one thread's localizer.
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -82,12 +83,21 @@ class PpfModel {
   std::size_t pairCount() const { return table_.size(); }
 
   /// Quantised key of the feature of (p1, n1) -> (p2, n2); -1 when the pair is too far apart or degenerate.
+  /// Inline: the vote evaluates it for every scene pair.
   int featureKey(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Eigen::Vector3f& p2,
-                 const Eigen::Vector3f& n2) const;
+                 const Eigen::Vector3f& n2) const {
+    const Eigen::Vector3f d = p2 - p1;
+    const float dist = d.norm();
+    const int dist_bin = int(dist / float(distanceStep()));
+    if (dist < 1e-6f || dist_bin >= distance_bins_) return -1;
+    const Eigen::Vector3f u = d / dist;
+    const int a = angle_bins_;
+    return ((dist_bin * a + angleBin(n1.dot(u))) * a + angleBin(n2.dot(u))) * a + angleBin(n1.dot(n2));
+  }
   /// The model pairs with feature key `key`: entries (first point index, alpha of the pair).
   struct Entry {
     std::uint16_t point;
-    float alpha;  ///< rad in (-pi, pi]: angle of the second point about the first's normal frame
+    std::uint16_t alpha;  ///< ppf_detail::angleTurns of the second point's angle about the first's frame
   };
   const Entry* entriesBegin(int key) const { return table_.data() + table_offsets_[std::size_t(key)]; }
   const Entry* entriesEnd(int key) const { return table_.data() + table_offsets_[std::size_t(key) + 1]; }
@@ -104,6 +114,9 @@ class PpfModel {
   std::vector<SE3d> symmetries_;
   static constexpr int kCosTable = 4096;
   std::vector<std::uint8_t> cos_bins_;  // feature angle bin of a cosine, by table lookup
+  int angleBin(float cosine) const {
+    return int(cos_bins_[std::size_t((std::clamp(cosine, -1.f, 1.f) + 1.f) * (0.5f * kCosTable) + 0.5f)]);
+  }
   int angle_bins_ = 1, distance_bins_ = 1;
   void prepareQuantizer();
   void buildPairTable(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
@@ -115,6 +128,16 @@ namespace ppf_detail {
 Eigen::Matrix3f alignToX(const Eigen::Vector3f& n);
 /// Angle of R (p2 - p1) about x, measured from +y towards +z, with R = alignToX(n1).
 float pairAngle(const Eigen::Vector3f& p1, const Eigen::Matrix3f& R1, const Eigen::Vector3f& p2);
+/// An angle in rad as a fraction of a turn in 1/65536 (rounded, modulo one turn): the difference of
+/// two is their angle difference modulo 2 pi in 16-bit integer arithmetic, as the vote needs it.
+inline std::uint16_t angleTurns(float alpha) {
+  const float turns = alpha * float(65536.0 / (2 * 3.14159265358979323846));
+  return std::uint16_t(int(turns + (turns >= 0 ? 0.5f : -0.5f)) & 0xFFFF);
+}
+/// Bin in [0, bins) of the angle difference `turns` (1/65536 of a turn), as floor(difference x bins / 2 pi).
+inline int turnBin(std::uint16_t turns, int bins) {
+  return int((std::uint32_t(turns) * std::uint32_t(bins)) >> 16);
+}
 /// X_CO that maps model reference point m (frame R_m) to scene point s (frame R_s) after turning by alpha.
 SE3d poseFromVote(const Eigen::Vector3f& m, const Eigen::Matrix3f& R_m, const Eigen::Vector3f& s,
                   const Eigen::Matrix3f& R_s, float alpha);
@@ -192,9 +215,13 @@ struct PpfLocalizerConfig {
   double plane_distance = 0.008;     ///< m, inlier distance of the support plane
   double plane_min_fraction = 0.2;
   int plane_iterations = 150;
-  double normal_radius = 0.012;      ///< m, neighbourhood of the scene normals
-  double peak_fraction = 0.75;       ///< per reference point, alpha peaks >= this x the best are kept ...
-  int peaks_per_reference = 3;       ///< ... at most this many
+  double normal_radius = 0.012;  ///< m, neighbourhood of the scene normals
+  double peak_fraction = 0.75;   ///< per reference point, alpha peaks >= this x the best are kept ...
+  int peaks_per_reference = 3;   ///< ... at most this many
+  /// Hinterstoisser et al. (2016): a reference point's scene pairs that share a feature key and a
+  /// scene angle bin vote once (they would cast the same votes): flat and densely sampled regions
+  /// stop outvoting the rest, and the vote does less work. Applies with angle_bins <= 64.
+  bool vote_once_per_bin = true;
   double cluster_translation = 0.1;  ///< of the diameter
   double cluster_rotation = 0.35;    ///< rad
   /// A scene patch smaller than a model face (the face partly hidden) is laid along its outline's
@@ -237,7 +264,8 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& config);
 struct PpfTiming {
   double preprocess_ms = 0, vote_ms = 0, cluster_ms = 0, verify_ms = 0, refine_ms = 0, total_ms = 0;
   int scene_points = 0, reference_points = 0;
-  int voting_points = 0;  ///< scene points voted on (after the colour gate), summed over the objects
+  int voting_points = 0;   ///< scene points voted on (after the colour gate), summed over the objects
+  std::int64_t votes = 0;  ///< (model point, alpha) votes cast, summed over the objects
 };
 
 /// Verification of one pose against a frame (what the score is made of).
