@@ -148,6 +148,10 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
   w.votes.prepare(std::size_t(model.points().cols()), alpha_bins);
   const bool once = config.vote_once_per_bin && alpha_bins <= 64;
   if (once) w.voted_bins.assign(std::size_t(model.featureBinCount()), 0);
+  // Voting once per (key, scene bin), a table entry of model point i votes for bin b from at most
+  // the two scene bins whose angles differ from its own by a b-th bin width; a point has at most
+  // n - 1 entries. So no count exceeds 2 (n - 1), and below kMaxVotes it needs no saturation.
+  const bool below_max = once && 2 * (model.points().cols() - 1) < ppf_detail::AlphaVotes::kMaxVotes;
   const float max_distance2 = float(model.diameter() * model.diameter());
   for (std::size_t r = first; r < cloud.size(); r += step) {
     const ScenePoint& ref = cloud[r];
@@ -168,8 +172,12 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
         voted |= bit;
       }
       w.votes_cast += model.entriesEnd(key) - model.entriesBegin(key);
-      for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e)
-        w.votes.add(e->point, ppf_detail::turnBin(std::uint16_t(alpha_s - e->alpha), alpha_bins));
+      if (below_max)
+        for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e)
+          w.votes.addBelowMax(e->point, ppf_detail::turnBin(std::uint16_t(alpha_s - e->alpha), alpha_bins));
+      else
+        for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e)
+          w.votes.add(e->point, ppf_detail::turnBin(std::uint16_t(alpha_s - e->alpha), alpha_bins));
     }
     w.votes.peaks(float(config.peak_fraction), w.peaks);
     for (std::size_t k = 0; k < w.peaks.size() && int(k) < config.peaks_per_reference; ++k) {

@@ -199,7 +199,70 @@ ViewModel ViewModel::build(const TriangleMesh& mesh, const ViewModelConfig& c, c
     }
     model.views_.push_back(std::move(view));
   }
+  model.indexViews();
   return model;
+}
+
+namespace {
+// The cube-map cell of a direction: the face of its largest coordinate (2 axis + negative), then
+// the other two coordinates over it, in [-1, 1], in `cells` steps.
+int cubeCell(const Eigen::Vector3f& d, int cells) {
+  int axis = 0;
+  for (int k = 1; k < 3; ++k)
+    if (std::abs(d[k]) > std::abs(d[axis])) axis = k;
+  const float scale = 1.f / std::abs(d[axis]);
+  const auto step = [&](float x) {
+    return std::clamp(int((x * scale + 1.f) * 0.5f * float(cells)), 0, cells - 1);
+  };
+  const int face = 2 * axis + (d[axis] < 0);
+  return (face * cells + step(d[(axis + 1) % 3])) * cells + step(d[(axis + 2) % 3]);
+}
+
+// The direction through cube-face coordinates (u, v) in [-1, 1] of a face.
+Eigen::Vector3d cubeDirection(int face, double u, double v) {
+  const int axis = face / 2;
+  Eigen::Vector3d d;
+  d[axis] = face % 2 ? -1.0 : 1.0, d[(axis + 1) % 3] = u, d[(axis + 2) % 3] = v;
+  return d.normalized();
+}
+}  // namespace
+
+void ViewModel::indexViews() {
+  cell_offsets_.clear(), cell_views_.clear(), exact_cos_ = 2.f;
+  const std::size_t n = views_.size();
+  if (n < 256) return;
+  // The margin: twice the largest distance from a view to its nearest neighbour (a geodesic
+  // sphere's covering radius is below that), at least 3 degrees.
+  double widest = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    double nearest = -1;
+    for (std::size_t j = 0; j < n; ++j)
+      if (j != i) nearest = std::max(nearest, double(views_[i].direction_O.dot(views_[j].direction_O)));
+    widest = std::max(widest, std::acos(std::clamp(nearest, -1.0, 1.0)));
+  }
+  const double margin = std::max(2 * widest, 3.0 * std::numbers::pi / 180);
+  if (!(margin < 0.5)) return;  // sparse or degenerate directions: the scan is as good
+  constexpr int cells = kCubeCells;
+  cell_offsets_.assign(1, 0);
+  for (int face = 0; face < 6; ++face)
+    for (int i = 0; i < cells; ++i)
+      for (int j = 0; j < cells; ++j) {
+        const double u0 = -1 + 2.0 * i / cells, u1 = -1 + 2.0 * (i + 1) / cells;
+        const double v0 = -1 + 2.0 * j / cells, v1 = -1 + 2.0 * (j + 1) / cells;
+        const Eigen::Vector3d centre = cubeDirection(face, 0.5 * (u0 + u1), 0.5 * (v0 + v1));
+        // Great-circle sides: the cell's farthest point from its centre is a corner.
+        double radius = 0;
+        for (const double u : {u0, u1})
+          for (const double v : {v0, v1})
+            radius =
+                std::max(radius, std::acos(std::clamp(centre.dot(cubeDirection(face, u, v)), -1.0, 1.0)));
+        const double listed = std::cos(radius + margin + 1e-4);
+        for (std::size_t k = 0; k < n; ++k)
+          if (views_[k].direction_O.cast<double>().dot(centre) >= listed)
+            cell_views_.push_back(std::uint32_t(k));
+        cell_offsets_.push_back(std::uint32_t(cell_views_.size()));
+      }
+  exact_cos_ = float(std::cos(margin - 1e-3));
 }
 
 std::size_t ViewModel::closestView(const Eigen::Vector3d& direction_O) const {
@@ -209,6 +272,15 @@ std::size_t ViewModel::closestView(const Eigen::Vector3d& direction_O) const {
   const Eigen::Vector3f d = direction_O.normalized().cast<float>();
   std::size_t best = 0;
   float best_dot = -2.f;
+  if (exact_cos_ <= 1.f) {
+    const auto cell = std::size_t(cubeCell(d, kCubeCells));
+    for (std::uint32_t k = cell_offsets_[cell]; k < cell_offsets_[cell + 1]; ++k) {
+      const float dot = views_[cell_views_[k]].direction_O.dot(d);
+      if (dot > best_dot) best_dot = dot, best = cell_views_[k];
+    }
+    if (best_dot >= exact_cos_) return best;
+    best = 0, best_dot = -2.f;
+  }
   for (std::size_t i = 0; i < views_.size(); ++i) {
     const float dot = views_[i].direction_O.dot(d);
     if (dot > best_dot) best_dot = dot, best = i;
@@ -264,6 +336,7 @@ std::optional<ViewModel> ViewModel::read(const std::string& path, std::uint64_t 
     if (why) *why = "trailing bytes";
     return std::nullopt;
   }
+  model.indexViews();
   return model;
 }
 

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <random>
 
 #include "poseservo/core/error.hpp"
 #include "poseservo/geometry/primitives.hpp"
@@ -107,6 +108,47 @@ TEST(ViewModel, ClosestViewIsTheBestAligned) {
                 model.views()[i].direction_O.dot(d.normalized().cast<float>()) + 1e-6f);
   }
   EXPECT_THROW(model.closestView(Eigen::Vector3d::Zero()), InvalidArgument);
+}
+
+// With 2,562 views closestView looks in a cube-map cell's list: the same index as a scan of every
+// view (largest dot, lowest index among equals) for random directions, the views' own directions,
+// the cube's axes, edges and corners (cell borders), and after a cache round trip.
+TEST(ViewModel, TheCellLookupGivesTheScansViewEverywhere) {
+  ViewModelConfig c = smallConfig();
+  c.sphere_subdivisions = 4;
+  c.image_size = 32, c.contour_points = 4, c.surface_points = 4;
+  const ViewModel model = ViewModel::build(makeBox(Eigen::Vector3f::Constant(0.1f)), c);
+  ASSERT_EQ(model.views().size(), 2562u);
+  const auto scan = [&](const Eigen::Vector3d& direction) {
+    const Eigen::Vector3f d = direction.normalized().cast<float>();
+    std::size_t best = 0;
+    float best_dot = -2.f;
+    for (std::size_t i = 0; i < model.views().size(); ++i)
+      if (const float dot = model.views()[i].direction_O.dot(d); dot > best_dot) best_dot = dot, best = i;
+    return best;
+  };
+  std::vector<Eigen::Vector3d> directions;
+  std::mt19937 rng(4);
+  std::normal_distribution<double> g;
+  for (int k = 0; k < 20000; ++k) directions.emplace_back(g(rng), g(rng), g(rng));
+  for (const auto& v : model.views()) directions.push_back(v.direction_O.cast<double>());
+  for (int x = -1; x <= 1; ++x)
+    for (int y = -1; y <= 1; ++y)
+      for (int z = -1; z <= 1; ++z)
+        if (x || y || z) directions.emplace_back(x, y, z);
+  // Just either side of a cell border (cells are 1/8 of a face coordinate wide).
+  for (int k = -8; k <= 8; ++k)
+    for (const double e : {-1e-7, 0.0, 1e-7}) directions.emplace_back(1.0, k / 8.0 + e, 0.3);
+  int mismatches = 0;
+  for (const auto& d : directions) mismatches += model.closestView(d) != scan(d);
+  EXPECT_EQ(mismatches, 0) << "of " << directions.size();
+  const auto path = std::filesystem::temp_directory_path() / "poseservo_test_cell_lookup.psvm";
+  model.write(path.string());
+  std::string why;
+  const auto read = ViewModel::read(path.string(), model.key(), &why);
+  ASSERT_TRUE(read) << why;
+  for (std::size_t k = 0; k < 2000; ++k) EXPECT_EQ(read->closestView(directions[k]), scan(directions[k]));
+  std::filesystem::remove(path);
 }
 
 TEST(ViewModel, ACancelledBuildStopsAtTheNextViewAndWritesNoCache) {

@@ -191,6 +191,8 @@ class AlphaVotes {
     std::int16_t& votes = slots_[1 + point * row_slots_ + std::size_t(bin) + 1];
     votes = std::int16_t(votes + (votes < kMaxVotes));
   }
+  /// add() without the saturation, for a caller that has shown no count can reach kMaxVotes.
+  void addBelowMax(std::size_t point, int bin) { ++slots_[1 + point * row_slots_ + std::size_t(bin) + 1]; }
   std::int16_t count(std::size_t point, int bin) const {
     return slots_[1 + point * row_slots_ + std::size_t(bin) + 1];
   }

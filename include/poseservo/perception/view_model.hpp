@@ -70,7 +70,10 @@ class ViewModel {
 
   const std::vector<SparseView>& views() const { return views_; }
   const ViewModelConfig& config() const { return config_; }
-  /// Index of the view whose direction is closest to `direction_O` (camera position seen from O).
+  /// Index of the view whose direction is closest to `direction_O` (camera position seen from O):
+  /// the largest dot product, the lowest index among equals. With 256 views or more it looks at
+  /// the views listed for the direction's cell of a cube map (about 30 of 2,562), and scans them
+  /// all only when the best listed one is too far off for the list to be sure to hold the closest.
   std::size_t closestView(const Eigen::Vector3d& direction_O) const;
 
   /// Writes / reads the cache file. read returns nullopt with `why` set when the file is missing,
@@ -85,6 +88,14 @@ class ViewModel {
   ViewModelConfig config_;
   std::uint64_t key_ = 0;
   std::vector<SparseView> views_;
+  // closestView's lookup: a cube map of kCubeCells x kCubeCells cells per face. Cell k lists, in
+  // index order, cell_views_[cell_offsets_[k] .. cell_offsets_[k + 1]): every view within the
+  // cell's angular radius plus a margin of its centre. A listed view whose dot product with the
+  // direction is >= exact_cos_ is within the margin, so no unlisted view can be closer.
+  static constexpr int kCubeCells = 16;
+  std::vector<std::uint32_t> cell_offsets_, cell_views_;
+  float exact_cos_ = 2.f;  // > 1: no lookup (few views)
+  void indexViews();
 };
 
 }  // namespace poseservo
