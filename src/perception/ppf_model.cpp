@@ -23,7 +23,7 @@ namespace poseservo {
 
 namespace {
 constexpr char kMagic[4] = {'P', 'S', 'P', 'F'};
-constexpr std::uint32_t kVersion = 2;  // 2: angles in 1/65536 turns
+constexpr std::uint32_t kVersion = 3;  // 2: angles in 1/65536 turns; 3: by fastAtan2
 
 }  // namespace
 
@@ -53,11 +53,6 @@ Eigen::Matrix3f alignToX(const Eigen::Vector3f& n) {
     return c > 0 ? Eigen::Matrix3f::Identity()
                  : Eigen::Matrix3f(Eigen::AngleAxisf(kPi, Eigen::Vector3f::UnitZ()));
   return Eigen::AngleAxisf(std::atan2(s, c), axis / s).toRotationMatrix();
-}
-
-float pairAngle(const Eigen::Vector3f& p1, const Eigen::Matrix3f& R1, const Eigen::Vector3f& p2) {
-  const Eigen::Vector3f q = R1 * (p2 - p1);
-  return std::atan2(q.z(), q.y());
 }
 
 SE3d poseFromVote(const Eigen::Vector3f& m, const Eigen::Matrix3f& R_m, const Eigen::Vector3f& s,

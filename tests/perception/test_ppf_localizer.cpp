@@ -60,6 +60,23 @@ TEST(PpfGeometry, AVoteOfTheTrueAngleGivesTheTruePose) {
   }
 }
 
+// The polynomial arctangent against std::atan2 in every quadrant, on the axes, at the diagonals
+// and at (0, 0).
+TEST(PpfGeometry, TheFastArctangentAgreesWithAtan2) {
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<float> coordinate(-1.f, 1.f);
+  std::vector<std::pair<float, float>> points{{0.f, 1.f},   {1.f, 0.f},  {0.f, -1.f},
+                                              {-1.f, 0.f},  {1.f, 1.f},  {-1.f, 1.f},
+                                              {-1.f, -1.f}, {1.f, -1.f}, {1e-30f, 1.f}};
+  for (int k = 0; k < 100000; ++k) points.emplace_back(coordinate(rng), coordinate(rng));
+  float worst = 0;
+  for (const auto& [y, x] : points)
+    worst = std::max(worst, std::abs(ppf_detail::fastAtan2(y, x) - std::atan2(y, x)));
+  EXPECT_LT(worst, 1e-6f);
+  EXPECT_EQ(ppf_detail::fastAtan2(0.f, 0.f), 0.f);
+  EXPECT_NEAR(ppf_detail::fastAtan2(0.f, -1.f), 3.14159265f, 1e-6f);
+}
+
 // Angles as 1/65536 turns by hand; the 16-bit difference of two, binned, is floor of their
 // difference modulo 2 pi times bins / 2 pi (away from bin edges, which the rounding may move).
 TEST(PpfGeometry, AngleTurnsAndTheirDifferenceBinLikeTheAngleDifference) {

@@ -9,6 +9,7 @@
 /// threads); a `PpfLocalizer` owns its workspaces and is one thread's localizer.
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -126,8 +127,26 @@ class PpfModel {
 namespace ppf_detail {
 /// Rotation R with R n = +x (a fixed choice for n = -x), as used for both model and scene points.
 Eigen::Matrix3f alignToX(const Eigen::Vector3f& n);
+/// atan2(y, x) in [-pi, pi] by a polynomial in the ratio of the smaller to the larger magnitude
+/// (Abramowitz & Stegun 4.4.49: |error| <= 2e-8 rad before float rounding); 0 for (0, 0).
+/// Inline and branch-light: the vote takes one per scene pair.
+inline float fastAtan2(float y, float x) {
+  const float ax = std::abs(x), ay = std::abs(y), high = std::max(ax, ay);
+  if (!(high > 0)) return 0.f;
+  const float a = std::min(ax, ay) / high, s = a * a;
+  float r = -0.0161657367f + s * 0.0028662257f;
+  r = 0.0429096138f + s * r, r = -0.0752896400f + s * r, r = 0.1065626393f + s * r;
+  r = -0.1420889944f + s * r, r = 0.1999355085f + s * r, r = -0.3333314528f + s * r;
+  r = a + a * s * r;
+  if (ay > ax) r = 1.57079632679f - r;
+  if (x < 0) r = 3.14159265359f - r;
+  return y < 0 ? -r : r;
+}
 /// Angle of R (p2 - p1) about x, measured from +y towards +z, with R = alignToX(n1).
-float pairAngle(const Eigen::Vector3f& p1, const Eigen::Matrix3f& R1, const Eigen::Vector3f& p2);
+inline float pairAngle(const Eigen::Vector3f& p1, const Eigen::Matrix3f& R1, const Eigen::Vector3f& p2) {
+  const Eigen::Vector3f d = p2 - p1;
+  return fastAtan2(R1.row(2).dot(d), R1.row(1).dot(d));
+}
 /// An angle in rad as a fraction of a turn in 1/65536 (rounded, modulo one turn): the difference of
 /// two is their angle difference modulo 2 pi in 16-bit integer arithmetic, as the vote needs it.
 inline std::uint16_t angleTurns(float alpha) {
