@@ -231,10 +231,11 @@ void ViewModel::indexViews() {
   cell_offsets_.clear(), cell_views_.clear(), exact_cos_ = 2.f;
   const std::size_t n = views_.size();
   if (n < 256) return;
-  // The margin: twice the largest distance from a view to its nearest neighbour (a geodesic
-  // sphere's covering radius is below that), at least 3 degrees.
+  // The margin: twice the largest distance from a view to its nearest neighbour, over an even
+  // sample of about 512 views (a geodesic sphere's covering radius is below it; where a view's
+  // gap is wider, the lookup finds no view within the margin and scans), at least 3 degrees.
   double widest = 0;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < n; i += std::max<std::size_t>(1, n / 512)) {
     double nearest = -1;
     for (std::size_t j = 0; j < n; ++j)
       if (j != i) nearest = std::max(nearest, double(views_[i].direction_O.dot(views_[j].direction_O)));
