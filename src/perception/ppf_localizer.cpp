@@ -337,31 +337,39 @@ std::vector<Candidate> PpfLocalizer::Impl::cluster(std::vector<Hypothesis>& hypo
 
 // Point-to-plane ICP against the measured depth, associating each visible model point with the
 // measurement at its pixel (projective association); the window shrinks to a third.
+// Point-to-plane ICP against the depth image, the measured point taken on the model point's ray.
+// With s = z / p_C.z the measured point is q_C = s p_C, in the object frame q_O = R^T (q_C - t) =
+// s p_O + (s - 1) R^T t; the residual is n_O . (p_O - q_O) and its Jacobian in the body twist
+// [n_O; q_O x n_O] (tracker_detail::pointToPlaneResidual's, without the frame changes).
 SE3d PpfLocalizer::Impl::icp(const Object& object, SE3d X_CO, const cv::Mat& depth) const {
   for (int it = 0; it < config.icp_iterations; ++it) {
     const double window = config.icp_distance *
                           (1.0 - (2.0 / 3.0) * double(it) / double(std::max(1, config.icp_iterations - 1)));
     const SparseView& view = viewFor(object, X_CO);
-    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    const Eigen::Matrix3d R = X_CO.rotationMatrix();
+    const Eigen::Vector3d t = X_CO.translation(), c_O = R.transpose() * t;
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();  // lower triangle only
     Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
     int used = 0;
     for (const auto& s : view.surface) {
-      const Eigen::Vector3d p_C = X_CO * s.p_O.cast<double>();
+      const Eigen::Vector3d p_O = s.p_O.cast<double>(), p_C = R * p_O + t;
       Eigen::Vector2d pixel;
       if (!camera.tryProject(p_C, pixel, 0.05) || !camera.isInImage(pixel)) continue;
-      const float z = depthAt(depth, int(std::lround(pixel.x())), int(std::lround(pixel.y())));
+      const float z = depthAt(depth, pixelIndex(pixel.x()), pixelIndex(pixel.y()));
       if (z <= 0 || std::abs(double(z) - p_C.z()) > window) continue;
-      const Eigen::Vector3d q_C = camera.unproject(pixel, z);
+      const double scale = double(z) / p_C.z();
+      const Eigen::Vector3d q_O = scale * p_O + (scale - 1.0) * c_O, n_O = s.normal_O.cast<double>();
       Eigen::Matrix<double, 6, 1> J;
-      const double r = tracker_detail::pointToPlaneResidual(X_CO, s.p_O.cast<double>(),
-                                                            s.normal_O.cast<double>(), q_C, &J);
-      H += J * J.transpose();
-      g += J * r;
+      J << n_O, q_O.cross(n_O);
+      for (int col = 0; col < 6; ++col)
+        for (int row = col; row < 6; ++row) H(row, col) += J[row] * J[col];
+      g += J * n_O.dot(p_O - q_O);
       ++used;
     }
     if (used < 12) break;
     H.diagonal().array() += 1e-6 * double(used);
-    const Eigen::Matrix<double, 6, 1> step = -H.ldlt().solve(g);
+    const Eigen::Matrix<double, 6, 1> step =
+        -Eigen::LDLT<Eigen::Matrix<double, 6, 6>, Eigen::Lower>(H).solve(g);
     if (!step.allFinite()) break;
     X_CO = X_CO * SE3d::exp(step);
     if (step.norm() < 1e-5) break;

@@ -183,6 +183,9 @@ struct PpfLocalizer::Impl {
   const Object& object(int obj_id) const;
 
   static float depthAt(const cv::Mat& depth, int u, int v);
+  /// The index of the pixel covering image coordinate x >= -0.5 (isInImage's range): pixel i covers
+  /// [i - 0.5, i + 0.5). A truncation, not std::lround (a libm call per point).
+  static int pixelIndex(double x) { return int(x + 0.5); }
 
   void preprocess(const cv::Mat& depth, const cv::Mat& color, double step);
 
@@ -205,8 +208,9 @@ struct PpfLocalizer::Impl {
   static Candidate faceOnto(const PlanarPatch& face, const Eigen::Vector3d& axis1_C,
                             const Eigen::Vector3d& normal_C, const Eigen::Vector3d& centroid_C);
   // The votes of the reference points r = first, first + step, ... into `w`.
-  void voteReferences(const Object& object, const std::vector<ScenePoint>& cloud, std::size_t first,
-                      std::size_t step, VoteWorkspace& w) const;
+  void voteReferences(const Object& object, const std::vector<ScenePoint>& cloud,
+                      const ppf_detail::SlabRange& slabs, std::size_t first, std::size_t step,
+                      VoteWorkspace& w) const;
 
   // Greedy clustering in SE(3), heaviest first; each cluster's pose is its vote-weighted mean.
   // Symmetric poses of a symmetric shape are one placement: map each hypothesis to the variant whose

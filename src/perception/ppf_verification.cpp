@@ -32,7 +32,8 @@ double colorAgreement(const PpfModel& model, const PinholeCamerad& camera, const
     if (n_C.dot(p_C) >= 0 || p_C.z() < 0.05f) continue;  // faces away
     const double u = camera.fx() * double(p_C.x() / p_C.z()) + camera.cx();
     const double v = camera.fy() * double(p_C.y() / p_C.z()) + camera.cy();
-    const int iu = int(std::lround(u)), iv = int(std::lround(v));
+    if (u < -0.5 || v < -0.5) continue;
+    const int iu = int(u + 0.5), iv = int(v + 0.5);  // pixel i covers [i - 0.5, i + 0.5)
     if (iu < 0 || iv < 0 || iu >= frame.color.cols || iv >= frame.color.rows) continue;
     if (use_depth) {
       const float z = frame.depth.at<float>(iv, iu);
@@ -113,7 +114,7 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
     const Eigen::Vector3d p_C = X_CO * s.p_O.cast<double>();
     Eigen::Vector2d pixel;
     if (!camera.tryProject(p_C, pixel, 0.05) || !camera.isInImage(pixel)) continue;
-    const float z = depthAt(depth, int(std::lround(pixel.x())), int(std::lround(pixel.y())));
+    const float z = depthAt(depth, pixelIndex(pixel.x()), pixelIndex(pixel.y()));
     if (z <= 0)
       ++missing;
     else if (double(z) < p_C.z() - tau)
@@ -135,7 +136,7 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
     direction.normalize();
     const Eigen::Vector2d out = pixel + 4.0 * direction;
     if (!camera.isInImage(out) || !camera.isInImage(pixel)) continue;
-    const float z = depthAt(depth, int(std::lround(out.x())), int(std::lround(out.y())));
+    const float z = depthAt(depth, pixelIndex(out.x()), pixelIndex(out.y()));
     if (z > 0 && double(z) < p_C.z() - tau) continue;  // an occluder: says nothing
     if (z > 0 && std::abs(double(z) - p_C.z()) <= 0.5 * tau)
       ++edge_bad;

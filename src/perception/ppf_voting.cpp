@@ -120,11 +120,13 @@ std::vector<Hypothesis> PpfLocalizer::Impl::vote(const Object& object, const std
   const std::size_t stride = std::size_t(std::max(1, config.reference_stride));
   const std::size_t references = (cloud.size() + stride - 1) / stride;
   const int threads = int(vote_workspaces.size());
+  ppf_detail::SlabRange slabs;
+  slabs.build(cloud, [](const ScenePoint& s) -> const Eigen::Vector3f& { return s.p; });
   const auto run = [&](int w) {
     VoteWorkspace& workspace = vote_workspaces[std::size_t(w)];
     workspace.hypotheses.clear();
     workspace.votes_cast = 0;
-    voteReferences(object, cloud, std::size_t(w) * stride, std::size_t(threads) * stride, workspace);
+    voteReferences(object, cloud, slabs, std::size_t(w) * stride, std::size_t(threads) * stride, workspace);
   };
   if (vote_pool && references >= std::size_t(threads))
     vote_pool->run(threads, run);
@@ -141,7 +143,8 @@ std::vector<Hypothesis> PpfLocalizer::Impl::vote(const Object& object, const std
 }
 
 void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<ScenePoint>& cloud,
-                                        std::size_t first, std::size_t step, VoteWorkspace& w) const {
+                                        const ppf_detail::SlabRange& slabs, std::size_t first,
+                                        std::size_t step, VoteWorkspace& w) const {
   const PpfModel& model = *object.model;
   const int alpha_bins = model.config().angle_bins;
   const float alpha_scale = float(alpha_bins) / (2 * kPi);
@@ -152,14 +155,18 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
   // the two scene bins whose angles differ from its own by a b-th bin width; a point has at most
   // n - 1 entries. So no count exceeds 2 (n - 1), and below kMaxVotes it needs no saturation.
   const bool below_max = once && 2 * (model.points().cols() - 1) < ppf_detail::AlphaVotes::kMaxVotes;
-  const float max_distance2 = float(model.diameter() * model.diameter());
+  const float max_distance = float(model.diameter()),
+              max_distance2 = float(model.diameter() * model.diameter());
   for (std::size_t r = first; r < cloud.size(); r += step) {
     const ScenePoint& ref = cloud[r];
     const Eigen::Matrix3f R_s = ppf_detail::alignToX(ref.n);
     w.votes.clear();
     for (const int key : w.voted_keys) w.voted_bins[std::size_t(key)] = 0;
     w.voted_keys.clear();
-    for (std::size_t j = 0; j < cloud.size(); ++j) {
+    // Only the slab of the cloud that can hold the reference's partners (the same pairs, in the same
+    // order, as a scan of the whole cloud).
+    const auto [begin, end] = slabs.range(ref.p.x(), max_distance);
+    for (std::size_t j = begin; j < end; ++j) {
       if (j == r || (cloud[j].p - ref.p).squaredNorm() > max_distance2) continue;
       const int key = model.featureKey(ref.p, ref.n, cloud[j].p, cloud[j].n);
       if (key < 0) continue;

@@ -234,6 +234,46 @@ TEST(PpfGeometry, AlphaVotesPeaksEqualThePlainDefinitionWithWrappingBins) {
   EXPECT_EQ(peaks[0].first, float(ppf_detail::AlphaVotes::kMaxVotes));
 }
 
+// The slab holds every partner within d of the reference in any order of the points; in voxel
+// order (x first, as the localizer's clouds) it is only the points within about d in x.
+TEST(PpfGeometry, TheSlabRangeHoldsEveryPartnerAndInVoxelOrderLittleMore) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> coordinate(-0.4f, 0.4f);
+  std::vector<Eigen::Vector3f> points(3000);
+  for (auto& p : points) p = {coordinate(rng), coordinate(rng), 0.5f + coordinate(rng)};
+  const float step = 0.01f, d = 0.12f;
+  std::vector<Eigen::Vector3f> voxel_order = points;
+  std::sort(voxel_order.begin(), voxel_order.end(), [&](const auto& a, const auto& b) {
+    const auto cell = [&](const Eigen::Vector3f& p) { return (p / step).array().floor().cast<int>().eval(); };
+    const auto ca = cell(a), cb = cell(b);
+    return std::lexicographical_compare(ca.data(), ca.data() + 3, cb.data(), cb.data() + 3);
+  });
+  for (const auto* list : {&points, &voxel_order}) {
+    ppf_detail::SlabRange slabs;
+    slabs.build(*list, [](const Eigen::Vector3f& p) -> const Eigen::Vector3f& { return p; });
+    std::size_t inside = 0;
+    for (std::size_t r = 0; r < list->size(); r += 37) {
+      const Eigen::Vector3f& ref = (*list)[r];
+      const auto [first, last] = slabs.range(ref.x(), d);
+      ASSERT_LE(first, last);
+      for (std::size_t j = 0; j < list->size(); ++j)
+        if (j < first || j >= last) ASSERT_GT(std::abs((*list)[j].x() - ref.x()), d) << r << " " << j;
+      inside += last - first;
+      // A partner exactly at distance d, at the slab's edge, is kept.
+      std::vector<Eigen::Vector3f> with_edge = *list;
+      with_edge.push_back(ref + Eigen::Vector3f(d, 0, 0));
+      ppf_detail::SlabRange edge;
+      edge.build(with_edge, [](const Eigen::Vector3f& p) -> const Eigen::Vector3f& { return p; });
+      if (list == &voxel_order) EXPECT_EQ(edge.range(ref.x(), d).second, with_edge.size());
+    }
+    const double fraction = double(inside) / (double(list->size()) * double((list->size() + 36) / 37));
+    if (list == &points)
+      EXPECT_GT(fraction, 0.9);  // unsorted: nearly everything
+    else
+      EXPECT_LT(fraction, 2 * d / 0.8 + 2 * step / 0.8 + 0.01);  // a slab of width 2 d of the 0.8 m cube
+  }
+}
+
 TEST(PpfModel, FeatureKeysAreRigidInvariantAndTheTableHoldsCappedPairs) {
   const TriangleMesh mesh = loadObject("textured_box");
   PpfModelConfig config;

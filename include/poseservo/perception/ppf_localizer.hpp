@@ -11,9 +11,11 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -193,6 +195,35 @@ double outlineTurn(const std::vector<Eigen::Vector2d>& polygon, std::size_t i);
 /// Whether a simplified outline is a rectangle's: at most eight corners, at least three of them
 /// turning by more than 60 degrees (a disc's turns by ~20 degrees at each).
 bool rectangularOutline(const std::vector<Eigen::Vector2d>& outline);
+
+/// The partners of a reference point within distance d of it, as a range of a point list: every
+/// point outside [first, last) has |x - x_ref| > d. Built from the prefix maxima and suffix minima
+/// of x, so it holds for any order; the localizer's clouds are in voxel order, x first, and the
+/// range is then a slab about 2 d wide of the scene rather than all of it.
+class SlabRange {
+ public:
+  /// position_of(point) is the point's position (an Eigen 3-vector).
+  template <class Points, class PositionOf>
+  void build(const Points& points, PositionOf&& position_of) {
+    prefix_max_.resize(points.size()), suffix_min_.resize(points.size());
+    float high = -std::numeric_limits<float>::infinity(), low = std::numeric_limits<float>::infinity();
+    for (std::size_t i = 0; i < points.size(); ++i)
+      prefix_max_[i] = high = std::max(high, position_of(points[i]).x());
+    for (std::size_t i = points.size(); i-- > 0;)
+      suffix_min_[i] = low = std::min(low, position_of(points[i]).x());
+  }
+  /// [first, last) for a reference point at x and distance d (a little wider: no rounding can drop a
+  /// partner that the caller's own distance test would keep).
+  std::pair<std::size_t, std::size_t> range(float x, float d) const {
+    const float margin = d * (1.0f + 1e-5f) + 1e-7f;
+    const auto first = std::lower_bound(prefix_max_.begin(), prefix_max_.end(), x - margin);
+    const auto last = std::upper_bound(suffix_min_.begin(), suffix_min_.end(), x + margin);
+    return {std::size_t(first - prefix_max_.begin()), std::size_t(last - suffix_min_.begin())};
+  }
+
+ private:
+  std::vector<float> prefix_max_, suffix_min_;
+};
 
 /// The vote accumulator of one reference point: a count per (model point, alpha bin). Each row has
 /// alpha_bins + 2 slots: the bins in slots 1..bins, slot 0 a copy of the last bin and slot bins + 1
