@@ -6,7 +6,10 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <random>
+#include <tuple>
+#include <utility>
 
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
@@ -106,6 +109,25 @@ std::uint8_t colorClassAround(const cv::Mat& color, int u, int v) {
 }
 }  // namespace
 
+namespace ppf_detail {
+void radixSortByKey(std::vector<std::uint64_t>& keyed, int key_bits, std::vector<std::uint64_t>& scratch) {
+  require(key_bits >= 0 && key_bits <= 32, "radixSortByKey: key_bits must be in [0, 32], got ", key_bits);
+  constexpr int kDigit = 11;
+  scratch.resize(keyed.size());
+  std::vector<std::size_t> count(std::size_t(1) << kDigit);
+  // The indices in the low 32 bits are already in order; the key's digits from the lowest up.
+  for (int shift = 32; shift < 32 + key_bits; shift += kDigit) {
+    std::fill(count.begin(), count.end(), 0);
+    const std::uint64_t mask = (std::uint64_t(1) << kDigit) - 1;
+    for (const std::uint64_t k : keyed) ++count[std::size_t((k >> shift) & mask)];
+    std::size_t offset = 0;
+    for (auto& c : count) offset += std::exchange(c, offset);
+    for (const std::uint64_t k : keyed) scratch[count[std::size_t((k >> shift) & mask)]++] = k;
+    keyed.swap(scratch);
+  }
+}
+}  // namespace ppf_detail
+
 float PpfLocalizer::Impl::depthAt(const cv::Mat& depth, int u, int v) {
   if (u < 0 || v < 0 || u >= depth.cols || v >= depth.rows) return 0.f;
   const float z = depth.at<float>(v, u);
@@ -126,34 +148,61 @@ void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, const cv::Mat& color, 
   const float median = valid[valid.size() / 2];
   const int stride = std::clamp(int(camera.fx() * step / (2.0 * double(median))), 1, 8);
   struct Pixel {
-    std::int64_t voxel;
+    Eigen::Vector3i cell;
     int u, v;
     Eigen::Vector3f p;
   };
   std::vector<Pixel> pixels;
   pixels.reserve(std::size_t(depth.rows / stride + 1) * std::size_t(depth.cols / stride + 1));
   const float inv_step = float(1.0 / step);
+  Eigen::Vector3i low = Eigen::Vector3i::Constant(std::numeric_limits<int>::max()), high = -low;
   for (int v = 0; v < depth.rows; v += stride)
     for (int u = 0; u < depth.cols; u += stride) {
       const float z = depthAt(depth, u, v);
       if (z <= 0 || z >= max_depth) continue;
       const Eigen::Vector3f p = camera.unproject(Eigen::Vector2d(u, v), z).cast<float>();
-      const Eigen::Vector3i c = (p * inv_step).array().floor().cast<int>() + (1 << 19);
-      pixels.push_back({(std::int64_t(c.x()) << 40) | (std::int64_t(c.y()) << 20) | c.z(), u, v, p});
+      const Eigen::Vector3i c = (p * inv_step).array().floor().cast<int>();
+      low = low.cwiseMin(c), high = high.cwiseMax(c);
+      pixels.push_back({c, u, v, p});
     }
-  std::sort(pixels.begin(), pixels.end(), [](const Pixel& a, const Pixel& b) { return a.voxel < b.voxel; });
+  if (pixels.empty()) return;
+  // Voxel order (x, then y, then z; within a voxel, scan order): the cells relative to the lowest,
+  // packed x-major into one key and radix-sorted with the pixel's index.
+  std::array<int, 3> bits{};
+  for (int axis = 0; axis < 3; ++axis)
+    while ((std::int64_t(1) << bits[std::size_t(axis)]) <= std::int64_t(high[axis]) - low[axis])
+      ++bits[std::size_t(axis)];
+  std::vector<std::uint64_t> keyed(pixels.size()), scratch;
+  if (bits[0] + bits[1] + bits[2] <= 32) {
+    for (std::size_t i = 0; i < pixels.size(); ++i) {
+      const Eigen::Vector3i c = pixels[i].cell - low;
+      const std::uint64_t key = (std::uint64_t(c.x()) << (bits[1] + bits[2])) |
+                                (std::uint64_t(c.y()) << bits[2]) | std::uint64_t(c.z());
+      keyed[i] = (key << 32) | i;
+    }
+    ppf_detail::radixSortByKey(keyed, bits[0] + bits[1] + bits[2], scratch);
+  } else {  // a scene too deep or too finely sampled for 32-bit keys
+    std::iota(keyed.begin(), keyed.end(), std::uint64_t(0));
+    std::sort(keyed.begin(), keyed.end(), [&](std::uint64_t a, std::uint64_t b) {
+      const Eigen::Vector3i &ca = pixels[a].cell, &cb = pixels[b].cell;
+      return std::tie(ca.x(), ca.y(), ca.z(), a) < std::tie(cb.x(), cb.y(), cb.z(), b);
+    });
+  }
+  const auto pixel = [&](std::size_t i) -> const Pixel& {
+    return pixels[std::size_t(keyed[i] & 0xFFFFFFFFu)];
+  };
   std::vector<std::size_t> voxel_starts;
-  for (std::size_t i = 0; i < pixels.size(); ++i)
-    if (i == 0 || pixels[i].voxel != pixels[i - 1].voxel) voxel_starts.push_back(i);
-  voxel_starts.push_back(pixels.size());
+  for (std::size_t i = 0; i < keyed.size(); ++i)
+    if (i == 0 || pixel(i).cell != pixel(i - 1).cell) voxel_starts.push_back(i);
+  voxel_starts.push_back(keyed.size());
   const std::size_t voxels = voxel_starts.size() - 1;
   // Each voxel's mean, and its middle pixel (where its normal is estimated).
   std::vector<VoxelMean> means(voxels);
   for (std::size_t k = 0; k < voxels; ++k) {
     const std::size_t i = voxel_starts[k], j = voxel_starts[k + 1];
     Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-    for (std::size_t q = i; q < j; ++q) sum += pixels[q].p;
-    const Pixel& centre = pixels[(i + j) / 2];
+    for (std::size_t q = i; q < j; ++q) sum += pixel(q).p;
+    const Pixel& centre = pixel((i + j) / 2);
     means[k] = {sum / float(j - i), centre.p, centre.u, centre.v};
   }
   // The normal of a 7 x 7 pixel neighbourhood of a voxel's middle pixel spanning normal_radius.
@@ -289,7 +338,9 @@ void PpfLocalizer::Impl::canonicalize(std::vector<Hypothesis>& hypotheses,
     std::size_t best = 0;
     double best_trace = -4;
     for (std::size_t k = 0; k < symmetries.size(); ++k) {
-      const double trace = (R * symmetries[k].rotationMatrix()).trace();
+      const Eigen::Matrix3d& S = symmetries[k].rotationMatrix();
+      // trace(R S), by its nine products rather than the whole product
+      const double trace = R.row(0).dot(S.col(0)) + R.row(1).dot(S.col(1)) + R.row(2).dot(S.col(2));
       if (trace > best_trace) best_trace = trace, best = k;
     }
     if (best) h.X_CO = h.X_CO * symmetries[best];
@@ -302,6 +353,7 @@ std::vector<Candidate> PpfLocalizer::Impl::cluster(std::vector<Hypothesis>& hypo
             [](const auto& a, const auto& b) { return a.votes > b.votes; });
   struct Cluster {
     SE3d seed;
+    Eigen::Vector4d seed_q;  // the seed's quaternion coefficients (each member is compared with it)
     Eigen::Vector3d t_sum = Eigen::Vector3d::Zero();
     Eigen::Vector4d q_sum = Eigen::Vector4d::Zero();
     double votes = 0;
@@ -317,9 +369,9 @@ std::vector<Candidate> PpfLocalizer::Impl::cluster(std::vector<Hypothesis>& hypo
       home = &c;
       break;
     }
-    if (!home) home = &clusters.emplace_back(Cluster{h.X_CO});
     Eigen::Quaterniond q = h.X_CO.quaternion();
-    if (q.coeffs().dot(home->seed.quaternion().coeffs()) < 0) q.coeffs() = -q.coeffs();
+    if (!home) home = &clusters.emplace_back(Cluster{h.X_CO, q.coeffs()});
+    if (q.coeffs().dot(home->seed_q) < 0) q.coeffs() = -q.coeffs();
     home->t_sum += h.votes * h.X_CO.translation();
     home->q_sum += h.votes * q.coeffs();
     home->votes += double(h.votes);
@@ -335,9 +387,9 @@ std::vector<Candidate> PpfLocalizer::Impl::cluster(std::vector<Hypothesis>& hypo
   return candidates;
 }
 
-// Point-to-plane ICP against the measured depth, associating each visible model point with the
-// measurement at its pixel (projective association); the window shrinks to a third.
-// Point-to-plane ICP against the depth image, the measured point taken on the model point's ray.
+// Point-to-plane ICP against the depth image, associating each visible model point with the
+// measurement at its pixel (projective association; the window shrinks to a third), the measured
+// point taken on the model point's ray.
 // With s = z / p_C.z the measured point is q_C = s p_C, in the object frame q_O = R^T (q_C - t) =
 // s p_O + (s - 1) R^T t; the residual is n_O . (p_O - q_O) and its Jacobian in the body twist
 // [n_O; q_O x n_O] (tracker_detail::pointToPlaneResidual's, without the frame changes).
@@ -354,7 +406,7 @@ SE3d PpfLocalizer::Impl::icp(const Object& object, SE3d X_CO, const cv::Mat& dep
     for (const auto& s : view.surface) {
       const Eigen::Vector3d p_O = s.p_O.cast<double>(), p_C = R * p_O + t;
       Eigen::Vector2d pixel;
-      if (!camera.tryProject(p_C, pixel, 0.05) || !camera.isInImage(pixel)) continue;
+      if (!projectAhead(p_C, pixel) || !inImage(pixel)) continue;
       const float z = depthAt(depth, pixelIndex(pixel.x()), pixelIndex(pixel.y()));
       if (z <= 0 || std::abs(double(z) - p_C.z()) > window) continue;
       const double scale = double(z) / p_C.z();

@@ -56,11 +56,15 @@ std::vector<PlanarPatch> planarPatches(const Points& points, double offset_toler
   const float cos_limit = std::cos(0.17f);  // 10 degrees
   std::vector<char> used(points.size(), 0);
   std::vector<PlanarPatch> patches;
+  // A seed's members lie within max_extent of it: only its slab of the points is scanned.
+  SlabRange slabs;
+  slabs.build(points, [](const auto& point) -> const Eigen::Vector3f& { return point.p; });
   for (std::size_t seed = 0; seed < points.size(); ++seed) {
     if (used[seed]) continue;
     const Eigen::Vector3f n0 = points[seed].n, p0 = points[seed].p;
     std::vector<std::size_t> members;
-    for (std::size_t j = seed; j < points.size(); ++j)
+    const auto [first, last] = slabs.range(p0.x(), float(max_extent));
+    for (std::size_t j = std::max(seed, first); j < last; ++j)
       if (!used[j] && points[j].n.dot(n0) > cos_limit &&
           double(std::abs(n0.dot(points[j].p - p0))) < offset_tolerance &&
           double((points[j].p - p0).norm()) < max_extent)
@@ -186,6 +190,19 @@ struct PpfLocalizer::Impl {
   /// The index of the pixel covering image coordinate x >= -0.5 (isInImage's range): pixel i covers
   /// [i - 0.5, i + 0.5). A truncation, not std::lround (a libm call per point).
   static int pixelIndex(double x) { return int(x + 0.5); }
+  /// camera.tryProject(p_C, pixel, 0.05) and camera.isInImage(pixel), with the same arithmetic,
+  /// inline: the verification and ICP take them once per model point, and the camera's are calls.
+  bool projectAhead(const Eigen::Vector3d& p_C, Eigen::Vector2d& pixel) const {
+    if (!(p_C.z() > 0.05)) return false;
+    if (camera.hasDistortion()) return camera.tryProject(p_C, pixel, 0.05);
+    pixel = {camera.fx() * (p_C.x() / p_C.z()) + camera.cx(),
+             camera.fy() * (p_C.y() / p_C.z()) + camera.cy()};
+    return true;
+  }
+  bool inImage(const Eigen::Vector2d& pixel) const {
+    return pixel.x() >= -0.5 && pixel.y() >= -0.5 && pixel.x() < double(camera.width()) - 0.5 &&
+           pixel.y() < double(camera.height()) - 0.5;
+  }
 
   void preprocess(const cv::Mat& depth, const cv::Mat& color, double step);
 

@@ -61,7 +61,9 @@ SE3d poseFromVote(const Eigen::Vector3f& m, const Eigen::Matrix3f& R_m, const Ei
   const Eigen::Matrix3d R =
       (R_s.transpose() * Eigen::AngleAxisf(alpha, Eigen::Vector3f::UnitX()).toRotationMatrix() * R_m)
           .cast<double>();
-  const SO3d rotation = SO3d::projectFromMatrix(R);
+  // A product of three float rotations: orthogonal to ~1e-7, so a unit quaternion of it is its
+  // projection onto SO(3) to that precision (an SVD per hypothesis was ~1 % of a frame).
+  const SO3d rotation = SO3d::fromQuaternion(Eigen::Quaterniond(R));
   return SE3d(rotation, s.cast<double>() - rotation.matrix() * m.cast<double>());
 }
 

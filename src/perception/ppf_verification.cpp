@@ -113,7 +113,7 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
     ++total;
     const Eigen::Vector3d p_C = X_CO * s.p_O.cast<double>();
     Eigen::Vector2d pixel;
-    if (!camera.tryProject(p_C, pixel, 0.05) || !camera.isInImage(pixel)) continue;
+    if (!projectAhead(p_C, pixel) || !inImage(pixel)) continue;
     const float z = depthAt(depth, pixelIndex(pixel.x()), pixelIndex(pixel.y()));
     if (z <= 0)
       ++missing;
@@ -130,12 +130,12 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
     const Eigen::Vector3d p_C = X_CO * c.p_O.cast<double>();
     const Eigen::Vector3d q_C = p_C + 0.005 * (X_CO.rotationMatrix() * c.normal_O.cast<double>());
     Eigen::Vector2d pixel, outward;
-    if (!camera.tryProject(p_C, pixel, 0.05) || !camera.tryProject(q_C, outward, 0.05)) continue;
+    if (!projectAhead(p_C, pixel) || !projectAhead(q_C, outward)) continue;
     Eigen::Vector2d direction = outward - pixel;
     if (direction.norm() < 1e-9) continue;
     direction.normalize();
     const Eigen::Vector2d out = pixel + 4.0 * direction;
-    if (!camera.isInImage(out) || !camera.isInImage(pixel)) continue;
+    if (!inImage(out) || !inImage(pixel)) continue;
     const float z = depthAt(depth, pixelIndex(out.x()), pixelIndex(out.y()));
     if (z > 0 && double(z) < p_C.z() - tau) continue;  // an occluder: says nothing
     if (z > 0 && std::abs(double(z) - p_C.z()) <= 0.5 * tau)

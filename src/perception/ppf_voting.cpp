@@ -170,6 +170,8 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
       if (j == r || (cloud[j].p - ref.p).squaredNorm() > max_distance2) continue;
       const int key = model.featureKey(ref.p, ref.n, cloud[j].p, cloud[j].n);
       if (key < 0) continue;
+      const auto *entry = model.entriesBegin(key), *entries_end = model.entriesEnd(key);
+      if (entry == entries_end) continue;  // no model pair: nothing to vote or to remember
       const std::uint16_t alpha_s = ppf_detail::angleTurns(ppf_detail::pairAngle(ref.p, R_s, cloud[j].p));
       if (once) {
         std::uint64_t& voted = w.voted_bins[std::size_t(key)];
@@ -178,13 +180,14 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
         if (!voted) w.voted_keys.push_back(key);
         voted |= bit;
       }
-      w.votes_cast += model.entriesEnd(key) - model.entriesBegin(key);
+      w.votes_cast += entries_end - entry;
       if (below_max)
-        for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e)
-          w.votes.addBelowMax(e->point, ppf_detail::turnBin(std::uint16_t(alpha_s - e->alpha), alpha_bins));
+        for (; entry != entries_end; ++entry)
+          w.votes.addBelowMax(entry->point,
+                              ppf_detail::turnBin(std::uint16_t(alpha_s - entry->alpha), alpha_bins));
       else
-        for (const auto* e = model.entriesBegin(key); e != model.entriesEnd(key); ++e)
-          w.votes.add(e->point, ppf_detail::turnBin(std::uint16_t(alpha_s - e->alpha), alpha_bins));
+        for (; entry != entries_end; ++entry)
+          w.votes.add(entry->point, ppf_detail::turnBin(std::uint16_t(alpha_s - entry->alpha), alpha_bins));
     }
     w.votes.peaks(float(config.peak_fraction), w.peaks);
     for (std::size_t k = 0; k < w.peaks.size() && int(k) < config.peaks_per_reference; ++k) {

@@ -234,6 +234,26 @@ TEST(PpfGeometry, AlphaVotesPeaksEqualThePlainDefinitionWithWrappingBins) {
   EXPECT_EQ(peaks[0].first, float(ppf_detail::AlphaVotes::kMaxVotes));
 }
 
+// The radix sort orders (key << 32 | index) values as std::sort does, for any key width up to 32
+// bits, with many equal keys; and it refuses wider keys.
+TEST(PpfGeometry, TheRadixSortOrdersKeysThenIndicesLikeStdSort) {
+  std::mt19937 rng(3);
+  std::vector<std::uint64_t> scratch;
+  for (const int bits : {0, 1, 7, 11, 12, 22, 25, 32}) {
+    const std::uint64_t keys = bits == 32 ? 0x100000000ull : (std::uint64_t(1) << bits);
+    std::uniform_int_distribution<std::uint64_t> key(0, std::min<std::uint64_t>(keys - 1, 40 + bits));
+    std::uniform_int_distribution<std::uint64_t> wide(0, keys - 1);
+    std::vector<std::uint64_t> keyed(5000);
+    for (std::size_t i = 0; i < keyed.size(); ++i) keyed[i] = ((i % 2 ? key(rng) : wide(rng)) << 32) | i;
+    std::vector<std::uint64_t> expected = keyed;
+    std::sort(expected.begin(), expected.end());
+    ppf_detail::radixSortByKey(keyed, bits, scratch);
+    EXPECT_EQ(keyed, expected) << bits << " key bits";
+  }
+  std::vector<std::uint64_t> keyed{1, 2};
+  EXPECT_THROW(ppf_detail::radixSortByKey(keyed, 33, scratch), InvalidArgument);
+}
+
 // The slab holds every partner within d of the reference in any order of the points; in voxel
 // order (x first, as the localizer's clouds) it is only the points within about d in x.
 TEST(PpfGeometry, TheSlabRangeHoldsEveryPartnerAndInVoxelOrderLittleMore) {

@@ -9,8 +9,8 @@ namespace poseservo {
 
 template <class S>
 PinholeCamera<S>::PinholeCamera(const CameraIntrinsics& in) : intrinsics_(in) {
-  require(in.width > 0 && in.height > 0, "camera: width and height must be > 0, got ", in.width, "x",
-          in.height);
+  require(in.width > 0 && in.height > 0, "camera: width and height must be > 0, got ", in.width,
+          "x", in.height);
   require(std::isfinite(in.fx) && in.fx > 0, "camera: fx must be finite and > 0, got ", in.fx);
   require(std::isfinite(in.fy) && in.fy > 0, "camera: fy must be finite and > 0, got ", in.fy);
   require(std::isfinite(in.cx), "camera: cx must be finite, got ", in.cx);
@@ -18,8 +18,8 @@ PinholeCamera<S>::PinholeCamera(const CameraIntrinsics& in) : intrinsics_(in) {
   const char* names[5] = {"k1", "k2", "p1", "p2", "k3"};
   has_distortion_ = false;
   for (int i = 0; i < 5; ++i) {
-    require(std::isfinite(in.distortion[i]), "camera: distortion ", names[i], " must be finite, got ",
-            in.distortion[i]);
+    require(std::isfinite(in.distortion[i]), "camera: distortion ", names[i],
+            " must be finite, got ", in.distortion[i]);
     has_distortion_ = has_distortion_ || in.distortion[i] != 0.0;
   }
   fx_ = S(in.fx);
@@ -49,10 +49,8 @@ PinholeCamera<S> PinholeCamera<S>::fromK(const Matrix3& K, int width, int height
   return PinholeCamera(in);
 }
 
-// distort, project, tryProject and isInImage are inline: callers take them once per point, and
-// the explicit instantiation alone would make each an out-of-line call.
 template <class S>
-inline typename PinholeCamera<S>::Vector2 PinholeCamera<S>::distort(const Vector2& n, Matrix2* J) const {
+typename PinholeCamera<S>::Vector2 PinholeCamera<S>::distort(const Vector2& n, Matrix2* J) const {
   if (!has_distortion_) {
     if (J) J->setIdentity();
     return n;
@@ -85,14 +83,13 @@ typename PinholeCamera<S>::Vector2 PinholeCamera<S>::undistort(const Vector2& d)
     const S det = J(0, 0) * J(1, 1) - J(0, 1) * J(1, 0);
     if (det == S(0)) break;  // degenerate lens model far outside its valid range
     n -= Vector2(J(1, 1) * residual.x() - J(0, 1) * residual.y(),
-                 -J(1, 0) * residual.x() + J(0, 0) * residual.y()) /
-         det;
+                 -J(1, 0) * residual.x() + J(0, 0) * residual.y()) / det;
   }
   return n;
 }
 
 template <class S>
-inline typename PinholeCamera<S>::Vector2 PinholeCamera<S>::project(const Vector3& p) const {
+typename PinholeCamera<S>::Vector2 PinholeCamera<S>::project(const Vector3& p) const {
   const Vector2 d = distort(Vector2(p.x() / p.z(), p.y() / p.z()));
   return Vector2(fx_ * d.x() + cx_, fy_ * d.y() + cy_);
 }
@@ -114,7 +111,7 @@ typename PinholeCamera<S>::Vector2 PinholeCamera<S>::project(const Vector3& p, M
 }
 
 template <class S>
-inline bool PinholeCamera<S>::tryProject(const Vector3& p, Vector2& pixel, S min_depth) const {
+bool PinholeCamera<S>::tryProject(const Vector3& p, Vector2& pixel, S min_depth) const {
   if (!(p.z() > min_depth)) return false;
   pixel = project(p);
   return true;
@@ -132,10 +129,11 @@ typename PinholeCamera<S>::Vector3 PinholeCamera<S>::unproject(const Vector2& pi
 }
 
 template <class S>
-inline bool PinholeCamera<S>::isInImage(const Vector2& px, S margin) const {
+bool PinholeCamera<S>::isInImage(const Vector2& px, S margin) const {
   // Pixel centres run from 0 to width-1; a pixel covers [-0.5, width - 0.5).
   return px.x() >= -S(0.5) + margin && px.y() >= -S(0.5) + margin &&
-         px.x() < S(intrinsics_.width) - S(0.5) - margin && px.y() < S(intrinsics_.height) - S(0.5) - margin;
+         px.x() < S(intrinsics_.width) - S(0.5) - margin &&
+         px.y() < S(intrinsics_.height) - S(0.5) - margin;
 }
 
 template <class S>

@@ -196,6 +196,11 @@ double outlineTurn(const std::vector<Eigen::Vector2d>& polygon, std::size_t i);
 /// turning by more than 60 degrees (a disc's turns by ~20 degrees at each).
 bool rectangularOutline(const std::vector<Eigen::Vector2d>& outline);
 
+/// Sorts values of the form (key << 32) | index by key, then index, where every key is below
+/// 2^key_bits (<= 32): a stable least-significant-digit radix sort, 11 bits a pass, so O(n) per
+/// pass where std::sort is O(n log n). `scratch` is its second buffer (resized as needed).
+void radixSortByKey(std::vector<std::uint64_t>& keyed, int key_bits, std::vector<std::uint64_t>& scratch);
+
 /// The partners of a reference point within distance d of it, as a range of a point list: every
 /// point outside [first, last) has |x - x_ref| > d. Built from the prefix maxima and suffix minima
 /// of x, so it holds for any order; the localizer's clouds are in voxel order, x first, and the
