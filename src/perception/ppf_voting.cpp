@@ -150,7 +150,10 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
   const float alpha_scale = float(alpha_bins) / (2 * kPi);
   w.votes.prepare(std::size_t(model.points().cols()), alpha_bins);
   const bool once = config.vote_once_per_bin && alpha_bins <= 64;
-  if (once) w.voted_bins.assign(std::size_t(model.featureBinCount()), 0);
+  // voted_bins is all zero but for the keys in voted_keys (cleared at each reference point, the
+  // last call's first): it only grows, and is never refilled.
+  if (once && w.voted_bins.size() < std::size_t(model.featureBinCount()))
+    w.voted_bins.resize(std::size_t(model.featureBinCount()), 0);
   // Voting once per (key, scene bin), a table entry of model point i votes for bin b from at most
   // the two scene bins whose angles differ from its own by a b-th bin width; a point has at most
   // n - 1 entries. So no count exceeds 2 (n - 1), and below kMaxVotes it needs no saturation.
