@@ -211,14 +211,15 @@ struct PpfLocalizer::Impl {
     Eigen::Vector3f p, centre;
     int u, v;
   };
+  std::vector<VoxelMean> voxelMeans(const cv::Mat& depth, double step, int stride) const;
   void removeSupportPlane(
       std::vector<VoxelMean>& means,
       const std::function<bool(const VoxelMean&, Eigen::Matrix3Xf&, ScenePoint&)>& pointOf) const;
 
-  // Votes of every reference point for (model point, alpha); returns the best poses.
   // The scene cloud at an object's own step (voxel means of the finer base cloud).
   std::vector<ScenePoint> resample(double step) const;
 
+  // Votes of every reference point for (model point, alpha); returns the best poses.
   std::vector<Hypothesis> vote(const Object& object, const std::vector<ScenePoint>& cloud);
   void addPartialFaceCandidates(const Object& object, const PlanarPatch& patch,
                                 std::vector<Candidate>& candidates) const;

@@ -277,20 +277,25 @@ TEST(PpfGeometry, TheSlabRangeHoldsEveryPartnerAndInVoxelOrderLittleMore) {
       const auto [first, last] = slabs.range(ref.x(), d);
       ASSERT_LE(first, last);
       for (std::size_t j = 0; j < list->size(); ++j)
-        if (j < first || j >= last) ASSERT_GT(std::abs((*list)[j].x() - ref.x()), d) << r << " " << j;
+        if (j < first || j >= last) {
+          ASSERT_GT(std::abs((*list)[j].x() - ref.x()), d) << r << " " << j;
+        }
       inside += last - first;
       // A partner exactly at distance d, at the slab's edge, is kept.
       std::vector<Eigen::Vector3f> with_edge = *list;
       with_edge.push_back(ref + Eigen::Vector3f(d, 0, 0));
       ppf_detail::SlabRange edge;
       edge.build(with_edge, [](const Eigen::Vector3f& p) -> const Eigen::Vector3f& { return p; });
-      if (list == &voxel_order) EXPECT_EQ(edge.range(ref.x(), d).second, with_edge.size());
+      if (list == &voxel_order) {
+        EXPECT_EQ(edge.range(ref.x(), d).second, with_edge.size());
+      }
     }
     const double fraction = double(inside) / (double(list->size()) * double((list->size() + 36) / 37));
     if (list == &points)
       EXPECT_GT(fraction, 0.9);  // unsorted: nearly everything
     else
-      EXPECT_LT(fraction, 2 * d / 0.8 + 2 * step / 0.8 + 0.01);  // a slab of width 2 d of the 0.8 m cube
+      EXPECT_LT(fraction, 2 * double(d) / 0.8 + 2 * double(step) / 0.8 +
+                              0.01);  // a slab of width 2 d of the 0.8 m cube
   }
 }
 

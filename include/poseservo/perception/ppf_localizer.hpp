@@ -210,7 +210,7 @@ class SlabRange {
   /// position_of(point) is the point's position (an Eigen 3-vector).
   template <class Points, class PositionOf>
   void build(const Points& points, PositionOf&& position_of) {
-    prefix_max_.resize(points.size()), suffix_min_.resize(points.size());
+    prefix_max_.assign(points.size(), 0.f), suffix_min_.assign(points.size(), 0.f);
     float high = -std::numeric_limits<float>::infinity(), low = std::numeric_limits<float>::infinity();
     for (std::size_t i = 0; i < points.size(); ++i)
       prefix_max_[i] = high = std::max(high, position_of(points[i]).x());

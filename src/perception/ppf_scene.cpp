@@ -1,0 +1,265 @@
+// The PPF localizer's scene cloud: pixels into voxels (a radix sort), the support plane, the
+// voxels' normals and colour classes, and the cloud at an object's own step.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <numeric>
+#include <random>
+#include <tuple>
+#include <utility>
+
+#include <Eigen/Eigenvalues>
+
+#include "poseservo/core/error.hpp"
+#include "poseservo/perception/ppf_localizer.hpp"
+#include "ppf_localizer_impl.hpp"
+
+namespace poseservo {
+
+using ppf_detail::pcaNormal;
+
+namespace {
+// The colour class of the 3 x 3 mean of a BGR image around (u, v) (inside the image).
+std::uint8_t colorClassAround(const cv::Mat& color, int u, int v) {
+  int sum[3] = {0, 0, 0}, n = 0;
+  for (int y = std::max(0, v - 1); y <= std::min(color.rows - 1, v + 1); ++y)
+    for (int x = std::max(0, u - 1); x <= std::min(color.cols - 1, u + 1); ++x, ++n) {
+      const cv::Vec3b& bgr = color.at<cv::Vec3b>(y, x);
+      sum[0] += bgr[0], sum[1] += bgr[1], sum[2] += bgr[2];
+    }
+  const float scale = 1.f / (255.f * float(std::max(1, n)));
+  return std::uint8_t(
+      ppf_detail::colorClass(float(sum[2]) * scale, float(sum[1]) * scale, float(sum[0]) * scale));
+}
+}  // namespace
+
+namespace ppf_detail {
+void radixSortByKey(std::vector<std::uint64_t>& keyed, int key_bits, std::vector<std::uint64_t>& scratch) {
+  require(key_bits >= 0 && key_bits <= 32, "radixSortByKey: key_bits must be in [0, 32], got ", key_bits);
+  constexpr int kDigit = 11;
+  scratch.resize(keyed.size());
+  std::vector<std::size_t> count(std::size_t(1) << kDigit);
+  // The indices in the low 32 bits are already in order; the key's digits from the lowest up.
+  for (int shift = 32; shift < 32 + key_bits; shift += kDigit) {
+    std::fill(count.begin(), count.end(), 0);
+    const std::uint64_t mask = (std::uint64_t(1) << kDigit) - 1;
+    for (const std::uint64_t k : keyed) ++count[std::size_t((k >> shift) & mask)];
+    std::size_t offset = 0;
+    for (auto& c : count) offset += std::exchange(c, offset);
+    for (const std::uint64_t k : keyed) scratch[count[std::size_t((k >> shift) & mask)]++] = k;
+    keyed.swap(scratch);
+  }
+}
+}  // namespace ppf_detail
+
+float PpfLocalizer::Impl::depthAt(const cv::Mat& depth, int u, int v) {
+  if (u < 0 || v < 0 || u >= depth.cols || v >= depth.rows) return 0.f;
+  const float z = depth.at<float>(v, u);
+  return std::isfinite(z) && z > 0 ? z : 0.f;
+}
+
+// The voxels of side `step` of the depth image's points (every stride-th pixel, nearer than
+// max_depth), in voxel order (x, then y, then z): each one's mean and its middle pixel in scan
+// order.
+std::vector<PpfLocalizer::Impl::VoxelMean> PpfLocalizer::Impl::voxelMeans(const cv::Mat& depth, double step,
+                                                                          int stride) const {
+  const float max_depth = float(config.max_depth);
+  struct Pixel {
+    Eigen::Vector3i cell;
+    int u, v;
+    Eigen::Vector3f p;
+  };
+  std::vector<Pixel> pixels;
+  pixels.reserve(std::size_t(depth.rows / stride + 1) * std::size_t(depth.cols / stride + 1));
+  const float inv_step = float(1.0 / step);
+  Eigen::Vector3i low = Eigen::Vector3i::Constant(std::numeric_limits<int>::max()), high = -low;
+  for (int v = 0; v < depth.rows; v += stride)
+    for (int u = 0; u < depth.cols; u += stride) {
+      const float z = depthAt(depth, u, v);
+      if (z <= 0 || z >= max_depth) continue;
+      const Eigen::Vector3f p = camera.unproject(Eigen::Vector2d(u, v), z).cast<float>();
+      const Eigen::Vector3i c = (p * inv_step).array().floor().cast<int>();
+      low = low.cwiseMin(c), high = high.cwiseMax(c);
+      pixels.push_back({c, u, v, p});
+    }
+  if (pixels.empty()) return {};
+  // Voxel order (x, then y, then z; within a voxel, scan order): the cells relative to the lowest,
+  // packed x-major into one key and radix-sorted with the pixel's index.
+  std::array<int, 3> bits{};
+  for (int axis = 0; axis < 3; ++axis)
+    while ((std::int64_t(1) << bits[std::size_t(axis)]) <= std::int64_t(high[axis]) - low[axis])
+      ++bits[std::size_t(axis)];
+  std::vector<std::uint64_t> keyed(pixels.size()), scratch;
+  if (bits[0] + bits[1] + bits[2] <= 32) {
+    for (std::size_t i = 0; i < pixels.size(); ++i) {
+      const Eigen::Vector3i c = pixels[i].cell - low;
+      const std::uint64_t key = (std::uint64_t(c.x()) << (bits[1] + bits[2])) |
+                                (std::uint64_t(c.y()) << bits[2]) | std::uint64_t(c.z());
+      keyed[i] = (key << 32) | i;
+    }
+    ppf_detail::radixSortByKey(keyed, bits[0] + bits[1] + bits[2], scratch);
+  } else {  // a scene too deep or too finely sampled for 32-bit keys
+    std::iota(keyed.begin(), keyed.end(), std::uint64_t(0));
+    std::sort(keyed.begin(), keyed.end(), [&](std::uint64_t a, std::uint64_t b) {
+      const Eigen::Vector3i &ca = pixels[a].cell, &cb = pixels[b].cell;
+      return std::tie(ca.x(), ca.y(), ca.z(), a) < std::tie(cb.x(), cb.y(), cb.z(), b);
+    });
+  }
+  const auto pixel = [&](std::size_t i) -> const Pixel& {
+    return pixels[std::size_t(keyed[i] & 0xFFFFFFFFu)];
+  };
+  std::vector<std::size_t> voxel_starts;
+  for (std::size_t i = 0; i < keyed.size(); ++i)
+    if (i == 0 || pixel(i).cell != pixel(i - 1).cell) voxel_starts.push_back(i);
+  voxel_starts.push_back(keyed.size());
+  const std::size_t voxels = voxel_starts.size() - 1;
+  // Each voxel's mean, and its middle pixel (where its normal is estimated).
+  std::vector<VoxelMean> means(voxels);
+  for (std::size_t k = 0; k < voxels; ++k) {
+    const std::size_t i = voxel_starts[k], j = voxel_starts[k + 1];
+    Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+    for (std::size_t q = i; q < j; ++q) sum += pixel(q).p;
+    const Pixel& centre = pixel((i + j) / 2);
+    means[k] = {sum / float(j - i), centre.p, centre.u, centre.v};
+  }
+  return means;
+}
+
+void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, const cv::Mat& color, double step) {
+  scene.clear();
+  scene_has_color = !color.empty();
+  const float max_depth = float(config.max_depth);
+  // Back-project every pixel on a grid about half a voxel apart at the median depth.
+  std::vector<float> valid;
+  for (int v = 0; v < depth.rows; v += 8)
+    for (int u = 0; u < depth.cols; u += 8)
+      if (const float z = depthAt(depth, u, v); z > 0 && z < max_depth) valid.push_back(z);
+  if (valid.empty()) return;
+  std::nth_element(valid.begin(), valid.begin() + std::ptrdiff_t(valid.size() / 2), valid.end());
+  const float median = valid[valid.size() / 2];
+  const int stride = std::clamp(int(camera.fx() * step / (2.0 * double(median))), 1, 8);
+  std::vector<VoxelMean> means = voxelMeans(depth, step, stride);
+  // The normal of a 7 x 7 pixel neighbourhood of a voxel's middle pixel spanning normal_radius.
+  const auto pointOf = [&](const VoxelMean& m, Eigen::Matrix3Xf& neighbours, ScenePoint& out) {
+    const float z = m.centre.z();
+    const int spacing = std::max(1, int(camera.fx() * config.normal_radius / double(z) / 3.0));
+    int count = 0;
+    for (int dv = -3; dv <= 3; ++dv)
+      for (int du = -3; du <= 3; ++du) {
+        const int u = m.u + du * spacing, v = m.v + dv * spacing;
+        const float zn = depthAt(depth, u, v);
+        if (zn <= 0 || double(std::abs(zn - z)) > 2 * config.normal_radius) continue;
+        neighbours.col(count++) = camera.unproject(Eigen::Vector2d(u, v), zn).cast<float>();
+      }
+    if (!pcaNormal(neighbours, count, m.p, out.n)) return false;
+    out.p = m.p;
+    out.color_class = scene_has_color ? colorClassAround(color, m.u, m.v) : std::uint8_t(0);
+    return true;
+  };
+  // The support plane is found on a sample of the voxels and removed before the normals of the
+  // rest are estimated: on a table top it is most of the view.
+  if (config.remove_support_plane) removeSupportPlane(means, pointOf);
+  // The voxels are split between the voting threads, their points joined in order.
+  const auto pointsOfVoxels = [&](std::size_t first, std::size_t last, std::vector<ScenePoint>& out) {
+    Eigen::Matrix3Xf neighbours(3, 49);
+    for (std::size_t k = first; k < last; ++k)
+      if (ScenePoint point; pointOf(means[k], neighbours, point)) out.push_back(point);
+  };
+  const int threads = vote_pool ? vote_pool->threads() : 1;
+  const std::size_t kept = means.size();
+  if (threads == 1 || kept < 256) {
+    pointsOfVoxels(0, kept, scene);
+  } else {
+    std::vector<std::vector<ScenePoint>> parts(static_cast<std::size_t>(threads));
+    const auto share = [&](int w) { return std::size_t(w) * kept / std::size_t(threads); };
+    vote_pool->run(threads, [&](int w) { pointsOfVoxels(share(w), share(w + 1), parts[std::size_t(w)]); });
+    for (const auto& part : parts) scene.insert(scene.end(), part.begin(), part.end());
+  }
+}
+
+// RANSAC on the points (with normals) of an even sample of at most kPlaneSample voxels: the plane
+// with most inliers of parallel normal. If it holds plane_min_fraction of the sample, every voxel
+// on it or behind it (seen from the camera) is dropped.
+void PpfLocalizer::Impl::removeSupportPlane(
+    std::vector<VoxelMean>& means,
+    const std::function<bool(const VoxelMean&, Eigen::Matrix3Xf&, ScenePoint&)>& pointOf) const {
+  constexpr std::size_t kPlaneSample = 4000;
+  std::vector<ScenePoint> sample;
+  Eigen::Matrix3Xf neighbours(3, 49);
+  const std::size_t every = std::max<std::size_t>(1, (means.size() + kPlaneSample - 1) / kPlaneSample);
+  for (std::size_t k = 0; k < means.size(); k += every)
+    if (ScenePoint point; pointOf(means[k], neighbours, point)) sample.push_back(point);
+  const std::size_t n = sample.size();
+  if (n < 50) return;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<std::size_t> pick(0, n - 1);
+  const float threshold = float(config.plane_distance);
+  std::size_t best_count = 0;
+  Eigen::Vector3f best_normal = Eigen::Vector3f::Zero();
+  float best_offset = 0;
+  for (int it = 0; it < config.plane_iterations; ++it) {
+    const Eigen::Vector3f &a = sample[pick(rng)].p, &b = sample[pick(rng)].p, &c = sample[pick(rng)].p;
+    Eigen::Vector3f normal = (b - a).cross(c - a);
+    if (normal.norm() < 1e-9f) continue;
+    normal.normalize();
+    const float offset = normal.dot(a);
+    std::size_t count = 0;
+    for (const auto& s : sample)
+      count += std::abs(normal.dot(s.p) - offset) < threshold && std::abs(normal.dot(s.n)) > 0.9f;
+    if (count > best_count) best_count = count, best_normal = normal, best_offset = offset;
+  }
+  if (double(best_count) < config.plane_min_fraction * double(n)) return;
+  // The best hypothesis rests on three points: refit it to its inliers (least squares, twice).
+  for (int refit = 0; refit < 2; ++refit) {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+    std::size_t count = 0;
+    for (const auto& s : sample)
+      if (std::abs(best_normal.dot(s.p) - best_offset) < threshold && std::abs(best_normal.dot(s.n)) > 0.9f)
+        centroid += s.p.cast<double>(), scatter += s.p.cast<double>() * s.p.cast<double>().transpose(),
+            ++count;
+    if (count < 3) break;
+    centroid /= double(count);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter / double(count) -
+                                                             centroid * centroid.transpose());
+    Eigen::Vector3f normal = eig.eigenvectors().col(0).cast<float>();
+    if (normal.dot(best_normal) < 0) normal = -normal;
+    best_normal = normal, best_offset = normal.dot(centroid.cast<float>());
+  }
+  // Orient the plane towards the camera (the origin): drop the plane and everything behind it.
+  if (best_offset > 0) best_normal = -best_normal, best_offset = -best_offset;
+  std::erase_if(means, [&](const VoxelMean& m) { return best_normal.dot(m.p) - best_offset < threshold; });
+}
+
+// The scene cloud at an object's own step (voxel means of the finer base cloud).
+std::vector<ScenePoint> PpfLocalizer::Impl::resample(double step) const {
+  struct Keyed {
+    std::int64_t voxel;
+    std::uint32_t index;
+  };
+  std::vector<Keyed> keyed;
+  keyed.reserve(scene.size());
+  const float inv = float(1.0 / step);
+  for (std::size_t i = 0; i < scene.size(); ++i) {
+    const Eigen::Vector3i c = (scene[i].p * inv).array().floor().cast<int>() + (1 << 19);
+    keyed.push_back({(std::int64_t(c.x()) << 40) | (std::int64_t(c.y()) << 20) | c.z(), std::uint32_t(i)});
+  }
+  std::sort(keyed.begin(), keyed.end(), [](const Keyed& a, const Keyed& b) {
+    return a.voxel != b.voxel ? a.voxel < b.voxel : a.index < b.index;
+  });
+  std::vector<ScenePoint> out;
+  for (std::size_t i = 0; i < keyed.size();) {
+    std::size_t j = i;
+    Eigen::Vector3f p = Eigen::Vector3f::Zero(), n = Eigen::Vector3f::Zero();
+    while (j < keyed.size() && keyed[j].voxel == keyed[i].voxel)
+      p += scene[keyed[j].index].p, n += scene[keyed[j++].index].n;
+    if (n.norm() > 1e-3f)
+      out.push_back({p / float(j - i), n.normalized(), scene[keyed[(i + j) / 2].index].color_class});
+    i = j;
+  }
+  return out;
+}
+
+}  // namespace poseservo
