@@ -4,7 +4,6 @@
 #include <array>
 #include <cmath>
 #include <functional>
-#include <limits>
 #include <numeric>
 #include <random>
 #include <tuple>
@@ -54,6 +53,43 @@ void radixSortByKey(std::vector<std::uint64_t>& keyed, int key_bits, std::vector
 }
 }  // namespace ppf_detail
 
+namespace {
+// The indices of `cells` in voxel order (x, then y, then z; equal cells by index), as
+// (key << 32) | index: the cells relative to the lowest, packed x-major into one key and
+// radix-sorted, or by std::sort where the span does not pack into 32 bits.
+std::vector<std::uint64_t> voxelOrder(const std::vector<Eigen::Vector3i>& cells) {
+  std::vector<std::uint64_t> keyed(cells.size()), scratch;
+  if (cells.empty()) return keyed;
+  Eigen::Vector3i low = cells[0], high = cells[0];
+  for (const auto& c : cells) low = low.cwiseMin(c), high = high.cwiseMax(c);
+  std::array<int, 3> bits{};
+  for (int axis = 0; axis < 3; ++axis)
+    while ((std::int64_t(1) << bits[std::size_t(axis)]) <= std::int64_t(high[axis]) - low[axis])
+      ++bits[std::size_t(axis)];
+  if (bits[0] + bits[1] + bits[2] <= 32) {
+    for (std::size_t i = 0; i < cells.size(); ++i) {
+      const Eigen::Vector3i c = cells[i] - low;
+      const std::uint64_t key = (std::uint64_t(c.x()) << (bits[1] + bits[2])) |
+                                (std::uint64_t(c.y()) << bits[2]) | std::uint64_t(c.z());
+      keyed[i] = (key << 32) | i;
+    }
+    ppf_detail::radixSortByKey(keyed, bits[0] + bits[1] + bits[2], scratch);
+  } else {  // a scene too deep or too finely sampled for 32-bit keys
+    std::iota(keyed.begin(), keyed.end(), std::uint64_t(0));
+    std::sort(keyed.begin(), keyed.end(), [&](std::uint64_t a, std::uint64_t b) {
+      const Eigen::Vector3i &ca = cells[a], &cb = cells[b];
+      return std::tie(ca.x(), ca.y(), ca.z(), a) < std::tie(cb.x(), cb.y(), cb.z(), b);
+    });
+  }
+  return keyed;
+}
+
+// The cell of side 1 / inv_step holding p.
+Eigen::Vector3i cellOf(const Eigen::Vector3f& p, float inv_step) {
+  return (p * inv_step).array().floor().cast<int>();
+}
+}  // namespace
+
 float PpfLocalizer::Impl::depthAt(const cv::Mat& depth, int u, int v) {
   if (u < 0 || v < 0 || u >= depth.cols || v >= depth.rows) return 0.f;
   const float z = depth.at<float>(v, u);
@@ -67,52 +103,29 @@ std::vector<PpfLocalizer::Impl::VoxelMean> PpfLocalizer::Impl::voxelMeans(const 
                                                                           int stride) const {
   const float max_depth = float(config.max_depth);
   struct Pixel {
-    Eigen::Vector3i cell;
     int u, v;
     Eigen::Vector3f p;
   };
   std::vector<Pixel> pixels;
-  pixels.reserve(std::size_t(depth.rows / stride + 1) * std::size_t(depth.cols / stride + 1));
+  std::vector<Eigen::Vector3i> cells;
+  const std::size_t expected = std::size_t(depth.rows / stride + 1) * std::size_t(depth.cols / stride + 1);
+  pixels.reserve(expected), cells.reserve(expected);
   const float inv_step = float(1.0 / step);
-  Eigen::Vector3i low = Eigen::Vector3i::Constant(std::numeric_limits<int>::max()), high = -low;
   for (int v = 0; v < depth.rows; v += stride)
     for (int u = 0; u < depth.cols; u += stride) {
       const float z = depthAt(depth, u, v);
       if (z <= 0 || z >= max_depth) continue;
       const Eigen::Vector3f p = camera.unproject(Eigen::Vector2d(u, v), z).cast<float>();
-      const Eigen::Vector3i c = (p * inv_step).array().floor().cast<int>();
-      low = low.cwiseMin(c), high = high.cwiseMax(c);
-      pixels.push_back({c, u, v, p});
+      pixels.push_back({u, v, p});
+      cells.push_back(cellOf(p, inv_step));
     }
-  if (pixels.empty()) return {};
-  // Voxel order (x, then y, then z; within a voxel, scan order): the cells relative to the lowest,
-  // packed x-major into one key and radix-sorted with the pixel's index.
-  std::array<int, 3> bits{};
-  for (int axis = 0; axis < 3; ++axis)
-    while ((std::int64_t(1) << bits[std::size_t(axis)]) <= std::int64_t(high[axis]) - low[axis])
-      ++bits[std::size_t(axis)];
-  std::vector<std::uint64_t> keyed(pixels.size()), scratch;
-  if (bits[0] + bits[1] + bits[2] <= 32) {
-    for (std::size_t i = 0; i < pixels.size(); ++i) {
-      const Eigen::Vector3i c = pixels[i].cell - low;
-      const std::uint64_t key = (std::uint64_t(c.x()) << (bits[1] + bits[2])) |
-                                (std::uint64_t(c.y()) << bits[2]) | std::uint64_t(c.z());
-      keyed[i] = (key << 32) | i;
-    }
-    ppf_detail::radixSortByKey(keyed, bits[0] + bits[1] + bits[2], scratch);
-  } else {  // a scene too deep or too finely sampled for 32-bit keys
-    std::iota(keyed.begin(), keyed.end(), std::uint64_t(0));
-    std::sort(keyed.begin(), keyed.end(), [&](std::uint64_t a, std::uint64_t b) {
-      const Eigen::Vector3i &ca = pixels[a].cell, &cb = pixels[b].cell;
-      return std::tie(ca.x(), ca.y(), ca.z(), a) < std::tie(cb.x(), cb.y(), cb.z(), b);
-    });
-  }
-  const auto pixel = [&](std::size_t i) -> const Pixel& {
-    return pixels[std::size_t(keyed[i] & 0xFFFFFFFFu)];
-  };
+  // Within a voxel, scan order.
+  const std::vector<std::uint64_t> keyed = voxelOrder(cells);
+  const auto index = [&](std::size_t i) { return std::size_t(keyed[i] & 0xFFFFFFFFu); };
+  const auto pixel = [&](std::size_t i) -> const Pixel& { return pixels[index(i)]; };
   std::vector<std::size_t> voxel_starts;
   for (std::size_t i = 0; i < keyed.size(); ++i)
-    if (i == 0 || pixel(i).cell != pixel(i - 1).cell) voxel_starts.push_back(i);
+    if (i == 0 || cells[index(i)] != cells[index(i - 1)]) voxel_starts.push_back(i);
   voxel_starts.push_back(keyed.size());
   const std::size_t voxels = voxel_starts.size() - 1;
   // Each voxel's mean, and its middle pixel (where its normal is estimated).
@@ -235,28 +248,20 @@ void PpfLocalizer::Impl::removeSupportPlane(
 
 // The scene cloud at an object's own step (voxel means of the finer base cloud).
 std::vector<ScenePoint> PpfLocalizer::Impl::resample(double step) const {
-  struct Keyed {
-    std::int64_t voxel;
-    std::uint32_t index;
-  };
-  std::vector<Keyed> keyed;
-  keyed.reserve(scene.size());
+  std::vector<Eigen::Vector3i> cells;
+  cells.reserve(scene.size());
   const float inv = float(1.0 / step);
-  for (std::size_t i = 0; i < scene.size(); ++i) {
-    const Eigen::Vector3i c = (scene[i].p * inv).array().floor().cast<int>() + (1 << 19);
-    keyed.push_back({(std::int64_t(c.x()) << 40) | (std::int64_t(c.y()) << 20) | c.z(), std::uint32_t(i)});
-  }
-  std::sort(keyed.begin(), keyed.end(), [](const Keyed& a, const Keyed& b) {
-    return a.voxel != b.voxel ? a.voxel < b.voxel : a.index < b.index;
-  });
+  for (const auto& point : scene) cells.push_back(cellOf(point.p, inv));
+  const std::vector<std::uint64_t> keyed = voxelOrder(cells);
+  const auto index = [&](std::size_t i) { return std::size_t(keyed[i] & 0xFFFFFFFFu); };
   std::vector<ScenePoint> out;
   for (std::size_t i = 0; i < keyed.size();) {
     std::size_t j = i;
     Eigen::Vector3f p = Eigen::Vector3f::Zero(), n = Eigen::Vector3f::Zero();
-    while (j < keyed.size() && keyed[j].voxel == keyed[i].voxel)
-      p += scene[keyed[j].index].p, n += scene[keyed[j++].index].n;
+    while (j < keyed.size() && cells[index(j)] == cells[index(i)])
+      p += scene[index(j)].p, n += scene[index(j)].n, ++j;
     if (n.norm() > 1e-3f)
-      out.push_back({p / float(j - i), n.normalized(), scene[keyed[(i + j) / 2].index].color_class});
+      out.push_back({p / float(j - i), n.normalized(), scene[index((i + j) / 2)].color_class});
     i = j;
   }
   return out;

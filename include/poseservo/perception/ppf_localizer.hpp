@@ -196,9 +196,10 @@ double outlineTurn(const std::vector<Eigen::Vector2d>& polygon, std::size_t i);
 /// turning by more than 60 degrees (a disc's turns by ~20 degrees at each).
 bool rectangularOutline(const std::vector<Eigen::Vector2d>& outline);
 
-/// Sorts values of the form (key << 32) | index by key, then index, where every key is below
-/// 2^key_bits (<= 32): a stable least-significant-digit radix sort, 11 bits a pass, so O(n) per
-/// pass where std::sort is O(n log n). `scratch` is its second buffer (resized as needed).
+/// Sorts values of the form (key << 32) | index, given in increasing index order, by key, then
+/// index, where every key is below 2^key_bits (<= 32): a stable least-significant-digit radix sort
+/// of the key's bits only, 11 bits a pass, so O(n) per pass where std::sort is O(n log n).
+/// `scratch` is its second buffer (resized as needed).
 void radixSortByKey(std::vector<std::uint64_t>& keyed, int key_bits, std::vector<std::uint64_t>& scratch);
 
 /// The partners of a reference point within distance d of it, as a range of a point list: every
