@@ -392,6 +392,42 @@ Eigen::Vector3f sampleTexture(const cv::Mat& texture, float u, float v) {
   return rgb * (1.f / 255.f);
 }
 
+std::vector<cv::Mat> texturePyramid(const cv::Mat& texture) {
+  std::vector<cv::Mat> levels{texture};
+  while (levels.back().cols > 1 && levels.back().rows > 1) {
+    cv::Mat next;
+    cv::resize(levels.back(), next,
+               cv::Size(std::max(1, levels.back().cols / 2), std::max(1, levels.back().rows / 2)), 0, 0,
+               cv::INTER_AREA);
+    levels.push_back(next);
+  }
+  return levels;
+}
+
+std::vector<float> texelDensity(const TriangleMesh& mesh) {
+  std::vector<float> density;
+  if (!mesh.hasTexture()) return density;
+  const float texels = float(mesh.material.texture.cols) * float(mesh.material.texture.rows);
+  density.resize(std::size_t(mesh.triangleCount()));
+  for (Eigen::Index f = 0; f < mesh.triangleCount(); ++f) {
+    const auto i0 = mesh.faces(0, f), i1 = mesh.faces(1, f), i2 = mesh.faces(2, f);
+    const Eigen::Vector2f du = mesh.uvs.col(i1) - mesh.uvs.col(i0), dv = mesh.uvs.col(i2) - mesh.uvs.col(i0);
+    const float uv_area = 0.5f * std::abs(du.x() * dv.y() - du.y() * dv.x());
+    const float area = 0.5f * (mesh.vertices.col(i1) - mesh.vertices.col(i0))
+                                  .cross(mesh.vertices.col(i2) - mesh.vertices.col(i0))
+                                  .norm();
+    density[std::size_t(f)] = area > 0.f ? texels * uv_area / area : 0.f;
+  }
+  return density;
+}
+
+int mipLevel(float density, float footprint_area, int levels) {
+  const float texels = density * footprint_area;
+  // floor(log2(x) / 2) = floor(ilogb(x) / 2): the exponent bits, no logarithm.
+  const int level = texels > 1.f ? std::ilogb(texels) / 2 : 0;
+  return std::max(0, std::min(level, levels - 1));
+}
+
 void writePly(const std::string& path, const TriangleMesh& mesh, LengthUnit unit,
               const std::string& texture_file) {
   validateMesh(mesh, path);

@@ -23,7 +23,7 @@ namespace poseservo {
 
 namespace {
 constexpr char kMagic[4] = {'P', 'S', 'P', 'F'};
-constexpr std::uint32_t kVersion = 3;  // 2: angles in 1/65536 turns; 3: by fastAtan2
+constexpr std::uint32_t kVersion = 4;  // 2: angles in 1/65536 turns; 3: by fastAtan2; 4: colour footprint
 
 }  // namespace
 
@@ -34,6 +34,7 @@ void readConfig(ConfigMap& map, PpfModelConfig& c) {
       .field("surface_samples", c.surface_samples)
       .field("max_bucket", c.max_bucket)
       .field("color_points", c.color_points)
+      .field("color_footprint", c.color_footprint)
       .field("symmetry_tolerance", c.symmetry_tolerance)
       .field("seed", c.seed);
 }
@@ -137,7 +138,8 @@ std::uint64_t PpfModel::cacheKey(const TriangleMesh& mesh, const PpfModelConfig&
   binary_cache::Fnv1a h;
   h.add(kVersion);
   h.add(c.sampling_step), h.add(c.angle_bins), h.add(c.normal_cluster_angle), h.add(c.surface_samples);
-  h.add(c.max_bucket), h.add(c.color_points), h.add(c.symmetry_tolerance), h.add(c.seed);
+  h.add(c.max_bucket), h.add(c.color_points), h.add(c.color_footprint), h.add(c.symmetry_tolerance),
+      h.add(c.seed);
   if (mesh.hasTexture())
     h.add(mesh.material.texture.data, mesh.material.texture.total() * mesh.material.texture.elemSize());
   h.add(mesh.uvs.data(), sizeof(float) * std::size_t(mesh.uvs.size()));
@@ -180,6 +182,10 @@ std::vector<SurfaceSample> sampleSurface(const TriangleMesh& mesh, const PpfMode
   require(area > 0, "PpfModel::build(", mesh.name, "): the mesh has no area");
   std::mt19937 rng(std::uint32_t(c.seed));
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const std::vector<cv::Mat> mips =
+      mesh.hasTexture() ? texturePyramid(mesh.material.texture) : std::vector<cv::Mat>{};
+  const std::vector<float> density = texelDensity(mesh);
+  const float footprint_area = float(c.color_footprint * c.color_footprint);
   std::vector<SurfaceSample> samples;
   samples.reserve(std::size_t(c.surface_samples));
   const Eigen::Vector3f lower = mesh.vertices.rowwise().minCoeff();
@@ -199,7 +205,8 @@ std::vector<SurfaceSample> sampleSurface(const TriangleMesh& mesh, const PpfMode
     Eigen::Vector3f rgb = mesh.material.diffuse;
     if (mesh.hasTexture()) {
       const Eigen::Vector2f uv = w0 * mesh.uvs.col(i0) + w1 * mesh.uvs.col(i1) + w2 * mesh.uvs.col(i2);
-      rgb = sampleTexture(mesh.material.texture, uv.x(), uv.y());
+      const int level = mipLevel(density[std::size_t(face)], footprint_area, int(mips.size()));
+      rgb = sampleTexture(mips[std::size_t(level)], uv.x(), uv.y());
     } else if (mesh.hasVertexColors()) {
       rgb = w0 * mesh.colors.col(i0) + w1 * mesh.colors.col(i1) + w2 * mesh.colors.col(i2);
     }
@@ -261,6 +268,8 @@ PpfModel PpfModel::build(const TriangleMesh& mesh, const PpfModelConfig& c,
   require(c.angle_bins >= 4 && c.angle_bins <= 256, "PpfModelConfig.angle_bins must be in [4, 256], got ",
           c.angle_bins);
   require(c.surface_samples >= 100, "PpfModelConfig.surface_samples must be >= 100");
+  require(c.color_footprint >= 0 && c.color_footprint <= 0.1,
+          "PpfModelConfig.color_footprint must be in [0, 0.1] m, got ", c.color_footprint);
   PpfModel model;
   model.config_ = c;
   model.key_ = cacheKey(mesh, c);
@@ -342,7 +351,7 @@ void PpfModel::write(const std::string& path) const {
   binary_cache::Writer out;
   out.put(config_.sampling_step), out.put(config_.angle_bins), out.put(config_.normal_cluster_angle);
   out.put(config_.surface_samples), out.put(config_.max_bucket), out.put(config_.color_points);
-  out.put(config_.symmetry_tolerance), out.put(config_.seed);
+  out.put(config_.color_footprint), out.put(config_.symmetry_tolerance), out.put(config_.seed);
   out.put(diameter_);
   out.put(std::uint32_t(points_.cols()));
   out.putBytes(points_.data(), sizeof(float) * std::size_t(points_.size()));
@@ -375,8 +384,8 @@ std::optional<PpfModel> PpfModel::read(const std::string& path, std::uint64_t ke
   PpfModelConfig& c = model.config_;
   if (!in->get(c.sampling_step) || !in->get(c.angle_bins) || !in->get(c.normal_cluster_angle) ||
       !in->get(c.surface_samples) || !in->get(c.max_bucket) || !in->get(c.color_points) ||
-      !in->get(c.symmetry_tolerance) || !in->get(c.seed) || !(c.sampling_step > 0.005) || c.angle_bins < 4 ||
-      c.angle_bins > 256)
+      !in->get(c.color_footprint) || !in->get(c.symmetry_tolerance) || !in->get(c.seed) ||
+      !(c.sampling_step > 0.005) || c.angle_bins < 4 || c.angle_bins > 256)
     return bad("truncated");
   if (!in->get(model.diameter_) || !in->get(points) || points > in->remaining() / 24) return bad("truncated");
   model.points_.resize(3, points);

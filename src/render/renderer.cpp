@@ -101,20 +101,6 @@ RenderScene::RenderScene(RenderScene&&) noexcept = default;
 RenderScene& RenderScene::operator=(RenderScene&&) noexcept = default;
 
 namespace {
-// Halves the texture down to 1 pixel: sampling the level whose texels match the pixel footprint
-// avoids aliasing and keeps minified lookups in cache.
-std::vector<cv::Mat> texturePyramid(const cv::Mat& texture) {
-  std::vector<cv::Mat> levels{texture};
-  while (levels.back().cols > 1 && levels.back().rows > 1) {
-    cv::Mat next;
-    cv::resize(levels.back(), next,
-               cv::Size(std::max(1, levels.back().cols / 2), std::max(1, levels.back().rows / 2)), 0, 0,
-               cv::INTER_AREA);
-    levels.push_back(next);
-  }
-  return levels;
-}
-
 // True when the surface is a closed, consistently oriented 2-manifold once vertices at the same
 // position are merged (UV seams split vertices without opening the surface).
 bool isClosedAndOriented(const TriangleMesh& mesh) {
@@ -162,18 +148,7 @@ int RenderScene::addMesh(std::shared_ptr<const TriangleMesh> mesh) {
   entry.closed = isClosedAndOriented(*mesh);
   if (mesh->hasTexture()) {
     entry.mips = texturePyramid(mesh->material.texture);
-    const float texels = float(mesh->material.texture.cols) * float(mesh->material.texture.rows);
-    entry.texel_density.resize(std::size_t(mesh->triangleCount()));
-    for (Eigen::Index f = 0; f < mesh->triangleCount(); ++f) {
-      const auto i0 = mesh->faces(0, f), i1 = mesh->faces(1, f), i2 = mesh->faces(2, f);
-      const Eigen::Vector2f du = mesh->uvs.col(i1) - mesh->uvs.col(i0),
-                            dv = mesh->uvs.col(i2) - mesh->uvs.col(i0);
-      const float uv_area = 0.5f * std::abs(du.x() * dv.y() - du.y() * dv.x());
-      const float area = 0.5f * (mesh->vertices.col(i1) - mesh->vertices.col(i0))
-                                    .cross(mesh->vertices.col(i2) - mesh->vertices.col(i0))
-                                    .norm();
-      entry.texel_density[std::size_t(f)] = area > 0.f ? texels * uv_area / area : 0.f;
-    }
+    entry.texel_density = texelDensity(*mesh);
   }
   entry.mesh = std::move(mesh);
   return s.addEntry(std::move(entry));
@@ -494,11 +469,7 @@ struct Surface {
 // surface (`pixel_area`, m^2, and `density`, level-0 texels per m^2).
 Eigen::Vector3f sampleFiltered(const std::vector<cv::Mat>& mips, float u, float v, float density,
                                float pixel_area) {
-  const float texels_per_pixel = density * pixel_area;
-  // floor(log2(x) / 2) = floor(ilogb(x) / 2): the exponent bits, no logarithm.
-  int level = texels_per_pixel > 1.f ? std::ilogb(texels_per_pixel) / 2 : 0;
-  level = std::min(level, int(mips.size()) - 1);
-  return sampleTexture(mips[std::size_t(level)], u, v);
+  return sampleTexture(mips[std::size_t(mipLevel(density, pixel_area, int(mips.size())))], u, v);
 }
 
 // `footprint`: area of the pixel's cone at unit depth, head-on (1 / (fx fy)).

@@ -306,6 +306,37 @@ TEST(MeshIo, YcbModelsMatchTheirModelsInfo) {
 namespace poseservo {
 namespace {
 
+// The texture pyramid averages 2 x 2 texels per level, and the level picked for a footprint holds
+// 1-4 of its texels in it: a one-texel checker turns grey from the level where a texel covers two.
+TEST(Textures, ThePyramidAveragesAndTheLevelMatchesTheFootprint) {
+  TriangleMesh plane = makePlane(0.1f, 0.1f);  // uv [0, 1]^2 on 0.1 m x 0.1 m
+  EXPECT_TRUE(texelDensity(plane).empty());    // no texture yet
+  plane.material.texture = cv::Mat(64, 64, CV_8UC3);
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x)
+      plane.material.texture.at<cv::Vec3b>(y, x) = cv::Vec3b::all((x + y) % 2 ? 255 : 0);
+  const std::vector<cv::Mat> pyramid = texturePyramid(plane.material.texture);
+  ASSERT_EQ(pyramid.size(), 7u);  // 64, 32, ..., 1
+  EXPECT_EQ(pyramid[1].cols, 32);
+  EXPECT_EQ(pyramid[6].cols, 1);
+  for (std::size_t level = 1; level < pyramid.size(); ++level)
+    EXPECT_NEAR(pyramid[level].at<cv::Vec3b>(0, 0)[0], 127.5, 0.5) << "level " << level;
+  const std::vector<float> density = texelDensity(plane);
+  ASSERT_EQ(density.size(), 2u);
+  for (const float d : density) EXPECT_NEAR(d, 4096.f / 0.01f, 1.f);  // texels per m^2
+  const float texel = 0.1f / 64.f;                                    // m
+  const auto level = [&](float footprint_texels) {
+    return mipLevel(density[0], (footprint_texels * texel) * (footprint_texels * texel), 7);
+  };
+  EXPECT_EQ(level(0.f), 0);
+  EXPECT_EQ(level(0.5f), 0);
+  EXPECT_EQ(level(1.9f), 0);
+  EXPECT_EQ(level(2.1f), 1);  // 4.4 texels of level 0, 1.1 of level 1
+  EXPECT_EQ(level(3.9f), 1);
+  EXPECT_EQ(level(4.1f), 2);
+  EXPECT_EQ(level(1000.f), 6);  // the coarsest level
+}
+
 // A PLY header that claims more than the file holds is refused before anything is allocated for
 // it (a 3-vertex file claiming 10^9 vertices once took 12 GB before failing).
 TEST(MeshIo, PlyHeadersThatClaimMoreThanTheFileHoldsAreRefused) {

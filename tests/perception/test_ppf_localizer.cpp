@@ -404,6 +404,38 @@ TEST(PpfModel, CacheRoundTripAndRebuildsWhenStaleOrCorrupt) {
   std::filesystem::remove(path);
 }
 
+// A colour point's colour is the texture averaged over color_footprint (the pyramid level whose
+// texels match it): print finer than a pixel is grey to a camera, and to the model.
+TEST(PpfModel, ColourPointsAverageTheTextureOverTheirFootprint) {
+  TriangleMesh box = makeBox(Eigen::Vector3f(0.1f, 0.08f, 0.06f));
+  box.material.texture = cv::Mat(256, 256, CV_8UC3);  // 3 x 2 atlas: a texel is 0.6-0.9 mm here
+  for (int y = 0; y < 256; ++y)
+    for (int x = 0; x < 256; ++x)
+      box.material.texture.at<cv::Vec3b>(y, x) = cv::Vec3b::all((x + y) % 2 ? 255 : 0);
+  const auto spread = [&](double footprint) {
+    PpfModelConfig config;
+    config.color_footprint = footprint;
+    config.surface_samples = 4000;
+    const PpfModel model = PpfModel::build(box, config);
+    double sum = 0, sum2 = 0;
+    for (const auto& cp : model.colorPoints()) {
+      const double grey = double(cp.rgb.x());
+      sum += grey, sum2 += grey * grey;
+    }
+    const double n = double(model.colorPoints().size()), mean = sum / n;
+    return std::pair{std::sqrt(std::max(0.0, sum2 / n - mean * mean)), model.textured()};
+  };
+  const auto [sharp, sharp_textured] = spread(0.0);        // texel by texel (bilinear)
+  const auto [blurred, blurred_textured] = spread(0.004);  // 4-6 texels: level 2
+  EXPECT_GT(sharp, 0.1);  // bilinear lookups of a one-texel checker: sd 1/6
+  EXPECT_TRUE(sharp_textured);
+  EXPECT_LT(blurred, 0.01);
+  EXPECT_FALSE(blurred_textured);  // too uniform for colour to tell poses apart
+  PpfModelConfig bad;
+  bad.color_footprint = -0.001;
+  EXPECT_THROW(PpfModel::build(box, bad), InvalidArgument);
+}
+
 TEST(PpfModel, DegenerateMeshesAreRejectedWithTheirName) {
   TriangleMesh mesh = loadObject("textured_box");
   mesh.name = "flat_thing";
@@ -611,7 +643,9 @@ TEST(PpfLocalizer, TheColourGateVotesWithTheObjectsColoursOnlyAndFindsTheSame) {
     EXPECT_LT(rotationErrorDeg(a[0].X_CO, X_CO), 3.0) << azimuth;
     EXPECT_LT(translationError(a[0].X_CO, b[0].X_CO), 0.005) << azimuth;
     const int gated_points = gated.timing().voting_points, all_points = open.timing().voting_points;
-    EXPECT_LT(gated_points, 0.9 * all_points) << azimuth;
+    // The table's and the distractors' points go (the box's colour points average its print over
+    // a pixel's footprint, so the blends at its edges are plausible colours too: ~9 % go here).
+    EXPECT_LT(gated_points, 0.95 * all_points) << azimuth;
     EXPECT_GT(gated_points, 0.2 * all_points) << azimuth;  // the box's own points stay
     frame.color = cv::Mat();
     gated.detect(frame), open.detect(frame);

@@ -8,6 +8,7 @@
 #include <limits>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
@@ -93,5 +94,16 @@ double meshArea(const TriangleMesh& mesh);
 
 /// Bilinear texture lookup (u, v in [0, 1], v up; wraps), RGB in [0, 1]. The texture must be CV_8UC3.
 Eigen::Vector3f sampleTexture(const cv::Mat& texture_bgr, float u, float v);
+
+/// The texture and its halvings (area averages) down to one pixel: level k averages 4^k texels.
+std::vector<cv::Mat> texturePyramid(const cv::Mat& texture_bgr);
+
+/// Per face: level-0 texels per square metre of surface (uv area x texture size / face area; 0
+/// for a degenerate face). Empty for a mesh without texture.
+std::vector<float> texelDensity(const TriangleMesh& mesh);
+
+/// The pyramid level whose texels match a footprint of `footprint_area` m^2 on a surface of
+/// `density` texels per m^2 (the finest level with fewer than 4 of its texels in the footprint).
+int mipLevel(float density, float footprint_area, int levels);
 
 }  // namespace poseservo

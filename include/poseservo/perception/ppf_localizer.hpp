@@ -40,7 +40,12 @@ struct PpfModelConfig {
   int surface_samples = 40000;        ///< dense random surface samples before subsampling
   int max_bucket =
       64;  ///< entries kept per feature key (evenly spread): common features (coplanar pairs) vote little
-  int color_points = 3000;           ///< surface points with their texture colour, for verification
+  int color_points = 3000;  ///< surface points with their texture colour, for verification
+  /// m: side of the surface patch a colour point's colour averages (the texture pyramid level whose
+  /// texels match it), about a camera pixel's footprint on the object (1.3 mm at 0.8 m, fx 600);
+  /// 0 reads the full-resolution texture. Fine print sampled texel by texel does not correlate with
+  /// pixels that average it.
+  double color_footprint = 0.0015;
   double symmetry_tolerance = 0.02;  ///< of the diameter: a rotation maps the surface onto itself within this
   int seed = 1;
 };
