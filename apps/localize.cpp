@@ -286,6 +286,11 @@ int main(int argc, char** argv) try {
   quantiles("correct (ADD-S < 0.1 d)", correct_scores);
   quantiles("wrong", wrong_scores);
   quantiles("on frames without the object", absent_scores);
+  std::vector<double> not_right = wrong_scores;
+  not_right.insert(not_right.end(), absent_scores.begin(), absent_scores.end());
+  const double auc = eval::rocAuc(correct_scores, not_right);
+  if (!std::isnan(auc)) std::printf("  ROC AUC, correct vs wrong and absent: %.3f\n", auc);
+  summary["score_roc_auc"] = std::isnan(auc) ? nlohmann::json() : nlohmann::json(auc);
   summary["correct_detections"] = correct_scores.size(), summary["wrong_detections"] = wrong_scores.size();
   summary["interrupted_by_signal"] = stopSignal();
   if (!json_path.empty()) writeFileAtomically(json_path, summary.dump(2) + "\n");

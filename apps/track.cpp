@@ -36,26 +36,6 @@ using namespace poseservo::eval;
 
 namespace {
 
-// Probability that a correct frame scores above a lost one (ties count half): the ROC AUC.
-double rocAuc(const std::vector<double>& positive, const std::vector<double>& negative) {
-  if (positive.empty() || negative.empty()) return std::nan("");
-  std::vector<std::pair<double, int>> all;
-  for (double s : positive) all.push_back({s, 1});
-  for (double s : negative) all.push_back({s, 0});
-  std::sort(all.begin(), all.end());
-  double rank_sum = 0;
-  for (std::size_t i = 0; i < all.size();) {
-    std::size_t j = i;
-    while (j < all.size() && all[j].first == all[i].first) ++j;
-    const double rank = 0.5 * double(i + j + 1);  // mean 1-based rank of the tie group
-    for (std::size_t k = i; k < j; ++k)
-      if (all[k].second) rank_sum += rank;
-    i = j;
-  }
-  const double np = double(positive.size()), nn = double(negative.size());
-  return (rank_sum - np * (np + 1) / 2) / (np * nn);
-}
-
 struct Frame {
   RgbdFrame rgbd;
   std::vector<bop::GtEntry> gt;

@@ -62,6 +62,17 @@ double areaUnderCurve(const std::vector<double>& errors, double max_error) {
   return sum / double(errors.size());
 }
 
+double rocAuc(std::vector<double> positives, std::vector<double> negatives) {
+  if (positives.empty() || negatives.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(negatives.begin(), negatives.end());
+  double pairs = 0;  // positive above negative: 1, tie: 1/2
+  for (const double p : positives) {
+    const auto [low, high] = std::equal_range(negatives.begin(), negatives.end(), p);
+    pairs += double(low - negatives.begin()) + 0.5 * double(high - low);
+  }
+  return pairs / (double(positives.size()) * double(negatives.size()));
+}
+
 namespace {
 
 std::vector<double> steps(double first, double step, int count) {

@@ -136,5 +136,14 @@ TEST(AreaUnderCurve, ByHand) {
   EXPECT_EQ(areaUnderCurve({}, 0.1), 0.0);
 }
 
+TEST(RocAuc, ByHand) {
+  EXPECT_EQ(rocAuc({0.9, 0.8}, {0.1, 0.2}), 1.0);  // separated
+  EXPECT_EQ(rocAuc({0.1}, {0.9}), 0.0);            // reversed
+  // 0.5 beats 0.4 and ties 0.5: (1 + 0.5) / 2 pairs; 0.3 beats nothing.
+  EXPECT_EQ(rocAuc({0.5, 0.3}, {0.4, 0.5}), 1.5 / 4.0);
+  EXPECT_TRUE(std::isnan(rocAuc({}, {0.5})));
+  EXPECT_TRUE(std::isnan(rocAuc({0.5}, {})));
+}
+
 }  // namespace
 }  // namespace poseservo::eval

@@ -98,4 +98,8 @@ Bop19Scores evaluateBop19(const std::string& root, const std::vector<bop::Result
 /// normalised to [0, 1]: mean of max(0, 1 - e / max_error).
 double areaUnderCurve(const std::vector<double>& errors, double max_error = 0.1);
 
+/// ROC AUC of a score: the probability that a random positive scores above a random negative
+/// (ties count half), by sorting and rank counting. NaN when either side is empty.
+double rocAuc(std::vector<double> positives, std::vector<double> negatives);
+
 }  // namespace poseservo::eval
