@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
+
+#include <opencv2/imgproc.hpp>
 
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
@@ -45,6 +48,7 @@ void visitRangedFields(Config& c, Visit&& visit) {
   visit("min_visible_fraction", c.min_visible_fraction, Range::unit());
   visit("max_instances", c.max_instances, Range::closed(1, 1000));
   visit("nms_distance", c.nms_distance, Range::closed(0, 100));
+  visit("max_shared_support", c.max_shared_support, Range::unit());
   visit("time_budget_ms", c.time_budget_ms, Range::closed(0, 1e7));
   visit("threads", c.threads, Range::closed(1, 64));
   visit("color_gate_fraction", c.color_gate_fraction, Range::unit());
@@ -323,19 +327,95 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
   return distinct;
 }
 
-// Non-maximum suppression among instances of one object (candidates best first).
-std::vector<Candidate> PpfLocalizer::Impl::suppressDuplicates(
-    const Object& object, const std::vector<Candidate>& candidates) const {
-  std::vector<Candidate> accepted;
-  for (const auto& c : candidates) {
-    if (int(accepted.size()) >= config.max_instances || c.check.confidence < config.min_score) break;
-    const bool duplicate = std::any_of(accepted.begin(), accepted.end(), [&](const Candidate& a) {
-      return (a.X_CO.translation() - c.X_CO.translation()).norm() <
-             config.nms_distance * object.model->diameter();
-    });
-    if (!duplicate) accepted.push_back(c);
+namespace {
+// The supported pixels of a detection and the radius about each that its surface claims: 1.5 x the
+// median distance from a pixel to its nearest neighbour (the view's points are spread evenly over
+// the visible surface, so the disks cover it, and a concave object's gaps stay free).
+struct Claim {
+  std::vector<cv::Point2f> pixels;
+  float radius2 = 0;
+  explicit Claim(std::vector<cv::Point2f> p) : pixels(std::move(p)) {
+    if (pixels.size() < 2) return;
+    std::vector<float> nearest;
+    for (const cv::Point2f& a : pixels) {
+      float best = std::numeric_limits<float>::max();
+      for (const cv::Point2f& b : pixels)
+        if (&a != &b) best = std::min(best, (a - b).dot(a - b));
+      nearest.push_back(best);
+    }
+    std::nth_element(nearest.begin(), nearest.begin() + std::ptrdiff_t(nearest.size() / 2), nearest.end());
+    radius2 = 2.25f * nearest[nearest.size() / 2];
   }
-  return accepted;
+  // The fraction of `other`'s pixels on this claim.
+  double covers(const Claim& other) const {
+    if (other.pixels.empty()) return 0.0;
+    const auto inside = std::count_if(other.pixels.begin(), other.pixels.end(), [&](const cv::Point2f& q) {
+      return std::any_of(pixels.begin(), pixels.end(),
+                         [&](const cv::Point2f& p) { return (p - q).dot(p - q) <= radius2; });
+    });
+    return double(inside) / double(other.pixels.size());
+  }
+};
+}  // namespace
+
+// Each object's candidates in their order (best first, the partial faces after a confident
+// cluster), the objects interleaved most confident first: an object takes at most max_instances
+// detections, none within nms_distance of another of its own, and none that explains the surface of
+// a more confident detection of another object (max_shared_support).
+std::vector<std::pair<std::size_t, Candidate>> PpfLocalizer::Impl::interpretScene(
+    const std::vector<std::pair<std::size_t, std::vector<Candidate>>>& per_object,
+    const cv::Mat& depth) const {
+  struct Taken {
+    std::size_t object;
+    Candidate candidate;
+    Claim claim;
+  };
+  std::vector<Taken> taken;
+  std::vector<std::size_t> next(per_object.size(), 0);
+  const auto head = [&](std::size_t k) -> const Candidate* {
+    const auto& list = per_object[k].second;
+    if (next[k] >= list.size() || list[next[k]].check.confidence < config.min_score) return nullptr;
+    return &list[next[k]];
+  };
+  const bool exclusive = config.max_shared_support < 1;
+  for (;;) {
+    std::size_t best = per_object.size();
+    const Candidate* best_head = nullptr;
+    for (std::size_t k = 0; k < per_object.size(); ++k) {
+      const Candidate* h = head(k);
+      if (h && (!best_head || h->check.confidence > best_head->check.confidence)) best = k, best_head = h;
+    }
+    if (!best_head) break;
+    const Candidate& c = *best_head;
+    ++next[best];
+    const std::size_t index = per_object[best].first;
+    const Object& object = objects[index];
+    int own = 0;
+    bool duplicate = false;
+    for (const Taken& t : taken)
+      if (t.object == index) {
+        ++own;
+        duplicate = duplicate || (t.candidate.X_CO.translation() - c.X_CO.translation()).norm() <
+                                     config.nms_distance * object.model->diameter();
+      }
+    if (own >= config.max_instances) {
+      next[best] = per_object[best].second.size();  // this object is done
+      continue;
+    }
+    if (duplicate) continue;
+    Claim claim(exclusive ? supportedPixels(object, c.X_CO, depth) : std::vector<cv::Point2f>{});
+    if (exclusive && std::any_of(taken.begin(), taken.end(), [&](const Taken& t) {
+          return t.object != index && t.claim.covers(claim) > config.max_shared_support;
+        }))
+      continue;  // another object's detection already explains this surface
+    taken.push_back({index, c, std::move(claim)});
+  }
+  // In the objects' order, as each object's detections were listed before.
+  std::stable_sort(taken.begin(), taken.end(),
+                   [](const Taken& x, const Taken& y) { return x.object < y.object; });
+  std::vector<std::pair<std::size_t, Candidate>> out;
+  for (Taken& t : taken) out.push_back({t.object, std::move(t.candidate)});
+  return out;
 }
 
 std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
@@ -355,19 +435,22 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
   timing.preprocess_ms = msSince(start);
   if (scene.size() < 10) return (timing.total_ms = msSince(start)), detections;
   const int share = std::clamp(config.max_instances, 1, 4);
-  for (const auto& object : objects) {
+  std::vector<std::pair<std::size_t, std::vector<Candidate>>> per_object;
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    const Object& object = objects[i];
     if (only && std::find(only->begin(), only->end(), object.obj_id) == only->end()) continue;
     std::vector<Candidate> candidates = candidatesFor(object, step, hints, share);
     candidates = verifyCandidates(object, std::move(candidates), frame, start, share);
     for (const auto& c : candidates)
       last_candidates.push_back({object.obj_id, c.X_CO, c.check, c.partial_face});
-    const auto t0 = Clock::now();
-    for (auto& a : suppressDuplicates(object, candidates)) {
-      if (config.tracker_refinement) refineWithTracker(object, frame, a);
-      detections.push_back({object.obj_id, a.X_CO, a.check.confidence});
-    }
-    timing.refine_ms += msSince(t0);
+    per_object.push_back({i, std::move(candidates)});
   }
+  const auto t0 = Clock::now();
+  for (auto& [index, a] : interpretScene(per_object, frame.depth)) {
+    if (config.tracker_refinement) refineWithTracker(objects[index], frame, a);
+    detections.push_back({objects[index].obj_id, a.X_CO, a.check.confidence});
+  }
+  timing.refine_ms += msSince(t0);
   timing.total_ms = msSince(start);
   return detections;
 }

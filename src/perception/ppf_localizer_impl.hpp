@@ -267,8 +267,13 @@ struct PpfLocalizer::Impl {
   std::vector<Candidate> verifyCandidates(const Object& object, std::vector<Candidate> candidates,
                                           const RgbdFrame& frame, ppf_detail::Clock::time_point start,
                                           int share);
-  std::vector<Candidate> suppressDuplicates(const Object& object,
-                                            const std::vector<Candidate>& candidates) const;
+  // The image pixels of the view's surface points that the depth supports at X_CO (as check counts them).
+  std::vector<cv::Point2f> supportedPixels(const Object& object, const SE3d& X_CO,
+                                           const cv::Mat& depth) const;
+  // The detections (object index, pose) from each object's verified candidates, best first.
+  std::vector<std::pair<std::size_t, Candidate>> interpretScene(
+      const std::vector<std::pair<std::size_t, std::vector<Candidate>>>& per_object,
+      const cv::Mat& depth) const;
   // `only`: the objects to look for (null: every one added).
   std::vector<Detection> detect(const RgbdFrame& frame, const std::vector<LocalizerHint>& hints = {},
                                 const std::vector<int>* only = nullptr);

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "poseservo/perception/ppf_localizer.hpp"
 #include "ppf_localizer_impl.hpp"
 
@@ -99,6 +101,21 @@ SE3d PpfLocalizer::Impl::bestSymmetry(const Object& object, const SE3d& X_CO, co
     if (agreement > best_agreement) best_agreement = agreement, best = candidate;
   }
   return best;
+}
+
+std::vector<cv::Point2f> PpfLocalizer::Impl::supportedPixels(const Object& object, const SE3d& X_CO,
+                                                             const cv::Mat& depth) const {
+  std::vector<cv::Point2f> pixels;
+  if (!X_CO.allFinite() || X_CO.translation().z() <= 0.05) return pixels;
+  for (const auto& s : viewFor(object, X_CO).surface) {
+    const Eigen::Vector3d p_C = X_CO * s.p_O.cast<double>();
+    Eigen::Vector2d pixel;
+    if (!projectAhead(p_C, pixel) || !inImage(pixel)) continue;
+    const float z = depthAt(depth, pixelIndex(pixel.x()), pixelIndex(pixel.y()));
+    if (z > 0 && std::abs(double(z) - p_C.z()) <= config.inlier_distance)
+      pixels.emplace_back(float(pixel.x()), float(pixel.y()));
+  }
+  return pixels;
 }
 
 PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_CO, const RgbdFrame& frame,

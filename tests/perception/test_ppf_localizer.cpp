@@ -427,7 +427,7 @@ TEST(PpfModel, ColourPointsAverageTheTextureOverTheirFootprint) {
   };
   const auto [sharp, sharp_textured] = spread(0.0);        // texel by texel (bilinear)
   const auto [blurred, blurred_textured] = spread(0.004);  // 4-6 texels: level 2
-  EXPECT_GT(sharp, 0.1);  // bilinear lookups of a one-texel checker: sd 1/6
+  EXPECT_GT(sharp, 0.1);                                   // bilinear lookups of a one-texel checker: sd 1/6
   EXPECT_TRUE(sharp_textured);
   EXPECT_LT(blurred, 0.01);
   EXPECT_FALSE(blurred_textured);  // too uniform for colour to tell poses apart
@@ -531,6 +531,45 @@ TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
   EXPECT_EQ(only_can[0].obj_id, 8);
   EXPECT_THROW(two.detectOnly(frame, {99}), InvalidArgument);
   EXPECT_TRUE(two.detectOnly(frame, {}).empty());  // an image without targets: nothing looked for
+}
+
+// One surface, one object: the box known twice (ids 7 and 8, the same model) is one detection, the
+// first id's (equal scores keep the objects' order); judged alone, each id detects it. The can, on
+// a surface of its own, is found either way.
+TEST(PpfLocalizer, ASurfaceExplainedByOneDetectionIsNotGivenToAnotherObject) {
+  TableScene s;
+  const auto can_mesh = std::make_shared<const TriangleMesh>(loadObject("labelled_can"));
+  const auto can_ppf = std::make_shared<const PpfModel>(PpfModel::build(*can_mesh));
+  const auto can_views = test::boxModel(*can_mesh);
+  PpfLocalizerConfig config;
+  config.threads = 2;
+  PpfLocalizer exclusive(s.camera, config);
+  config.max_shared_support = 1;
+  PpfLocalizer alone(s.camera, config);
+  for (PpfLocalizer* localizer : {&exclusive, &alone}) {
+    localizer->addObject(7, s.box_ppf, s.box_views);
+    localizer->addObject(8, s.box_ppf, s.box_views);
+    localizer->addObject(9, can_ppf, can_views);
+  }
+  const auto ids = [](const std::vector<Detection>& d) {
+    std::vector<int> out;
+    for (const Detection& x : d) out.push_back(x.obj_id);
+    return out;
+  };
+  int views = 0;
+  for (double azimuth : {0.3, 2.6}) {
+    SE3d X_CO;
+    const RgbdFrame frame = s.render(BoxScene::cameraPose(azimuth, 0.7), &X_CO);
+    const auto one = exclusive.detect(frame), both = alone.detect(frame);
+    const std::vector<int> both_ids = ids(both);
+    if (std::count(both_ids.begin(), both_ids.end(), 7) == 0) continue;  // the box not found here
+    ++views;
+    EXPECT_EQ(both_ids, (std::vector<int>{7, 8, 9})) << azimuth;
+    EXPECT_EQ(ids(one), (std::vector<int>{7, 9})) << azimuth;
+    EXPECT_LT(translationError(one[0].X_CO, X_CO), 0.01) << azimuth;
+    EXPECT_EQ(one[0].X_CO.matrix(), both[0].X_CO.matrix()) << azimuth;
+  }
+  EXPECT_GE(views, 1);
 }
 
 // Scene pairs of one reference point that share a feature key and a scene angle bin vote once

@@ -306,8 +306,14 @@ struct PpfLocalizerConfig {
   std::vector<double> score_weights{-28.393, 9.109, 4.033, 14.412, 20.316, -14.250};
   double min_score = 0.6;  ///< detections less likely to be right are dropped (chosen on the tuning scenes)
   double min_visible_fraction = 0.1;
-  int max_instances = 1;           ///< per object and frame
-  double nms_distance = 0.5;       ///< of the diameter: same-object detections closer are duplicates
+  int max_instances = 1;      ///< per object and frame
+  double nms_distance = 0.5;  ///< of the diameter: same-object detections closer are duplicates
+  /// One surface, one object: the detections are taken most confident first over all objects, and
+  /// one whose supported surface points (view points where the depth agrees) lie more than this
+  /// fraction on the image region of a more confident detection of another object (disks about its
+  /// supported points, 1.5 x their median spacing) is explaining the same surface and is dropped;
+  /// that object's next candidate can then take its place. 1: off (every object judged alone).
+  double max_shared_support = 0.5;
   bool tracker_refinement = true;  ///< finish the accepted poses with region + depth tracking
   double roi_radius = 1.0;         ///< of the diameter, around a hinted pose (detect with hints)
   double time_budget_ms = 0;       ///< > 0: stop verifying further clusters after this (best so far kept)
