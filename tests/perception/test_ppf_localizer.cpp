@@ -465,6 +465,14 @@ struct TableScene : BoxScene {
   }
 };
 
+// The table scene with the can's models too: two objects to look for.
+struct TableSceneWithCanModel : TableScene {
+  std::shared_ptr<const TriangleMesh> can_mesh =
+      std::make_shared<const TriangleMesh>(loadObject("labelled_can"));
+  std::shared_ptr<const PpfModel> can_ppf = std::make_shared<const PpfModel>(PpfModel::build(*can_mesh));
+  std::shared_ptr<const ViewModel> can_views = test::boxModel(*can_mesh);
+};
+
 TEST(PpfLocalizer, FindsTheBoxOnAClutteredTableFromSeveralViews) {
   TableScene s;
   PpfLocalizer localizer(s.camera);
@@ -498,17 +506,14 @@ TEST(PpfLocalizer, FindsTheBoxOnAClutteredTableFromSeveralViews) {
 // in reference order; candidates verified in parallel) finds exactly what one thread finds: the box and the
 // can looked for on three views; and detectOnly looks for the objects asked for only.
 TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
-  TableScene s;
-  const auto can_mesh = std::make_shared<const TriangleMesh>(loadObject("labelled_can"));
-  const auto can_ppf = std::make_shared<const PpfModel>(PpfModel::build(*can_mesh));
-  const auto can_views = test::boxModel(*can_mesh);
+  TableSceneWithCanModel s;
   PpfLocalizerConfig config;
   PpfLocalizer one(s.camera, config);
   config.threads = 2;
   PpfLocalizer two(s.camera, config);
   for (PpfLocalizer* localizer : {&one, &two}) {
     localizer->addObject(7, s.box_ppf, s.box_views);
-    localizer->addObject(8, can_ppf, can_views);
+    localizer->addObject(8, s.can_ppf, s.can_views);
   }
   int detections = 0;
   for (double azimuth : {0.3, 2.6, 4.0}) {
@@ -537,10 +542,7 @@ TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
 // first id's (equal scores keep the objects' order); judged alone, each id detects it. The can, on
 // a surface of its own, is found either way.
 TEST(PpfLocalizer, ASurfaceExplainedByOneDetectionIsNotGivenToAnotherObject) {
-  TableScene s;
-  const auto can_mesh = std::make_shared<const TriangleMesh>(loadObject("labelled_can"));
-  const auto can_ppf = std::make_shared<const PpfModel>(PpfModel::build(*can_mesh));
-  const auto can_views = test::boxModel(*can_mesh);
+  TableSceneWithCanModel s;
   PpfLocalizerConfig config;
   config.threads = 2;
   PpfLocalizer exclusive(s.camera, config);
@@ -549,7 +551,7 @@ TEST(PpfLocalizer, ASurfaceExplainedByOneDetectionIsNotGivenToAnotherObject) {
   for (PpfLocalizer* localizer : {&exclusive, &alone}) {
     localizer->addObject(7, s.box_ppf, s.box_views);
     localizer->addObject(8, s.box_ppf, s.box_views);
-    localizer->addObject(9, can_ppf, can_views);
+    localizer->addObject(9, s.can_ppf, s.can_views);
   }
   const auto ids = [](const std::vector<Detection>& d) {
     std::vector<int> out;
