@@ -391,7 +391,8 @@ class PpfLocalizer {
   const PpfTiming& timing() const;
   /// Every colour-checked candidate of the last detect call, per object in the order they are
   /// taken: by confidence, and the partial-face ones after the others when one of those clears
-  /// min_score (the first of each object that clears min_score is its detection). Data for
+  /// min_score (the first of each object that clears min_score is its detection, unless a more
+  /// confident detection of another object explains its surface: max_shared_support). Data for
   /// fitting score_weights.
   const std::vector<PpfCandidate>& lastCandidates() const;
   const PpfLocalizerConfig& config() const;
