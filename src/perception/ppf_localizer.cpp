@@ -7,8 +7,6 @@
 #include <cmath>
 #include <limits>
 
-#include <opencv2/imgproc.hpp>
-
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
 #include "poseservo/core/log.hpp"
