@@ -3,6 +3,7 @@
 
 #include <cmath>
 
+#include "poseservo/core/sincos.hpp"
 #include "poseservo/robot/argument_checks.hpp"
 
 namespace poseservo::robot {
@@ -35,11 +36,11 @@ inline Vector6<S> worldMotionSubspace(const SE3<S>& oMi, JointType type) {
 /// X_{parent, i}(q) = placement * jointTransform, specialised to avoid a full SE3 product.
 template <class S>
 inline SE3<S> jointPlacement(const SE3<S>& placement, JointType type, S qi) {
-  using std::cos, std::sin;
   const auto& Rp = placement.rotationMatrix();
   if (type == JointType::prismatic)
     return SE3<S>(placement.rotation(), placement.translation() + Rp.col(2) * qi);
-  const S c = cos(qi), s = sin(qi);
+  S s, c;
+  sinCos(qi, s, c);
   typename SE3<S>::Matrix3 R;
   R.col(0) = c * Rp.col(0) + s * Rp.col(1);
   R.col(1) = c * Rp.col(1) - s * Rp.col(0);
