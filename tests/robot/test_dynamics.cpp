@@ -84,6 +84,26 @@ TEST_F(PandaDynamics, MassMatrixIsSymmetricPositiveDefiniteAndConsistent) {
   }
 }
 
+// The fingers are two prismatic joints on one parent: the branches and the prismatic cases of
+// the recursions, which the 7-DoF arm never reaches.
+TEST(PandaWithFingersDynamics, RneaCrbaAndAbaAgreeOnPrismaticBranches) {
+  Modeld model = test::pandaModel(true);
+  ASSERT_EQ(model.nv, 9);
+  model.armature = VectorXd::Constant(9, 0.1);
+  Datad data(model);
+  for (int trial = 0; trial < 20; ++trial) {
+    const VectorXd q = randomConfiguration(model, test::robotRng());
+    const VectorXd v = test::randomVector(9), a = test::randomVector(9);
+    const MatrixXd M = crba(model, data, q);
+    EXPECT_TRUE(M.isApprox(M.transpose(), 1e-14));
+    EXPECT_NEAR(M(7, 8), 0.0, 1e-15);  // neither finger supports the other
+    const VectorXd b = nonLinearEffects(model, data, q, v);
+    const VectorXd tau = rnea(model, data, q, v, a);
+    EXPECT_TRUE(tau.isApprox(M * a + b, 1e-12));
+    EXPECT_TRUE(aba(model, data, q, v, tau).isApprox(a, 1e-9));
+  }
+}
+
 TEST_F(PandaDynamics, GravityIsTheGradientOfPotentialEnergy) {
   const double h = 1e-6;
   for (int trial = 0; trial < 5; ++trial) {

@@ -20,6 +20,69 @@ inline Vector6<S> gravityAcceleration(const Model<S>& model) {
   return a0;
 }
 
+// The per-joint steps of RNEA and ABA work on 3-vector locals and store each spatial vector once.
+// Written on Vector6 values (whole vectors stored, one element changed, the whole vector loaded
+// again) the same steps spent about a third of their time in store-forwarding stalls.
+
+/// A motion m given in the parent frame, expressed in the child frame (X = X_parent_child):
+/// [R^T (v - p x w); R^T w].
+template <class S>
+inline void motionInChild(const SE3<S>& X, const Vector6<S>& m, Eigen::Matrix<S, 3, 1>& lin,
+                          Eigen::Matrix<S, 3, 1>& ang) {
+  const auto& Rt = X.rotationMatrix().transpose();
+  ang.noalias() = Rt * m.template tail<3>();
+  lin.noalias() = Rt * (m.template head<3>() - X.translation().cross(m.template tail<3>()));
+}
+
+/// The base's acceleration -gravity (the base accelerates upward instead of the bodies falling),
+/// expressed in a child of the base.
+template <class S>
+inline void baseAccelerationInChild(const Model<S>& model, const SE3<S>& X, Eigen::Matrix<S, 3, 1>& lin,
+                                    Eigen::Matrix<S, 3, 1>& ang) {
+  lin.noalias() = X.rotationMatrix().transpose() * (-model.gravity);
+  ang.setZero();
+}
+
+/// One joint of RNEA's forward pass: the body's velocity, acceleration and net force (Newton-Euler)
+/// from its parent's.
+template <class S>
+inline void rneaForwardStep(const Model<S>& model, Data<S>& data, int i, S qd, S qdd) {
+  using Vector3 = Eigen::Matrix<S, 3, 1>;
+  const auto k = std::size_t(i);
+  const int parent = model.parents[k];
+  Vector3 vl, w, al, aw;
+  if (parent > 0) {
+    motionInChild(data.liMi[k], data.v[std::size_t(parent)], vl, w);
+    motionInChild(data.liMi[k], data.a[std::size_t(parent)], al, aw);
+  } else {
+    vl.setZero();
+    w.setZero();
+    baseAccelerationInChild(model, data.liMi[k], al, aw);
+  }
+  // S qd with S = z (revolute: angular, prismatic: linear), and the bias v x (S qd).
+  if (model.joint_types[k] == JointType::revolute) {
+    w.z() += qd;
+    al += Vector3(vl.y() * qd, -vl.x() * qd, S(0));
+    aw += Vector3(w.y() * qd, -w.x() * qd, S(0));
+    aw.z() += qdd;
+  } else {
+    vl.z() += qd;
+    al += Vector3(w.y() * qd, -w.x() * qd, S(0));
+    al.z() += qdd;
+  }
+  // f = I a + v x* (I v), with I = [m 1, -h^; h^, I_o].
+  const Inertia<S>& I = model.inertias[k];
+  const Vector3& h = I.first_moment;
+  const Vector3 Iv_lin = I.mass * vl - h.cross(w);
+  const Vector3 Iv_ang = I.rotational * w + h.cross(vl);
+  Vector6<S>& f = data.f[k];
+  f.template head<3>() = I.mass * al - h.cross(aw) + w.cross(Iv_lin);
+  f.template tail<3>() = I.rotational * aw + h.cross(al) + w.cross(Iv_ang) + vl.cross(Iv_lin);
+  data.v[k].template head<3>() = vl;
+  data.v[k].template tail<3>() = w;
+  data.a[k].template head<3>() = al;
+  data.a[k].template tail<3>() = aw;
+}
 }  // namespace detail
 
 template <class S>
@@ -29,26 +92,9 @@ const typename Data<S>::VectorX& rnea(const Model<S>& model, Data<S>& data, cons
   detail::checkSize(q.size(), model.nq, "rnea", "q");
   detail::checkSize(v.size(), model.nv, "rnea", "v");
   detail::checkSize(a.size(), model.nv, "rnea", "a");
-  const Vector6<S> a0 = detail::gravityAcceleration(model);
-  for (int i = 1; i < model.njoints; ++i) {
-    const auto k = std::size_t(i);
-    const JointType type = model.joint_types[k];
-    detail::updateLocalPlacement(model, data, i, q(i - 1));
-    const int parent = model.parents[k];
-    const int dof = type == JointType::revolute ? 5 : 2;
-    if (parent > 0) {
-      data.v[k] = actInvMotion(data.liMi[k], data.v[std::size_t(parent)]);
-      data.a[k] = actInvMotion(data.liMi[k], data.a[std::size_t(parent)]);
-    } else {
-      data.v[k].setZero();
-      data.a[k] = actInvMotion(data.liMi[k], a0);
-    }
-    data.v[k](dof) += v(i - 1);
-    data.a[k](dof) += a(i - 1);
-    data.a[k] += detail::crossJointVelocity(data.v[k], type, v(i - 1));
-    const Inertia<S>& I = model.inertias[k];
-    data.f[k] = I * data.a[k] + crossForce(data.v[k], I * data.v[k]);
-  }
+  // The placements first: independent of each other, they overlap in the CPU.
+  for (int i = 1; i < model.njoints; ++i) detail::updateLocalPlacement(model, data, i, q(i - 1));
+  for (int i = 1; i < model.njoints; ++i) detail::rneaForwardStep(model, data, i, v(i - 1), a(i - 1));
   for (int i = model.njoints - 1; i > 0; --i) {
     const auto k = std::size_t(i);
     data.tau(i - 1) =
@@ -124,6 +170,28 @@ inline Vector6<S> inertiaTimesJointAxis(const Inertia<S>& I, JointType type) {
   return F;
 }
 
+/// out += I expressed in the parent frame (Inertia::transformed added in place, without an
+/// Inertia temporary passed through memory), X = X_parent_child.
+template <class S>
+inline void addTransformedInertia(const SE3<S>& X, const Inertia<S>& I, Inertia<S>& out) {
+  using Matrix3 = Eigen::Matrix<S, 3, 3>;
+  using Vector3 = Eigen::Matrix<S, 3, 1>;
+  const Matrix3& R = X.rotationMatrix();
+  const Vector3& p = X.translation();
+  const Vector3 h_rot = R * I.first_moment;
+  const Matrix3 RI = R * I.rotational;
+  const S diagonal_shift = S(2) * p.dot(h_rot) + I.mass * p.squaredNorm();
+  out.mass += I.mass;
+  for (int r = 0; r < 3; ++r) out.first_moment(r) += h_rot(r) + I.mass * p(r);
+  // Parallel-axis theorem as in Inertia::transformed.
+  for (int c = 0; c < 3; ++c)
+    for (int r = 0; r < 3; ++r) {
+      const S rotated = RI(r, 0) * R(c, 0) + RI(r, 1) * R(c, 1) + RI(r, 2) * R(c, 2);
+      const S shift = h_rot(r) * p(c) + p(r) * h_rot(c) + I.mass * p(r) * p(c);
+      out.rotational(r, c) += rotated - shift + (r == c ? diagonal_shift : S(0));
+    }
+}
+
 }  // namespace detail
 
 template <class S>
@@ -131,22 +199,27 @@ const typename Data<S>::MatrixX& crba(const Model<S>& model, Data<S>& data, cons
   detail::checkData(model, data, "crba");
   detail::checkSize(q.size(), model.nq, "crba", "q");
   // In joint frames (Featherstone's form): Ic_i S_i is a column of Ic_i, carried up the chain
-  // by one force transform per level. (The world-frame form, Pinocchio's WORLD convention, needs
-  // world placements and inertias and measured 12 % slower here for the Panda.)
+  // by one force transform per level; all columns of a subtree are carried a level at once. (The world-frame
+  // form, Pinocchio's WORLD convention, needs world placements and inertias and measured 12 % slower here for
+  // the Panda.)
   for (int i = 1; i < model.njoints; ++i) detail::updateLocalPlacement(model, data, i, q(i - 1));
   for (int i = 1; i < model.njoints; ++i) data.Ycrb[std::size_t(i)] = model.inertias[std::size_t(i)];
   for (int i = model.njoints - 1; i > 0; --i) {
     const auto k = std::size_t(i);
-    Vector6<S> F = detail::inertiaTimesJointAxis(data.Ycrb[k], model.joint_types[k]);
-    data.M(i - 1, i - 1) = detail::motionSubspaceDot(model.joint_types[k], F) + model.armature(i - 1);
-    for (int j = i; model.parents[std::size_t(j)] > 0;) {
-      F = actForce(data.liMi[std::size_t(j)], F);
-      j = model.parents[std::size_t(j)];
-      data.M(j - 1, i - 1) = data.M(i - 1, j - 1) =
-          detail::motionSubspaceDot(model.joint_types[std::size_t(j)], F);
-    }
+    data.Fcrb[k] = detail::inertiaTimesJointAxis(data.Ycrb[k], model.joint_types[k]);
+    data.M(i - 1, i - 1) =
+        detail::motionSubspaceDot(model.joint_types[k], data.Fcrb[k]) + model.armature(i - 1);
     const int parent = model.parents[k];
-    if (parent > 0) data.Ycrb[std::size_t(parent)] += data.Ycrb[k].transformed(data.liMi[k]);
+    if (parent == 0) continue;
+    detail::addTransformedInertia(data.liMi[k], data.Ycrb[k], data.Ycrb[std::size_t(parent)]);
+    // Every column l of the subtree has its force Ic_l S_l in this frame now; carry them all to
+    // the parent together (independent of each other, unlike one column's chain to the root).
+    const JointType parent_type = model.joint_types[std::size_t(parent)];
+    for (int l = i; l <= model.subtree_last[k]; ++l) {
+      Vector6<S>& F = data.Fcrb[std::size_t(l)];
+      F = actForce(data.liMi[k], F);
+      data.M(parent - 1, l - 1) = data.M(l - 1, parent - 1) = detail::motionSubspaceDot(parent_type, F);
+    }
   }
   return data.M;
 }
@@ -166,12 +239,94 @@ inline void addTransformedInertia(const SE3<S>& X, const Matrix6<S>& Ia, Matrix6
   const Matrix3 AP = A * P;
   const Matrix3 PB = P * B;
   const Matrix3 Bp = B - AP;
-  out.template block<3, 3>(0, 0) += A;
-  out.template block<3, 3>(0, 3) += Bp;
-  out.template block<3, 3>(3, 0) += Bp.transpose();
-  out.template block<3, 3>(3, 3) += C + PB + PB.transpose() - P * AP;
+  const Matrix3 D = C + PB + PB.transpose() - P * AP;
+  // Element loops: Eigen's block += kept a call per block here.
+  for (int c = 0; c < 3; ++c)
+    for (int r = 0; r < 3; ++r) {
+      out(r, c) += A(r, c);
+      out(r, c + 3) += Bp(r, c);
+      out(c + 3, r) += Bp(r, c);
+      out(r + 3, c + 3) += D(r, c);
+    }
 }
 
+/// out = [m 1, -h^; h^, I_o] (Inertia::matrix() written in place, without a 6x6 temporary).
+template <class S>
+inline void inertiaMatrix(const Inertia<S>& I, Matrix6<S>& out) {
+  const auto& h = I.first_moment;
+  out.setZero();
+  for (int r = 0; r < 3; ++r) {
+    out(r, r) = I.mass;
+    for (int c = 0; c < 3; ++c) out(r + 3, c + 3) = I.rotational(r, c);
+  }
+  // h^ = [0, -h2, h1; h2, 0, -h0; -h1, h0, 0] below, its transpose -h^ above.
+  out(4, 0) = out(0, 4) = h(2);
+  out(5, 0) = out(0, 5) = -h(1);
+  out(3, 1) = out(1, 3) = -h(2);
+  out(5, 1) = out(1, 5) = h(0);
+  out(3, 2) = out(2, 3) = h(1);
+  out(4, 2) = out(2, 4) = -h(0);
+}
+
+/// ABA pass 1 for one joint: velocity v, bias acceleration c = v x (S qd), bias force
+/// pA = v x* (I v), and the articulated inertia initialised to the body's.
+template <class S>
+inline void abaVelocityStep(const Model<S>& model, Data<S>& data, int i, S qd) {
+  using Vector3 = Eigen::Matrix<S, 3, 1>;
+  const auto k = std::size_t(i);
+  const int parent = model.parents[k];
+  Vector3 vl, w;
+  if (parent > 0) {
+    motionInChild(data.liMi[k], data.v[std::size_t(parent)], vl, w);
+  } else {
+    vl.setZero();
+    w.setZero();
+  }
+  if (model.joint_types[k] == JointType::revolute) {
+    w.z() += qd;
+    data.c[k].template head<3>() = Vector3(vl.y() * qd, -vl.x() * qd, S(0));
+    data.c[k].template tail<3>() = Vector3(w.y() * qd, -w.x() * qd, S(0));
+  } else {
+    vl.z() += qd;
+    data.c[k].template head<3>() = Vector3(w.y() * qd, -w.x() * qd, S(0));
+    data.c[k].template tail<3>().setZero();
+  }
+  const Inertia<S>& I = model.inertias[k];
+  const Vector3& h = I.first_moment;
+  const Vector3 Iv_lin = I.mass * vl - h.cross(w);
+  const Vector3 Iv_ang = I.rotational * w + h.cross(vl);
+  data.pA[k].template head<3>() = w.cross(Iv_lin);
+  data.pA[k].template tail<3>() = w.cross(Iv_ang) + vl.cross(Iv_lin);
+  data.v[k].template head<3>() = vl;
+  data.v[k].template tail<3>() = w;
+  inertiaMatrix(I, data.Yaba[k]);
+}
+
+/// ABA pass 3 for one joint: the joint acceleration q̈ = (u - U . a_in) / D and the body's
+/// acceleration a = a_in + S q̈, with a_in the parent's acceleration in this frame plus c.
+template <class S>
+inline void abaAccelerationStep(const Model<S>& model, Data<S>& data, int i) {
+  using Vector3 = Eigen::Matrix<S, 3, 1>;
+  const auto k = std::size_t(i);
+  const int parent = model.parents[k];
+  Vector3 al, aw;
+  if (parent > 0)
+    motionInChild(data.liMi[k], data.a[std::size_t(parent)], al, aw);
+  else
+    baseAccelerationInChild(model, data.liMi[k], al, aw);
+  al += data.c[k].template head<3>();
+  aw += data.c[k].template tail<3>();
+  const S ddq =
+      (data.u(i - 1) - data.U[k].template head<3>().dot(al) - data.U[k].template tail<3>().dot(aw)) /
+      data.D(i - 1);
+  data.ddq(i - 1) = ddq;
+  if (model.joint_types[k] == JointType::revolute)
+    aw.z() += ddq;
+  else
+    al.z() += ddq;
+  data.a[k].template head<3>() = al;
+  data.a[k].template tail<3>() = aw;
+}
 }  // namespace detail
 
 template <class S>
@@ -182,21 +337,8 @@ const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const
   detail::checkSize(v.size(), model.nv, "aba", "v");
   detail::checkSize(tau.size(), model.nv, "aba", "tau");
   // Pass 1: velocities, bias accelerations and forces.
-  for (int i = 1; i < model.njoints; ++i) {
-    const auto k = std::size_t(i);
-    const JointType type = model.joint_types[k];
-    detail::updateLocalPlacement(model, data, i, q(i - 1));
-    const int parent = model.parents[k];
-    if (parent > 0)
-      data.v[k] = actInvMotion(data.liMi[k], data.v[std::size_t(parent)]);
-    else
-      data.v[k].setZero();
-    data.v[k](type == JointType::revolute ? 5 : 2) += v(i - 1);
-    data.c[k] = detail::crossJointVelocity(data.v[k], type, v(i - 1));
-    const Inertia<S>& I = model.inertias[k];
-    data.pA[k] = crossForce(data.v[k], I * data.v[k]);
-    data.Yaba[k] = I.matrix();
-  }
+  for (int i = 1; i < model.njoints; ++i) detail::updateLocalPlacement(model, data, i, q(i - 1));
+  for (int i = 1; i < model.njoints; ++i) detail::abaVelocityStep(model, data, i, v(i - 1));
   // Pass 2: articulated-body inertias, from the leaves up.
   for (int i = model.njoints - 1; i > 0; --i) {
     const auto k = std::size_t(i);
@@ -214,16 +356,7 @@ const typename Data<S>::VectorX& aba(const Model<S>& model, Data<S>& data, const
     data.pA[std::size_t(parent)] += actForce(data.liMi[k], pa);
   }
   // Pass 3: accelerations, from the base down.
-  const Vector6<S> a0 = detail::gravityAcceleration(model);
-  for (int i = 1; i < model.njoints; ++i) {
-    const auto k = std::size_t(i);
-    const int parent = model.parents[k];
-    const Vector6<S> a_in =
-        actInvMotion(data.liMi[k], parent > 0 ? data.a[std::size_t(parent)] : a0) + data.c[k];
-    data.ddq(i - 1) = (data.u(i - 1) - data.U[k].dot(a_in)) / data.D(i - 1);
-    data.a[k] = a_in;
-    data.a[k](model.joint_types[k] == JointType::revolute ? 5 : 2) += data.ddq(i - 1);
-  }
+  for (int i = 1; i < model.njoints; ++i) detail::abaAccelerationStep(model, data, i);
   return data.ddq;
 }
 

@@ -121,6 +121,7 @@ struct Data {
 
   // Workspaces.
   std::vector<Inertia<Scalar>> Ycrb;
+  std::vector<Vector6<Scalar>> Fcrb;  // CRBA: Ic_i S_i, carried towards the root
   std::vector<Matrix6<Scalar>> Yaba;
   std::vector<Vector6<Scalar>> pA, c, U;
   VectorX D, u;

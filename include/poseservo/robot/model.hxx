@@ -98,7 +98,7 @@ Data<S>::Data(const Model<S>& model) {
   U.assign(nj, Vector6<S>::Zero());
   D = VectorX::Zero(nv);
   u = VectorX::Zero(nv);
-  for (auto* vec : {&oS, &ov, &oa, &of, &oh, &rI, &rC}) vec->assign(nj, Vector6<S>::Zero());
+  for (auto* vec : {&Fcrb, &oS, &ov, &oa, &of, &oh, &rI, &rC}) vec->assign(nj, Vector6<S>::Zero());
   oB.assign(nj, Eigen::Matrix<S, 3, 3>::Zero());
   oH.assign(nj, Eigen::Matrix<S, 3, 1>::Zero());
   Mc = VectorX::Zero(nv);
