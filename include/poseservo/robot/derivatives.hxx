@@ -46,25 +46,30 @@ template <class S>
 void rneaDerivativesForward(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
                             const VectorXRef<S>& v, const VectorXRef<S>& a) {
   const Vector6<S> a0 = gravityAcceleration(model);
+  for (int i = 1; i < model.njoints; ++i) updatePlacement(model, data, i, q(i - 1));
   for (int i = 1; i < model.njoints; ++i) {
     const auto k = std::size_t(i);
-    updatePlacement(model, data, i, q(i - 1));
     const int parent = model.parents[k];
     const Vector6<S> Si = worldMotionSubspace(data.oMi[k], model.joint_types[k]);
     data.oS[k] = Si;
+    // Each vector is formed in a local and stored once (a stored vector changed in place and
+    // read again stalls on store forwarding).
+    Vector6<S> ov = Si * v(i - 1), oa = Si * a(i - 1);
     if (parent > 0) {
-      data.ov[k] = data.ov[std::size_t(parent)] + Si * v(i - 1);
-      data.oa[k] = data.oa[std::size_t(parent)] + Si * a(i - 1);
+      ov += data.ov[std::size_t(parent)];
+      oa += data.oa[std::size_t(parent)];
     } else {
-      data.ov[k] = Si * v(i - 1);
-      data.oa[k] = a0 + Si * a(i - 1);
+      oa += a0;
     }
-    data.oa[k] += crossMotion(data.ov[k], Si) * v(i - 1);
+    oa += crossMotion(ov, Si) * v(i - 1);
+    data.ov[k] = ov;
+    data.oa[k] = oa;
     Inertia<S>& I = data.Ycrb[k];
     I = model.inertias[k].transformed(data.oMi[k]);
-    data.oh[k] = I * data.ov[k];
-    data.of[k] = I * data.oa[k] + crossForce(data.ov[k], data.oh[k]);
-    data.oB[k] = symmetricCrossBlock(I, data.ov[k]);
+    const Vector6<S> oh = I * ov;
+    data.oh[k] = oh;
+    data.of[k] = I * oa + crossForce(ov, oh);
+    data.oB[k] = symmetricCrossBlock(I, ov);
   }
 }
 
