@@ -184,11 +184,14 @@ inline void addTransformedInertia(const SE3<S>& X, const Inertia<S>& I, Inertia<
   out.mass += I.mass;
   for (int r = 0; r < 3; ++r) out.first_moment(r) += h_rot(r) + I.mass * p(r);
   // Parallel-axis theorem as in Inertia::transformed.
+  // The result is symmetric: the upper triangle, mirrored.
   for (int c = 0; c < 3; ++c)
-    for (int r = 0; r < 3; ++r) {
+    for (int r = 0; r <= c; ++r) {
       const S rotated = RI(r, 0) * R(c, 0) + RI(r, 1) * R(c, 1) + RI(r, 2) * R(c, 2);
       const S shift = h_rot(r) * p(c) + p(r) * h_rot(c) + I.mass * p(r) * p(c);
-      out.rotational(r, c) += rotated - shift + (r == c ? diagonal_shift : S(0));
+      const S added = rotated - shift + (r == c ? diagonal_shift : S(0));
+      out.rotational(r, c) += added;
+      if (r != c) out.rotational(c, r) += added;
     }
 }
 
