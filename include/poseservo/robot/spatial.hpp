@@ -134,9 +134,15 @@ struct Inertia {
     r.first_moment = h_rot + mass * p;
     // Parallel-axis theorem about the new origin: I_o' = R I_o R^T - (p^ h'^ + h'^ p^ + m p^ p^)
     // with h' = R h, using a^ b^ = b a^T - (a . b) 1 to avoid 3x3 products.
-    const Matrix3 shift = h_rot * p.transpose() + p * h_rot.transpose() + mass * p * p.transpose();
-    r.rotational = R * rotational * R.transpose() - shift;
-    r.rotational.diagonal().array() += S(2) * p.dot(h_rot) + mass * p.squaredNorm();
+    // The result is symmetric: its upper triangle, mirrored (R I_o R^T is 40 % of the work).
+    const Matrix3 RI = R * rotational;
+    const S diagonal_shift = S(2) * p.dot(h_rot) + mass * p.squaredNorm();
+    for (int c = 0; c < 3; ++c)
+      for (int i = 0; i <= c; ++i) {
+        const S rotated = RI(i, 0) * R(c, 0) + RI(i, 1) * R(c, 1) + RI(i, 2) * R(c, 2);
+        const S shift = h_rot(i) * p(c) + p(i) * h_rot(c) + mass * p(i) * p(c);
+        r.rotational(i, c) = r.rotational(c, i) = rotated - shift + (i == c ? diagonal_shift : S(0));
+      }
     return r;
   }
 
