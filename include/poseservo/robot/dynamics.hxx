@@ -183,8 +183,7 @@ inline void addTransformedInertia(const SE3<S>& X, const Inertia<S>& I, Inertia<
   const S diagonal_shift = S(2) * p.dot(h_rot) + I.mass * p.squaredNorm();
   out.mass += I.mass;
   for (int r = 0; r < 3; ++r) out.first_moment(r) += h_rot(r) + I.mass * p(r);
-  // Parallel-axis theorem as in Inertia::transformed.
-  // The result is symmetric: the upper triangle, mirrored.
+  // The parallel-axis theorem as in Inertia::transformed; the upper triangle, mirrored.
   for (int c = 0; c < 3; ++c)
     for (int r = 0; r <= c; ++r) {
       const S rotated = RI(r, 0) * R(c, 0) + RI(r, 1) * R(c, 1) + RI(r, 2) * R(c, 2);
@@ -201,10 +200,10 @@ template <class S>
 const typename Data<S>::MatrixX& crba(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q) {
   detail::checkData(model, data, "crba");
   detail::checkSize(q.size(), model.nq, "crba", "q");
-  // In joint frames (Featherstone's form): Ic_i S_i is a column of Ic_i, carried up the chain
-  // by one force transform per level; all columns of a subtree are carried a level at once. (The world-frame
-  // form, Pinocchio's WORLD convention, needs world placements and inertias and measured 12 % slower here for
-  // the Panda.)
+  // In joint frames (Featherstone's form): Ic_i S_i is a column of Ic_i, carried up the chain by
+  // one force transform per level, all columns of a subtree together. (The world-frame form,
+  // Pinocchio's WORLD convention, needs world placements and inertias and measured 12 % slower
+  // here for the Panda.)
   for (int i = 1; i < model.njoints; ++i) detail::updateLocalPlacement(model, data, i, q(i - 1));
   for (int i = 1; i < model.njoints; ++i) data.Ycrb[std::size_t(i)] = model.inertias[std::size_t(i)];
   for (int i = model.njoints - 1; i > 0; --i) {

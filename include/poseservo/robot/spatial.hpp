@@ -134,7 +134,7 @@ struct Inertia {
     r.first_moment = h_rot + mass * p;
     // Parallel-axis theorem about the new origin: I_o' = R I_o R^T - (p^ h'^ + h'^ p^ + m p^ p^)
     // with h' = R h, using a^ b^ = b a^T - (a . b) 1 to avoid 3x3 products.
-    // The result is symmetric: its upper triangle, mirrored (R I_o R^T is 40 % of the work).
+    // The result is symmetric: its upper triangle, mirrored.
     const Matrix3 RI = R * rotational;
     const S diagonal_shift = S(2) * p.dot(h_rot) + mass * p.squaredNorm();
     for (int c = 0; c < 3; ++c)
