@@ -170,30 +170,6 @@ inline Vector6<S> inertiaTimesJointAxis(const Inertia<S>& I, JointType type) {
   return F;
 }
 
-/// out += I expressed in the parent frame (Inertia::transformed added in place, without an
-/// Inertia temporary passed through memory), X = X_parent_child.
-template <class S>
-inline void addTransformedInertia(const SE3<S>& X, const Inertia<S>& I, Inertia<S>& out) {
-  using Matrix3 = Eigen::Matrix<S, 3, 3>;
-  using Vector3 = Eigen::Matrix<S, 3, 1>;
-  const Matrix3& R = X.rotationMatrix();
-  const Vector3& p = X.translation();
-  const Vector3 h_rot = R * I.first_moment;
-  const Matrix3 RI = R * I.rotational;
-  const S diagonal_shift = S(2) * p.dot(h_rot) + I.mass * p.squaredNorm();
-  out.mass += I.mass;
-  for (int r = 0; r < 3; ++r) out.first_moment(r) += h_rot(r) + I.mass * p(r);
-  // The parallel-axis theorem as in Inertia::transformed; the upper triangle, mirrored.
-  for (int c = 0; c < 3; ++c)
-    for (int r = 0; r <= c; ++r) {
-      const S rotated = RI(r, 0) * R(c, 0) + RI(r, 1) * R(c, 1) + RI(r, 2) * R(c, 2);
-      const S shift = h_rot(r) * p(c) + p(r) * h_rot(c) + I.mass * p(r) * p(c);
-      const S added = rotated - shift + (r == c ? diagonal_shift : S(0));
-      out.rotational(r, c) += added;
-      if (r != c) out.rotational(c, r) += added;
-    }
-}
-
 }  // namespace detail
 
 template <class S>
@@ -213,7 +189,7 @@ const typename Data<S>::MatrixX& crba(const Model<S>& model, Data<S>& data, cons
         detail::motionSubspaceDot(model.joint_types[k], data.Fcrb[k]) + model.armature(i - 1);
     const int parent = model.parents[k];
     if (parent == 0) continue;
-    detail::addTransformedInertia(data.liMi[k], data.Ycrb[k], data.Ycrb[std::size_t(parent)]);
+    data.Ycrb[k].addTransformedTo(data.liMi[k], data.Ycrb[std::size_t(parent)]);
     // Every column l of the subtree has its force Ic_l S_l in this frame now; carry them all to
     // the parent together (independent of each other, unlike one column's chain to the root).
     const JointType parent_type = model.joint_types[std::size_t(parent)];
@@ -252,24 +228,6 @@ inline void addTransformedInertia(const SE3<S>& X, const Matrix6<S>& Ia, Matrix6
     }
 }
 
-/// out = [m 1, -h^; h^, I_o] (Inertia::matrix() written in place, without a 6x6 temporary).
-template <class S>
-inline void inertiaMatrix(const Inertia<S>& I, Matrix6<S>& out) {
-  const auto& h = I.first_moment;
-  out.setZero();
-  for (int r = 0; r < 3; ++r) {
-    out(r, r) = I.mass;
-    for (int c = 0; c < 3; ++c) out(r + 3, c + 3) = I.rotational(r, c);
-  }
-  // h^ = [0, -h2, h1; h2, 0, -h0; -h1, h0, 0] below, its transpose -h^ above.
-  out(4, 0) = out(0, 4) = h(2);
-  out(5, 0) = out(0, 5) = -h(1);
-  out(3, 1) = out(1, 3) = -h(2);
-  out(5, 1) = out(1, 5) = h(0);
-  out(3, 2) = out(2, 3) = h(1);
-  out(4, 2) = out(2, 4) = -h(0);
-}
-
 /// ABA pass 1 for one joint: velocity v, bias acceleration c = v x (S qd), bias force
 /// pA = v x* (I v), and the articulated inertia initialised to the body's.
 template <class S>
@@ -301,7 +259,7 @@ inline void abaVelocityStep(const Model<S>& model, Data<S>& data, int i, S qd) {
   data.pA[k].template tail<3>() = w.cross(Iv_ang) + vl.cross(Iv_lin);
   data.v[k].template head<3>() = vl;
   data.v[k].template tail<3>() = w;
-  inertiaMatrix(I, data.Yaba[k]);
+  I.matrix(data.Yaba[k]);
 }
 
 /// ABA pass 3 for one joint: the joint acceleration q̈ = (u - U . a_in) / D and the body's

@@ -5,7 +5,6 @@
 
 #include <Eigen/Core>
 
-
 #include "poseservo/core/se3.hpp"
 
 namespace poseservo::robot {
@@ -59,7 +58,8 @@ template <class S>
 inline Vector6<S> actMotion(const SE3<S>& X, const Vector6<S>& m) {
   Vector6<S> r;
   r.template tail<3>() = X.rotationMatrix() * m.template tail<3>();
-  r.template head<3>() = X.rotationMatrix() * m.template head<3>() + X.translation().cross(r.template tail<3>());
+  r.template head<3>() =
+      X.rotationMatrix() * m.template head<3>() + X.translation().cross(r.template tail<3>());
   return r;
 }
 
@@ -78,7 +78,8 @@ template <class S>
 inline Vector6<S> actForce(const SE3<S>& X, const Vector6<S>& f) {
   Vector6<S> r;
   r.template head<3>() = X.rotationMatrix() * f.template head<3>();
-  r.template tail<3>() = X.rotationMatrix() * f.template tail<3>() + X.translation().cross(r.template head<3>());
+  r.template tail<3>() =
+      X.rotationMatrix() * f.template tail<3>() + X.translation().cross(r.template head<3>());
   return r;
 }
 
@@ -90,8 +91,8 @@ struct Inertia {
   using Matrix3 = Eigen::Matrix<S, 3, 3>;
 
   S mass = S(0);
-  Vector3 first_moment = Vector3::Zero();        // m c
-  Matrix3 rotational = Matrix3::Zero();          // about the frame origin
+  Vector3 first_moment = Vector3::Zero();  // m c
+  Matrix3 rotational = Matrix3::Zero();    // about the frame origin
 
   /// From mass, centre of mass and inertia about the centre of mass (URDF's <inertial>).
   static Inertia fromMassComInertia(S mass, const Vector3& com, const Matrix3& inertia_at_com) {
@@ -127,34 +128,35 @@ struct Inertia {
   /// This inertia (given in B) expressed in A, X = X_AB.
   inline Inertia transformed(const SE3<S>& X) const {
     Inertia r;
-    const Matrix3& R = X.rotationMatrix();
-    const Vector3& p = X.translation();
-    const Vector3 h_rot = R * first_moment;
-    r.mass = mass;
-    r.first_moment = h_rot + mass * p;
-    // Parallel-axis theorem about the new origin: I_o' = R I_o R^T - (p^ h'^ + h'^ p^ + m p^ p^)
-    // with h' = R h, using a^ b^ = b a^T - (a . b) 1 to avoid 3x3 products.
-    // The result is symmetric: its upper triangle, mirrored.
-    const Matrix3 RI = R * rotational;
-    const S diagonal_shift = S(2) * p.dot(h_rot) + mass * p.squaredNorm();
-    for (int c = 0; c < 3; ++c)
-      for (int i = 0; i <= c; ++i) {
-        const S rotated = RI(i, 0) * R(c, 0) + RI(i, 1) * R(c, 1) + RI(i, 2) * R(c, 2);
-        const S shift = h_rot(i) * p(c) + p(i) * h_rot(c) + mass * p(i) * p(c);
-        r.rotational(i, c) = r.rotational(c, i) = rotated - shift + (i == c ? diagonal_shift : S(0));
-      }
+    transformInto<false>(X, r);
     return r;
   }
 
-  /// 6x6 matrix form [[m 1, -h^], [h^, I_o]].
+  /// out += this inertia (given in B) expressed in A, X = X_AB: transformed() without a
+  /// temporary, for the recursions that sum a child into its parent.
+  inline void addTransformedTo(const SE3<S>& X, Inertia& out) const { transformInto<true>(X, out); }
+
+  /// 6x6 matrix form [[m 1, -h^], [h^, I_o]].  /// 6x6 matrix form [[m 1, -h^], [h^, I_o]].
   Matrix6<S> matrix() const {
     Matrix6<S> M;
-    const Matrix3 H = SO3<S>::hat(first_moment);
-    M.template block<3, 3>(0, 0) = mass * Matrix3::Identity();
-    M.template block<3, 3>(0, 3) = -H;
-    M.template block<3, 3>(3, 0) = H;
-    M.template block<3, 3>(3, 3) = rotational;
+    matrix(M);
     return M;
+  }
+  /// The same, written into out (no 6x6 temporary).
+  inline void matrix(Matrix6<S>& out) const {
+    out.setZero();
+    for (int r = 0; r < 3; ++r) {
+      out(r, r) = mass;
+      for (int c = 0; c < 3; ++c) out(r + 3, c + 3) = rotational(r, c);
+    }
+    // h^ = [0, -h2, h1; h2, 0, -h0; -h1, h0, 0] below, its transpose -h^ above.
+    const Vector3& h = first_moment;
+    out(4, 0) = out(0, 4) = h(2);
+    out(5, 0) = out(0, 5) = -h(1);
+    out(3, 1) = out(1, 3) = -h(2);
+    out(5, 1) = out(1, 5) = h(0);
+    out(3, 2) = out(2, 3) = h(1);
+    out(4, 2) = out(2, 4) = -h(0);
   }
 
   template <class NewScalar>
@@ -164,6 +166,36 @@ struct Inertia {
     r.first_moment = first_moment.template cast<NewScalar>();
     r.rotational = rotational.template cast<NewScalar>();
     return r;
+  }
+
+ private:
+  /// out = (or +=, with add) this inertia expressed in A, X = X_AB: one formula for both.
+  template <bool add>
+  inline void transformInto(const SE3<S>& X, Inertia& out) const {
+    const auto put = [](S& target, S value) {
+      if constexpr (add)
+        target += value;
+      else
+        target = value;
+    };
+    const Matrix3& R = X.rotationMatrix();
+    const Vector3& p = X.translation();
+    const Vector3 h_rot = R * first_moment;
+    put(out.mass, mass);
+    for (int i = 0; i < 3; ++i) put(out.first_moment(i), h_rot(i) + mass * p(i));
+    // Parallel-axis theorem about the new origin: I_o' = R I_o R^T - (p^ h'^ + h'^ p^ + m p^ p^)
+    // with h' = R h, using a^ b^ = b a^T - (a . b) 1 to avoid 3x3 products.
+    // The result is symmetric: its upper triangle, mirrored.
+    const Matrix3 RI = R * rotational;
+    const S diagonal_shift = S(2) * p.dot(h_rot) + mass * p.squaredNorm();
+    for (int c = 0; c < 3; ++c)
+      for (int i = 0; i <= c; ++i) {
+        const S rotated = RI(i, 0) * R(c, 0) + RI(i, 1) * R(c, 1) + RI(i, 2) * R(c, 2);
+        const S shift = h_rot(i) * p(c) + p(i) * h_rot(c) + mass * p(i) * p(c);
+        const S value = rotated - shift + (i == c ? diagonal_shift : S(0));
+        put(out.rotational(i, c), value);
+        if (i != c) put(out.rotational(c, i), value);
+      }
   }
 };
 
