@@ -10,13 +10,14 @@
 
 namespace poseservo::control {
 
-KktStep solveKkt(ShootingProblem<double>& problem, const std::vector<Eigen::VectorXd>& xs, double regularization) {
+KktStep solveKkt(ShootingProblem<double>& problem, const std::vector<Eigen::VectorXd>& xs,
+                 double regularization) {
   using Triplet = Eigen::Triplet<double>;
   const int T = problem.T();
   const int ndx = problem.terminal().ndx(), nu = problem.terminal().nu();
   const int stride = ndx + nu;
-  const int nz = T * stride + ndx;           // [dx_0, du_0, dx_1, du_1, ..., dx_T]
-  const int nc = (T + 1) * ndx;              // dynamics constraints (and the initial state)
+  const int nz = T * stride + ndx;  // [dx_0, du_0, dx_1, du_1, ..., dx_T]
+  const int nc = (T + 1) * ndx;     // dynamics constraints (and the initial state)
   auto ix = [&](int t) { return t * stride; };
   auto iu = [&](int t) { return t * stride + ndx; };
   std::vector<Triplet> entries;
@@ -48,7 +49,8 @@ KktStep solveKkt(ShootingProblem<double>& problem, const std::vector<Eigen::Vect
   addSymmetricCoupling(nz, ix(0), I, 1.0);
   rhs.segment(nz, ndx) = problem.terminal().difference(xs[0], problem.x0());
   for (int t = 0; t < T; ++t) {
-    const ActionData<double>& d = problem.runningData(t);
+    ActionData<double>& d = problem.runningData(t);
+    denseJacobians(d);
     const int row = nz + (t + 1) * ndx;
     addSymmetricCoupling(row, ix(t + 1), I, 1.0);
     addSymmetricCoupling(row, ix(t), d.Fx, -1.0);

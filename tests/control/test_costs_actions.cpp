@@ -222,6 +222,7 @@ void expectDiscreteDerivativesMatch(const ActionModel<double>& model, const Vect
   auto fd = model.createData();
   model.calc(*d, x, u);
   model.calcDiff(*d, x, u);
+  denseJacobians(*d);  // the Euler integrator leaves Fx and Fu to its structure until asked
   auto next_x = [&](const VectorXd& xx) {
     model.calc(*fd, xx, u);
     return model.difference(d->xnext, fd->xnext);
@@ -269,6 +270,9 @@ TEST_F(PandaActions, CalcWithDiffEqualsCalcThenCalcDiff) {
       euler.calc(*separate, x, u);
       euler.calcDiff(*separate, x, u);
       euler.calcWithDiff(*fused, x, u);
+      EXPECT_EQ(fused->dense_jacobians, dt == 0.0) << dt;
+      denseJacobians(*separate);
+      denseJacobians(*fused);
       const auto near = [](const auto& a, const auto& b) { return (a - b).norm() <= 1e-11 * (1 + b.norm()); };
       EXPECT_NEAR(fused->cost, separate->cost, 1e-12 * (1 + std::abs(separate->cost))) << dt;
       EXPECT_TRUE(near(fused->xnext, separate->xnext)) << dt;

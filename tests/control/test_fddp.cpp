@@ -159,7 +159,8 @@ void linearRollout(const SolverFDDP<double>& solver, ShootingProblem<double>& pr
   dxs = {solver.gaps()[0]};
   dus.clear();
   for (int t = 0; t < problem.T(); ++t) {
-    const ActionData<double>& d = problem.runningData(t);
+    ActionData<double>& d = problem.runningData(t);
+    denseJacobians(d);
     dus.push_back(-solver.k()[std::size_t(t)] - solver.K()[std::size_t(t)] * dxs.back());
     dxs.push_back(d.Fx * dxs.back() + d.Fu * dus.back() + solver.gaps()[std::size_t(t + 1)]);
   }
@@ -242,15 +243,23 @@ TEST_F(PandaServo, SparseKktStepEqualsTheFddpSearchDirection) {
   }
 }
 
-TEST_F(PandaServo, StructuredBackwardPassEqualsTheDenseOne) {
+// The structured backward pass (fixed-size maps for 7 DoF, Eigen::Dynamic otherwise) against
+// the dense products Fx^T V Fx etc. on random, infeasible iterates.
+void expectStructuredBackwardPassEqualsTheDenseOne(const robot::Modeld& model, const VectorXd& x_rest,
+                                                   const std::string& camera_frame) {
+  ServoConfig config;
   config.knots = 10;
+  config.camera_frame = camera_frame;
   ServoProblem servo(model, config, x_rest);
-  servo.setCameraTarget(target(servo));
   robot::Datad data(servo.model());
-  const VectorXd g = robot::computeGeneralizedGravity(servo.model(), data, x_rest.head(7));
+  const int nq = model.nq, nv = model.nv;
+  robot::forwardKinematics(servo.model(), data, x_rest.head(nq));
+  servo.setCameraTarget(robot::updateFramePlacement(servo.model(), data, servo.cameraFrame()) *
+                        SE3d(SO3d::rotY(0.17), Eigen::Vector3d(0.05, 0.0, 0.03)));
+  const VectorXd g = robot::computeGeneralizedGravity(servo.model(), data, x_rest.head(nq));
   std::vector<VectorXd> xs, us;
-  for (int t = 0; t <= config.knots; ++t) xs.push_back(x_rest + 0.01 * test::randomVector(14));
-  for (int t = 0; t < config.knots; ++t) us.push_back(g + 0.5 * test::randomVector(7));
+  for (int t = 0; t <= config.knots; ++t) xs.push_back(x_rest + 0.01 * test::randomVector(nq + nv));
+  for (int t = 0; t < config.knots; ++t) us.push_back(g + 0.5 * test::randomVector(nv));
   FddpConfig dense_config;
   dense_config.exploit_structure = false;
   SolverFDDP<double> structured(servo.problem()), dense(servo.problem(), dense_config);
@@ -266,6 +275,25 @@ TEST_F(PandaServo, StructuredBackwardPassEqualsTheDenseOne) {
     EXPECT_LT((structured.K()[i] - dense.K()[i]).norm(), 1e-10 * dense.K()[i].norm()) << t;
     EXPECT_LT((structured.k()[i] - dense.k()[i]).norm(), 1e-10 * (1 + dense.k()[i].norm())) << t;
   }
+}
+
+TEST_F(PandaServo, StructuredBackwardPassEqualsTheDenseOne) {
+  expectStructuredBackwardPassEqualsTheDenseOne(model, x_rest, config.camera_frame);
+}
+
+TEST(Fddp, StructuredBackwardPassEqualsTheDenseOneAtOtherSizes) {
+  // 6 DoF (the wrist joint locked) and 9 (the fingers free): the Eigen::Dynamic knot step.
+  robot::BuildOptions six;
+  six.locked_joints = {{"panda_finger_joint1", 0.02}, {"panda_finger_joint2", 0.02}, {"panda_joint7", 0.785}};
+  VectorXd x6 = VectorXd::Zero(12);
+  x6.head(6) << 0, -0.785, 0, -2.356, 0, 1.571;
+  SCOPED_TRACE("6 DoF");
+  expectStructuredBackwardPassEqualsTheDenseOne(robot::buildModelFromUrdf(dataPath("panda.urdf"), six), x6,
+                                                "camera_optical_frame");
+  VectorXd x9 = VectorXd::Zero(18);
+  x9.head(9) << 0, -0.785, 0, -2.356, 0, 1.571, 0.785, 0.02, 0.02;
+  SCOPED_TRACE("9 DoF");
+  expectStructuredBackwardPassEqualsTheDenseOne(test::pandaModel(true), x9, "camera_optical_frame");
 }
 
 TEST_F(PandaServo, ParallelKnotsGiveTheSameSolution) {

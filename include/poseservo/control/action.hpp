@@ -23,17 +23,28 @@ struct ActionData {
   ActionData(int nx, int ndx, int nu);
   virtual ~ActionData() = default;
 
-  VectorX<S> xnext;          ///< f(x, u)
-  S cost = S(0);             ///< l(x, u)
-  MatrixX<S> Fx, Fu;         ///< d f / d x (ndx x ndx), d f / d u (ndx x nu)
+  VectorX<S> xnext;  ///< f(x, u)
+  S cost = S(0);     ///< l(x, u)
+  /// d f / d x (ndx x ndx), d f / d u (ndx x nu). Only valid after denseJacobians(*this) (a
+  /// no-op unless calcDiff left them to the structure below).
+  MatrixX<S> Fx, Fu;
   VectorX<S> Lx, Lu;         ///< cost gradient
   MatrixX<S> Lxx, Lxu, Luu;  ///< cost Hessian (Gauss-Newton for least squares)
   /// Optional structure of Fx and Fu for solvers to exploit, set by the Euler integrator of a
   /// second-order system (nv = ndx / 2): Fx = [I, dt I; 0, I] + G Ax and Fu = G Au with
-  /// G = [dt^2 I; dt I]. euler_dt < 0: none. Fx and Fu are filled either way.
+  /// G = [dt^2 I; dt I]. euler_dt < 0: none.
   S euler_dt = S(-1);
   MatrixX<S> Ax, Au;  ///< d acceleration / d x (nv x ndx) and / d u (nv x nu)
+  /// False while Fx and Fu are held by the structure only: the Euler integrator leaves them
+  /// unwritten (a solver that uses the structure never reads them, and writing them was 3 % of
+  /// an FDDP iteration on the Panda).
+  bool dense_jacobians = true;
 };
+
+/// Writes d.Fx and d.Fu from euler_dt, Ax and Au where calcDiff left them to that structure;
+/// afterwards they are the Jacobians of f whatever the model.
+template <class S>
+void denseJacobians(ActionData<S>& d);
 
 template <class S>
 class ActionModel {

@@ -17,15 +17,38 @@ ActionData<S>::ActionData(int nx, int ndx, int nu)
       Luu(MatrixX<S>::Zero(nu, nu)) {}
 
 template <class S>
+void denseJacobians(ActionData<S>& d) {
+  if (d.dense_jacobians) return;
+  const Eigen::Index nv = d.Ax.rows();
+  const S dt = d.euler_dt, dt2 = dt * dt;
+  d.Fx.topRows(nv) = dt2 * d.Ax;
+  d.Fx.topRows(nv).diagonal().array() += S(1);
+  d.Fx.block(0, nv, nv, nv).diagonal().array() += dt;
+  d.Fx.bottomRows(nv) = dt * d.Ax;
+  d.Fx.block(nv, nv, nv, nv).diagonal().array() += S(1);
+  d.Fu.topRows(nv) = dt2 * d.Au;
+  d.Fu.bottomRows(nv) = dt * d.Au;
+  d.dense_jacobians = true;
+}
+
+template <class S>
 ActionModelLQR<S>::ActionModelLQR(MatrixX<S> A_, MatrixX<S> B_, VectorX<S> c_, MatrixX<S> Q_, MatrixX<S> R_,
                                   MatrixX<S> N_, VectorX<S> q_, VectorX<S> r_)
     : ActionModel<S>(int(A_.rows()), int(A_.rows()), int(B_.cols())),
-      A(std::move(A_)), B(std::move(B_)), Q(std::move(Q_)), R(std::move(R_)), N(std::move(N_)),
-      c(std::move(c_)), q(std::move(q_)), r(std::move(r_)) {
+      A(std::move(A_)),
+      B(std::move(B_)),
+      Q(std::move(Q_)),
+      R(std::move(R_)),
+      N(std::move(N_)),
+      c(std::move(c_)),
+      q(std::move(q_)),
+      r(std::move(r_)) {
   const auto n = A.rows(), m = B.cols();
-  require(A.cols() == n && B.rows() == n && c.size() == n && Q.rows() == n && Q.cols() == n && R.rows() == m &&
-              R.cols() == m && N.rows() == n && N.cols() == m && q.size() == n && r.size() == m,
-          "ActionModelLQR: inconsistent sizes (A ", A.rows(), "x", A.cols(), ", B ", B.rows(), "x", B.cols(), ")");
+  require(A.cols() == n && B.rows() == n && c.size() == n && Q.rows() == n && Q.cols() == n &&
+              R.rows() == m && R.cols() == m && N.rows() == n && N.cols() == m && q.size() == n &&
+              r.size() == m,
+          "ActionModelLQR: inconsistent sizes (A ", A.rows(), "x", A.cols(), ", B ", B.rows(), "x", B.cols(),
+          ")");
 }
 
 template <class S>

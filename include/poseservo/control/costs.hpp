@@ -25,6 +25,7 @@ struct CostData {
         Lxu(MatrixX<S>::Zero(ndx, nu)),
         Luu(MatrixX<S>::Zero(nu, nu)),
         Wr(VectorX<S>::Zero(nr)),
+        w(VectorX<S>::Zero(nr)),
         WRx(MatrixX<S>::Zero(nr, ndx)),
         WRu(MatrixX<S>::Zero(nr, nu)),
         frame_jacobian(6, ndx / 2) {
@@ -36,8 +37,9 @@ struct CostData {
   /// Filled by CostModel::calcDiff; CostSum adds the terms straight into its own sums instead.
   VectorX<S> Lx, Lu;
   MatrixX<S> Lxx, Lxu, Luu;
-  VectorX<S> Wr;                                       ///< weights times the residual (workspace)
-  MatrixX<S> WRx, WRu;                                 ///< weights times the residual Jacobians (workspace)
+  VectorX<S> Wr;        ///< weights times the residual (workspace)
+  VectorX<S> w;         ///< the term's weights times its sum weight (workspace)
+  MatrixX<S> WRx, WRu;  ///< weights times the residual Jacobians (workspace)
   Eigen::Matrix<S, 6, Eigen::Dynamic> frame_jacobian;  ///< workspace of the frame costs
 };
 

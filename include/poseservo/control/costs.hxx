@@ -41,6 +41,26 @@ void CostModel<S>::calcDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>
   calcDiffAdd(d, rd, x, u, S(1), d.Lx, d.Lu, d.Lxx, d.Lxu, d.Luu);
 }
 
+namespace detail {
+/// Lx += Rx^T Wr, Lxx += Rx^T WRx with WRx = diag(w) Rx, on the `nc` columns of the state that
+/// the residual depends on (from column c0; Rx and WRx are nr x ndx, Lxx ndx x ndx). NR = nr
+/// and NC = nc at compile time (the Panda's frame and gravity costs: 6 or 7 by 7) or Dynamic;
+/// with fixed sizes the coefficient-based products have their loops known to the compiler.
+template <int NR, int NC, class S>
+void addGaussNewtonState(const MatrixX<S>& Rx, const VectorX<S>& w, const VectorX<S>& Wr, Eigen::Index c0,
+                         Eigen::Index nc, MatrixX<S>& WRx, VectorX<S>& Lx, MatrixX<S>& Lxx) {
+  const Eigen::Index nr = Rx.rows(), ndx = Lxx.rows();
+  const Eigen::Map<const Eigen::Matrix<S, NR, NC>> R(Rx.data() + c0 * nr, nr, nc);
+  Eigen::Map<Eigen::Matrix<S, NR, NC>> WR(WRx.data() + c0 * nr, nr, nc);
+  const Eigen::Map<const Eigen::Matrix<S, NR, 1>> wr(Wr.data(), nr);
+  Eigen::Map<Eigen::Matrix<S, NC, NC>, 0, Eigen::OuterStride<>> H(Lxx.data() + c0 * ndx + c0, nc, nc,
+                                                                  Eigen::OuterStride<>(ndx));
+  WR.noalias() = Eigen::Map<const Eigen::Matrix<S, NR, 1>>(w.data(), nr).asDiagonal() * R;
+  Eigen::Map<Eigen::Matrix<S, NC, 1>>(Lx.data() + c0, nc).noalias() += R.transpose().lazyProduct(wr);
+  H.noalias() += R.transpose().lazyProduct(WR);
+}
+}  // namespace detail
+
 template <class S>
 void CostModel<S>::calcDiffAdd(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u,
                                S weight, VectorX<S>& Lx, VectorX<S>& Lu, MatrixX<S>& Lxx, MatrixX<S>& Lxu,
@@ -56,11 +76,14 @@ void CostModel<S>::calcDiffAdd(CostData<S>& d, robot::Data<S>& rd, const VectorX
     Lx += d.Wr;
     Lxx.diagonal() += weight * weights_;
   } else if (nxa > 0) {
-    const auto Rx = d.Rx.middleCols(x0, nxa);
-    auto WRx = d.WRx.middleCols(x0, nxa);
-    WRx.noalias() = (weight * weights_).asDiagonal() * Rx;
-    Lx.segment(x0, nxa).noalias() += Rx.transpose() * d.Wr;
-    Lxx.block(x0, x0, nxa, nxa).noalias() += Rx.transpose().lazyProduct(WRx);
+    d.w = weight * weights_;
+    const Eigen::Index nr = d.r.size();
+    if (nxa == 7 && nr == 6)
+      detail::addGaussNewtonState<6, 7>(d.Rx, d.w, d.Wr, x0, nxa, d.WRx, Lx, Lxx);
+    else if (nxa == 7 && nr == 7)
+      detail::addGaussNewtonState<7, 7>(d.Rx, d.w, d.Wr, x0, nxa, d.WRx, Lx, Lxx);
+    else
+      detail::addGaussNewtonState<Eigen::Dynamic, Eigen::Dynamic>(d.Rx, d.w, d.Wr, x0, nxa, d.WRx, Lx, Lxx);
   }
   if (!s.u) return;
   if (s.Ru_identity) {

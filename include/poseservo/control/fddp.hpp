@@ -98,8 +98,19 @@ class SolverFDDP {
 
  private:
   bool backwardPass();
-  /// Qxx_, Qxu_, Quu_ = L.. + the Fx, Fu products with Vxx_next, dense or structured.
-  void quadraticQ(const ActionData<S>& d, const MatrixX<S>& Vxx_next);
+  /// Knot i of the backward pass (fddp_backward.hxx): Q function, gains k_i, K_i, value
+  /// function. N = nv and NU = nu at compile time (7, 7 for the Panda) or Eigen::Dynamic.
+  template <int N, int NU>
+  bool backwardKnot(std::size_t i);
+  /// Whether knot data `d` has the Euler structure that structuredQ uses (and it is enabled).
+  bool structured(const ActionData<S>& d) const;
+  /// Qxx_, Qxu_, Quu_, Qx_, Qu_[i] from the knot's costs and the next knot's value function:
+  /// through the Euler structure, or with the dense Fx, Fu products.
+  template <int N, int NU>
+  void structuredQ(const ActionData<S>& d, std::size_t i);
+  void denseQ(ActionData<S>& d, std::size_t i);
+  /// Vx_[i] and Qxx_ (before symmetrising) at a knot with clamped controls (after solveBoxQp).
+  void boxedValue(std::size_t i);
   bool boxed() const { return lower_.size() > 0; }
   /// Box QP at knot i: min 1/2 d^T Quu d + Qu^T d, lower <= us_i + d <= upper; sets k_i, K_i.
   bool solveBoxQp(std::size_t i);
@@ -125,6 +136,7 @@ class SolverFDDP {
   VectorX<S> lower_, upper_;
   std::vector<std::vector<int>> free_;  // per knot: controls not clamped by the box
   VectorX<S> Qx_;
+  VectorX<S> g_;                               ///< G^T Vx_next (structured Q function)
   MatrixX<S> Quu_factor_;                      ///< Cholesky factor of Quu (core/small_spd.hpp layout)
   MatrixX<S> KT_;                              ///< K^T workspace
   MatrixX<S> QxuK_;                            ///< Qxu K workspace (box-FDDP)
@@ -139,3 +151,4 @@ extern template class SolverFDDP<double>;
 }  // namespace poseservo::control
 
 #include "poseservo/control/fddp.hxx"
+#include "poseservo/control/fddp_backward.hxx"

@@ -40,6 +40,7 @@ SolverFDDP<S>::SolverFDDP(ShootingProblem<S>& problem, FddpConfig cfg) : config(
   W_ = MatrixX<S>::Zero(n, n);
   CA_ = MatrixX<S>::Zero(ndx, ndx);
   WB_ = MatrixX<S>::Zero(n, nu);
+  g_ = VectorX<S>::Zero(n);
   Qx_ = VectorX<S>::Zero(ndx);
   QxuK_ = MatrixX<S>::Zero(ndx, ndx);
   xnext_ = x0;
@@ -105,105 +106,6 @@ bool SolverFDDP<S>::computeDirection(const std::vector<VectorX<S>>& xs, const st
   cost_ = problem_.calcWithDiff(xs_, us_);
   computeGaps();
   return backwardPass();
-}
-
-template <class S>
-bool SolverFDDP<S>::backwardPass() {
-  const int T = problem_.T();
-  ActionData<S>& dT = problem_.terminalData();
-  Vxx_.back() = dT.Lxx;
-  Vxx_.back().diagonal().array() += reg_;
-  Vx_.back() = dT.Lx;
-  if (!is_feasible_) Vx_.back().noalias() += Vxx_.back() * fs_.back();
-  stop_ = S(0);
-  for (int t = T - 1; t >= 0; --t) {
-    const auto i = std::size_t(t);
-    ActionData<S>& d = problem_.runningData(t);
-    const MatrixX<S>& Vxx_next = Vxx_[i + 1];
-    const VectorX<S>& Vx_next = Vx_[i + 1];
-    // Preallocated workspaces: the backward pass allocates nothing.
-    quadraticQ(d, Vxx_next);
-    Qx_ = d.Lx;
-    Qx_.noalias() += d.Fx.transpose() * Vx_next;
-    Qu_[i] = d.Lu;
-    Qu_[i].noalias() += d.Fu.transpose() * Vx_next;
-    Quu_.diagonal().array() += reg_;
-    if (!spd::factor(Quu_, Quu_factor_)) return false;
-    k_[i] = Qu_[i];
-    spd::solveInPlace(Quu_factor_, k_[i]);
-    if (boxed() && !stepInsideBox(i)) {
-      if (!solveBoxQp(i)) return false;
-      // With clamped controls the value function is the Q function at du = -k - K dx.
-      Quuk_[i].noalias() = Quu_ * k_[i];
-      Vx_[i] = Qx_;
-      Vx_[i].noalias() -= K_[i].transpose() * Qu_[i];
-      Vx_[i].noalias() -= Qxu_ * k_[i];
-      Vx_[i].noalias() += K_[i].transpose() * Quuk_[i];
-      QxuK_.noalias() = Qxu_ * K_[i];
-      Qxx_ -= QxuK_ + QxuK_.transpose();
-      Qxx_.noalias() += K_[i].transpose() * Quu_ * K_[i];
-      for (int j : free_[i]) stop_ += Qu_[i](j) * Qu_[i](j);
-    } else {
-      // K^T = Qxu Quu^-1, solved by contiguous columns (a symmetric rank update instead of the
-      // product below measured no faster at this size).
-      KT_ = Qxu_;
-      spd::solveRightInPlace(Quu_factor_, KT_);
-      K_[i] = KT_.transpose();
-      Quuk_[i].noalias() = Quu_ * k_[i];
-      Vx_[i] = Qx_;
-      Vx_[i].noalias() -= KT_ * Qu_[i];
-      Qxx_.noalias() -= Qxu_ * K_[i];
-      stop_ += Qu_[i].squaredNorm();
-    }
-    Vxx_[i] = S(0.5) * (Qxx_ + Qxx_.transpose());
-    Vxx_[i].diagonal().array() += reg_;
-    if (!is_feasible_) Vx_[i].noalias() += Vxx_[i] * fs_[i];
-    if (!Vx_[i].allFinite() || !Vxx_[i].allFinite()) return false;
-  }
-  return true;
-}
-
-template <class S>
-void SolverFDDP<S>::quadraticQ(const ActionData<S>& d, const MatrixX<S>& V) {
-  Qxx_ = d.Lxx;
-  Qxu_ = d.Lxu;
-  Quu_ = d.Luu;
-  const int ndx = int(d.Fx.rows()), n = ndx / 2;
-  if (!config.exploit_structure || d.euler_dt <= S(0) || d.Ax.rows() != n || 2 * n != ndx) {
-    FxTV_.noalias() = d.Fx.transpose() * V;
-    FuTV_.noalias() = d.Fu.transpose() * V;
-    Qxx_.noalias() += FxTV_ * d.Fx;
-    Qxu_.noalias() += FxTV_ * d.Fu;
-    Quu_.noalias() += FuTV_ * d.Fu;
-    return;
-  }
-  // Fx = E + G A, Fu = G B with E = [I, dt I; 0, I], G = [dt^2 I; dt I], A = Ax, B = Au, so
-  //   Fx^T V Fx = E^T V E + C A + (C A)^T  with P = E^T V G, W = G^T V G, C = P + A^T W / 2,
-  //   Fx^T V Fu = (P + A^T W) B,  Fu^T V Fu = B^T W B.
-  // E and G are identity blocks: their products are sums of blocks of V; what is left are
-  // products with the n-row A and B (3.4 k instead of 8.9 k multiply-adds for the Panda).
-  const S dt = d.euler_dt, dt2 = dt * dt;
-  const MatrixX<S>& A = d.Ax;
-  const MatrixX<S>& B = d.Au;
-  VG_.noalias() = dt2 * V.leftCols(n) + dt * V.rightCols(n);  // V G (ndx x n)
-  P_.topRows(n) = VG_.topRows(n);                             // E^T V G
-  P_.bottomRows(n).noalias() = dt * VG_.topRows(n) + VG_.bottomRows(n);
-  W_.noalias() = dt2 * VG_.topRows(n) + dt * VG_.bottomRows(n);  // G^T V G
-  // E^T V E, block by block (V symmetric): [V11, V11 dt + V12; ., dt^2 V11 + dt (V12 + V21) + V22].
-  Qxx_.topLeftCorner(n, n) += V.topLeftCorner(n, n);
-  Qxx_.topRightCorner(n, n).noalias() += dt * V.topLeftCorner(n, n) + V.topRightCorner(n, n);
-  Qxx_.bottomLeftCorner(n, n).noalias() += dt * V.topLeftCorner(n, n) + V.bottomLeftCorner(n, n);
-  Qxx_.bottomRightCorner(n, n).noalias() += dt2 * V.topLeftCorner(n, n) +
-                                            dt * (V.topRightCorner(n, n) + V.bottomLeftCorner(n, n)) +
-                                            V.bottomRightCorner(n, n);
-  ATW_.noalias() = A.transpose() * W_;
-  C_ = P_ + S(0.5) * ATW_;
-  CA_.noalias() = C_ * A;
-  Qxx_ += CA_ + CA_.transpose();
-  C_ = P_ + ATW_;
-  Qxu_.noalias() += C_ * B;
-  WB_.noalias() = W_ * B;
-  Quu_.noalias() += B.transpose() * WB_;
 }
 
 template <class S>

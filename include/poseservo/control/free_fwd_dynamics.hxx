@@ -166,6 +166,7 @@ void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<
   if (dt_ == S(0)) {
     differential_->calcCostDiff(dd, x, u);
     d.euler_dt = S(-1);
+    d.dense_jacobians = true;
     d.Fx.setIdentity();
     d.Fu.setZero();
     d.Lx = dd.Lx;
@@ -194,20 +195,14 @@ void IntegratedActionModelEuler<S>::calcWithDiff(ActionData<S>& data, const Vect
 
 template <class S>
 void IntegratedActionModelEuler<S>::chainDerivatives(IntegratedActionData<S>& d) const {
-  const int nv = differential_->model().nv;
   const DifferentialActionData<S>& dd = *d.differential;
-  // v' = v + dt a, q' = q + dt v' (Euclidean joints: integrate's Jacobians are identities).
-  const S dt2 = dt_ * dt_;
-  d.Fx.topRows(nv) = dt2 * dd.Fx;
-  d.Fx.topRows(nv).diagonal().array() += S(1);
-  d.Fx.block(0, nv, nv, nv).diagonal().array() += dt_;
-  d.Fx.bottomRows(nv) = dt_ * dd.Fx;
-  d.Fx.block(nv, nv, nv, nv).diagonal().array() += S(1);
-  d.Fu.topRows(nv) = dt2 * dd.Fu;
-  d.Fu.bottomRows(nv) = dt_ * dd.Fu;
+  // v' = v + dt a, q' = q + dt v' (Euclidean joints: integrate's Jacobians are identities):
+  // Fx = [I, dt I; 0, I] + [dt^2 I; dt I] Ax, Fu = [dt^2 I; dt I] Au, written by denseJacobians
+  // when someone asks.
   d.euler_dt = dt_;
   d.Ax = dd.Fx;
   d.Au = dd.Fu;
+  d.dense_jacobians = false;
   d.Lx = dt_ * dd.Lx;
   d.Lu = dt_ * dd.Lu;
   d.Lxx = dt_ * dd.Lxx;
