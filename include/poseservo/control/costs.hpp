@@ -186,6 +186,10 @@ class CostSum {
   Data createData() const;
   void calc(Data& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u) const;
   void calcDiff(Data& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u) const;
+  /// The same sums written to the given outputs (ndx, nu, ndx x ndx, ndx x nu, nu x nu) instead
+  /// of data's: a caller that keeps its own copy saves one.
+  void calcDiff(Data& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u,
+                VectorX<S>& Lx, VectorX<S>& Lu, MatrixX<S>& Lxx, MatrixX<S>& Lxu, MatrixX<S>& Luu) const;
 
  private:
   int ndx_, nu_;

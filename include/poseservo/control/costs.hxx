@@ -301,14 +301,24 @@ void CostSum<S>::calc(Data& d, robot::Data<S>& rd, const VectorX<S>& x, const Ve
 
 template <class S>
 void CostSum<S>::calcDiff(Data& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u) const {
-  d.Lx.setZero();
-  d.Lu.setZero();
-  d.Lxx.setZero();
-  d.Lxu.setZero();
-  d.Luu.setZero();
+  calcDiff(d, rd, x, u, d.Lx, d.Lu, d.Lxx, d.Lxu, d.Luu);
+}
+
+template <class S>
+void CostSum<S>::calcDiff(Data& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u, VectorX<S>& Lx,
+                          VectorX<S>& Lu, MatrixX<S>& Lxx, MatrixX<S>& Lxu, MatrixX<S>& Luu) const {
+  require(Lx.size() == ndx_ && Lu.size() == nu_ && Lxx.rows() == ndx_ && Lxx.cols() == ndx_ &&
+              Lxu.rows() == ndx_ && Lxu.cols() == nu_ && Luu.rows() == nu_ && Luu.cols() == nu_,
+          "CostSum::calcDiff: outputs must be ", ndx_, ", ", nu_, ", ", ndx_, "x", ndx_, ", ", ndx_, "x", nu_,
+          " and ", nu_, "x", nu_);
+  Lx.setZero();
+  Lu.setZero();
+  Lxx.setZero();
+  Lxu.setZero();
+  Luu.setZero();
   for (std::size_t i = 0; i < terms_.size(); ++i) {
     if (!terms_[i].active) continue;
-    terms_[i].cost->calcDiffAdd(d.terms[i], rd, x, u, terms_[i].weight, d.Lx, d.Lu, d.Lxx, d.Lxu, d.Luu);
+    terms_[i].cost->calcDiffAdd(d.terms[i], rd, x, u, terms_[i].weight, Lx, Lu, Lxx, Lxu, Luu);
   }
 }
 

@@ -96,12 +96,7 @@ template <class S>
 void DifferentialActionModelFreeFwdDynamics<S>::costDerivatives(DifferentialActionData<S>& d,
                                                                 const VectorX<S>& x,
                                                                 const VectorX<S>& u) const {
-  costs_.calcDiff(d.costs, d.robot, x, u);
-  d.Lx = d.costs.Lx;
-  d.Lu = d.costs.Lu;
-  d.Lxx = d.costs.Lxx;
-  d.Lxu = d.costs.Lxu;
-  d.Luu = d.costs.Luu;
+  costs_.calcDiff(d.costs, d.robot, x, u, d.Lx, d.Lu, d.Lxx, d.Lxu, d.Luu);
 }
 
 template <class S>
