@@ -203,6 +203,19 @@ struct PpfLocalizer::Impl {
     return pixel.x() >= -0.5 && pixel.y() >= -0.5 && pixel.x() < double(camera.width()) - 0.5 &&
            pixel.y() < double(camera.height()) - 0.5;
   }
+  /// f(p_C, pixel, z) for each surface point of `view` at X_CO that projects in front of the
+  /// camera into the image, z the depth measured at its pixel (<= 0: none): the one loop behind
+  /// check()'s depth counts and supportedPixels().
+  template <class F>
+  void forEachProjectedSurfacePoint(const SparseView& view, const SE3d& X_CO, const cv::Mat& depth,
+                                    F&& f) const {
+    for (const auto& s : view.surface) {
+      const Eigen::Vector3d p_C = X_CO * s.p_O.cast<double>();
+      Eigen::Vector2d pixel;
+      if (!projectAhead(p_C, pixel) || !inImage(pixel)) continue;
+      f(p_C, pixel, depthAt(depth, pixelIndex(pixel.x()), pixelIndex(pixel.y())));
+    }
+  }
 
   void preprocess(const cv::Mat& depth, const cv::Mat& color, double step);
 

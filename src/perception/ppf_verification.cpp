@@ -107,14 +107,11 @@ std::vector<cv::Point2f> PpfLocalizer::Impl::supportedPixels(const Object& objec
                                                              const cv::Mat& depth) const {
   std::vector<cv::Point2f> pixels;
   if (!X_CO.allFinite() || X_CO.translation().z() <= 0.05) return pixels;
-  for (const auto& s : viewFor(object, X_CO).surface) {
-    const Eigen::Vector3d p_C = X_CO * s.p_O.cast<double>();
-    Eigen::Vector2d pixel;
-    if (!projectAhead(p_C, pixel) || !inImage(pixel)) continue;
-    const float z = depthAt(depth, pixelIndex(pixel.x()), pixelIndex(pixel.y()));
-    if (z > 0 && std::abs(double(z) - p_C.z()) <= config.inlier_distance)
-      pixels.emplace_back(float(pixel.x()), float(pixel.y()));
-  }
+  forEachProjectedSurfacePoint(viewFor(object, X_CO), X_CO, depth,
+                               [&](const Eigen::Vector3d& p_C, const Eigen::Vector2d& pixel, float z) {
+                                 if (z > 0 && std::abs(double(z) - p_C.z()) <= config.inlier_distance)
+                                   pixels.emplace_back(float(pixel.x()), float(pixel.y()));
+                               });
   return pixels;
 }
 
@@ -125,22 +122,19 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
   if (!X_CO.allFinite() || X_CO.translation().z() <= 0.05) return result;
   const SparseView& view = viewFor(object, X_CO);
   const double tau = config.inlier_distance;
-  int support = 0, violation = 0, missing = 0, total = 0;
-  for (const auto& s : view.surface) {
-    ++total;
-    const Eigen::Vector3d p_C = X_CO * s.p_O.cast<double>();
-    Eigen::Vector2d pixel;
-    if (!projectAhead(p_C, pixel) || !inImage(pixel)) continue;
-    const float z = depthAt(depth, pixelIndex(pixel.x()), pixelIndex(pixel.y()));
-    if (z <= 0)
-      ++missing;
-    else if (double(z) < p_C.z() - tau)
-      continue;  // occluded
-    else if (double(z) <= p_C.z() + tau)
-      ++support;
-    else
-      ++violation;  // the sensor sees through where the object would be
-  }
+  int support = 0, violation = 0, missing = 0;
+  const auto total = int(view.surface.size());
+  forEachProjectedSurfacePoint(view, X_CO, depth,
+                               [&](const Eigen::Vector3d& p_C, const Eigen::Vector2d&, float z) {
+                                 if (z <= 0)
+                                   ++missing;
+                                 else if (double(z) < p_C.z() - tau)
+                                   return;  // occluded
+                                 else if (double(z) <= p_C.z() + tau)
+                                   ++support;
+                                 else
+                                   ++violation;  // the sensor sees through where the object would be
+                               });
   // Silhouette: just outside the projected contour the surface must not continue at the object's depth.
   int edge_good = 0, edge_bad = 0;
   for (const auto& c : view.contour) {
