@@ -13,6 +13,7 @@ namespace poseservo::control {
 void readConfig(ConfigMap& map, FddpConfig& c) {
   map.field("max_iterations", c.max_iterations, Range::closed(1, 100000))
       .field("stop_tolerance", c.stop_tolerance, Range::atLeast(0))
+      .field("stop_on_expected_decrease", c.stop_on_expected_decrease)
       .field("gap_tolerance", c.gap_tolerance, Range::atLeast(0))
       .field("regularization_init", c.regularization_init, Range::atLeast(0))
       .field("regularization_min", c.regularization_min, Range::atLeast(0))

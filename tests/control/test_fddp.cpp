@@ -68,6 +68,33 @@ TEST(Fddp, LqrIsSolvedInOneStepAndMatchesTheRiccatiRecursion) {
   EXPECT_NEAR(solver.cost(), 0.5 * x0.dot(P * x0), 1e-8 * (1 + solver.cost()));
 }
 
+TEST(Fddp, ExpectedDecreaseStopTakesOneStepMoreThanTheGradientStop) {
+  // Crocoddyl 3's rule stops after a step whose expected decrease is below the tolerance: on
+  // an LQR the Newton step, then a zero step. The gradient rule stops before that zero step.
+  const Lqr lqr;
+  const VectorXd x0 = VectorXd::LinSpaced(lqr.n, 1.0, -2.0);
+  auto problem = lqr.problem(x0);
+  SolverFDDP<double> gradient_rule(*problem);
+  ASSERT_EQ(gradient_rule.solve(), SolverStatus::converged);
+  const std::vector<VectorXd> us = gradient_rule.us();
+  const double cost = gradient_rule.cost();
+  FddpConfig config;
+  config.stop_on_expected_decrease = true;
+  SolverFDDP<double> decrease_rule(*problem, config);
+  std::vector<double> stops;
+  decrease_rule.callback = [&](const IterationInfo<double>& info) { stops.push_back(info.stop); };
+  EXPECT_EQ(decrease_rule.solve(), SolverStatus::converged);
+  EXPECT_EQ(gradient_rule.iterations(), 1);
+  EXPECT_EQ(decrease_rule.iterations(), 2);
+  ASSERT_EQ(stops.size(), 2u);
+  EXPECT_GT(stops[0], 1e-3);  // the Newton step's expected decrease: the cost it removes
+  EXPECT_LT(stops[1], 1e-9);
+  EXPECT_DOUBLE_EQ(decrease_rule.stop(), stops[1]);
+  EXPECT_NEAR(decrease_rule.cost(), cost, 1e-10 * (1 + cost));
+  for (int t = 0; t < lqr.T; ++t)
+    EXPECT_LT((decrease_rule.us()[std::size_t(t)] - us[std::size_t(t)]).norm(), 1e-8) << t;
+}
+
 TEST(Fddp, RejectsBadWarmStartsWithAStatus) {
   const Lqr lqr;
   auto problem = lqr.problem(VectorXd::Ones(lqr.n));

@@ -21,8 +21,14 @@ namespace poseservo::control {
 
 struct FddpConfig {
   int max_iterations = 100;
-  double stop_tolerance = 1e-9;  ///< on sum_t |Qu_t|^2
-  double gap_tolerance = 1e-9;   ///< feasibility threshold on the gaps
+  double stop_tolerance = 1e-9;  ///< on sum_t |Qu_t|^2, or see stop_on_expected_decrease
+  /// The stopping test. false: sum_t |Qu_t|^2 < stop_tolerance on a feasible iterate, checked
+  /// after the backward pass, before the step (Crocoddyl 1 and 2). true: the expected decrease
+  /// of the full step just taken, |dg + dq / 2|, < stop_tolerance from a feasible iterate, checked
+  /// after the step (Crocoddyl 3); it takes the step the first rule would skip, and stop() then
+  /// reports that decrease.
+  bool stop_on_expected_decrease = false;
+  double gap_tolerance = 1e-9;  ///< feasibility threshold on the gaps
   double regularization_init = 1e-9;
   double regularization_min = 1e-9;
   double regularization_max = 1e9;

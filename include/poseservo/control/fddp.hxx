@@ -291,7 +291,9 @@ SolverStatus SolverFDDP<S>::solve(const std::vector<VectorX<S>>& init_xs,
       if (reg_ >= S(config.regularization_max)) return SolverStatus::regularization_limit;
     }
     updateExpectedImprovement();
-    if (is_feasible_ && stop_ < S(config.stop_tolerance)) return SolverStatus::converged;
+    const bool was_feasible = is_feasible_;
+    if (!config.stop_on_expected_decrease && is_feasible_ && stop_ < S(config.stop_tolerance))
+      return SolverStatus::converged;
 
     S alpha = S(1);
     bool accepted = false;
@@ -322,7 +324,12 @@ SolverStatus SolverFDDP<S>::solve(const std::vector<VectorX<S>>& init_xs,
       if (reg_ >= S(config.regularization_max)) return SolverStatus::regularization_limit;
     }
     recalc = true;
+    if (config.stop_on_expected_decrease) stop_ = std::abs(dg_ + S(0.5) * dq_);
     if (callback) callback({iterations_ + 1, cost_, stop_, accepted ? alpha : S(0), reg_, gapNorm()});
+    if (config.stop_on_expected_decrease && was_feasible && stop_ < S(config.stop_tolerance)) {
+      ++iterations_;
+      return SolverStatus::converged;
+    }
   }
   return SolverStatus::max_iterations;
 }
