@@ -312,15 +312,19 @@ TEST(Fddp, StructuredBackwardPassEqualsTheDenseOneAtOtherSizes) {
   // 6 DoF (the wrist joint locked) and 9 (the fingers free): the Eigen::Dynamic knot step.
   robot::BuildOptions six;
   six.locked_joints = {{"panda_finger_joint1", 0.02}, {"panda_finger_joint2", 0.02}, {"panda_joint7", 0.785}};
-  VectorXd x6 = VectorXd::Zero(12);
-  x6.head(6) << 0, -0.785, 0, -2.356, 0, 1.571;
-  SCOPED_TRACE("6 DoF");
-  expectStructuredBackwardPassEqualsTheDenseOne(robot::buildModelFromUrdf(dataPath("panda.urdf"), six), x6,
-                                                "camera_optical_frame");
-  VectorXd x9 = VectorXd::Zero(18);
-  x9.head(9) << 0, -0.785, 0, -2.356, 0, 1.571, 0.785, 0.02, 0.02;
-  SCOPED_TRACE("9 DoF");
-  expectStructuredBackwardPassEqualsTheDenseOne(test::pandaModel(true), x9, "camera_optical_frame");
+  {
+    SCOPED_TRACE("6 DoF");
+    VectorXd x6 = VectorXd::Zero(12);
+    x6.head(6) << 0, -0.785, 0, -2.356, 0, 1.571;
+    expectStructuredBackwardPassEqualsTheDenseOne(robot::buildModelFromUrdf(dataPath("panda.urdf"), six), x6,
+                                                  "camera_optical_frame");
+  }
+  {
+    SCOPED_TRACE("9 DoF");
+    VectorXd x9 = VectorXd::Zero(18);
+    x9.head(9) << 0, -0.785, 0, -2.356, 0, 1.571, 0.785, 0.02, 0.02;
+    expectStructuredBackwardPassEqualsTheDenseOne(test::pandaModel(true), x9, "camera_optical_frame");
+  }
 }
 
 TEST_F(PandaServo, ParallelKnotsGiveTheSameSolution) {

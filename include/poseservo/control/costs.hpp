@@ -37,9 +37,11 @@ struct CostData {
   /// Filled by CostModel::calcDiff; CostSum adds the terms straight into its own sums instead.
   VectorX<S> Lx, Lu;
   MatrixX<S> Lxx, Lxu, Luu;
-  VectorX<S> Wr;        ///< weights times the residual (workspace)
-  VectorX<S> w;         ///< the term's weights times its sum weight (workspace)
-  MatrixX<S> WRx, WRu;  ///< weights times the residual Jacobians (workspace)
+  VectorX<S> Wr;  ///< weights times the residual (workspace)
+  /// The term's weights times its sum weight (workspace): stored, since folding the product into
+  /// the fixed-size Gauss-Newton product measured 2 % slower per FDDP iteration.
+  VectorX<S> w;
+  MatrixX<S> WRx, WRu;                                 ///< weights times the residual Jacobians (workspace)
   Eigen::Matrix<S, 6, Eigen::Dynamic> frame_jacobian;  ///< workspace of the frame costs
 };
 

@@ -105,9 +105,10 @@ class SolverFDDP {
  private:
   bool backwardPass();
   /// Knot i of the backward pass (fddp_backward.hxx): Q function, gains k_i, K_i, value
-  /// function. N = nv and NU = nu at compile time (7, 7 for the Panda) or Eigen::Dynamic.
+  /// function. N = nv and NU = nu at compile time (7, 7 for the Panda) or Eigen::Dynamic;
+  /// with_structure: structured(knot i's data), which chose N.
   template <int N, int NU>
-  bool backwardKnot(std::size_t i);
+  bool backwardKnot(std::size_t i, bool with_structure);
   /// Whether knot data `d` has the Euler structure that structuredQ uses (and it is enabled).
   bool structured(const ActionData<S>& d) const;
   /// Qxx_, Qxu_, Quu_, Qx_, Qu_[i] from the knot's costs and the next knot's value function:

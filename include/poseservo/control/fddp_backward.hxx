@@ -53,8 +53,11 @@ bool SolverFDDP<S>::backwardPass() {
   for (int t = T - 1; t >= 0; --t) {
     const auto i = std::size_t(t);
     const ActionData<S>& d = problem_.runningData(t);
-    const bool seven = structured(d) && d.Ax.rows() == 7 && d.Au.cols() == 7;
-    if (!(seven ? backwardKnot<7, 7>(i) : backwardKnot<Eigen::Dynamic, Eigen::Dynamic>(i))) return false;
+    const bool with_structure = structured(d);
+    const bool seven = with_structure && d.Ax.rows() == 7 && d.Au.cols() == 7;
+    if (!(seven ? backwardKnot<7, 7>(i, true)
+                : backwardKnot<Eigen::Dynamic, Eigen::Dynamic>(i, with_structure)))
+      return false;
   }
   return true;
 }
@@ -67,7 +70,7 @@ bool SolverFDDP<S>::structured(const ActionData<S>& d) const {
 
 template <class S>
 template <int N, int NU>
-bool SolverFDDP<S>::backwardKnot(std::size_t i) {
+bool SolverFDDP<S>::backwardKnot(std::size_t i, bool with_structure) {
   constexpr int NX = detail::twice<N>();
   constexpr bool fixed = N != Eigen::Dynamic && NU != Eigen::Dynamic;
   using detail::times;
@@ -79,7 +82,7 @@ bool SolverFDDP<S>::backwardKnot(std::size_t i) {
   Eigen::Map<Eigen::Matrix<S, NU, NU>> Quu(Quu_.data(), nu, nu), L(Quu_factor_.data(), nu, nu);
   Eigen::Map<Eigen::Matrix<S, NX, 1>> Qx(Qx_.data(), ndx), Vx(Vx_[i].data(), ndx);
   Eigen::Map<Eigen::Matrix<S, NU, 1>> Qu(Qu_[i].data(), nu), k(k_[i].data(), nu);
-  if (structured(d))
+  if (with_structure)
     structuredQ<N, NU>(d, i);
   else
     denseQ(d, i);

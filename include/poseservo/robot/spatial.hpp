@@ -136,7 +136,7 @@ struct Inertia {
   /// temporary, for the recursions that sum a child into its parent.
   inline void addTransformedTo(const SE3<S>& X, Inertia& out) const { transformInto<true>(X, out); }
 
-  /// 6x6 matrix form [[m 1, -h^], [h^, I_o]].  /// 6x6 matrix form [[m 1, -h^], [h^, I_o]].
+  /// 6x6 matrix form [[m 1, -h^], [h^, I_o]].
   Matrix6<S> matrix() const {
     Matrix6<S> M;
     matrix(M);
