@@ -44,6 +44,36 @@ TEST(SmallSpd, InverseAndSolvesMatchEigen) {
   }
 }
 
+TEST(SmallSpd, HalfSolvesAndLowerGramGiveTheQuadraticForm) {
+  // With Y = X L^-T: Y Y^T = X A^-1 X^T (only its lower triangle is formed, the upper one of Q
+  // is left alone), and Y L^-1 = X A^-1.
+  std::mt19937 rng(11);
+  std::normal_distribution<double> normal;
+  for (int n : {1, 3, 7, 9}) {
+    const MatrixXd A = randomSpd(n, rng);
+    MatrixXd L(n, n);
+    ASSERT_TRUE(spd::factor(A, L)) << "n = " << n;
+    const int m = 2 * n;
+    MatrixXd X(m, n), Q(m, m);
+    for (int i = 0; i < X.size(); ++i) X(i) = normal(rng);
+    for (int i = 0; i < Q.size(); ++i) Q(i) = normal(rng);
+    const MatrixXd XAinv = X * A.inverse();
+    const MatrixXd expected = Q - XAinv * X.transpose();
+    MatrixXd Y = X, Qg = Q;
+    spd::solveRightTransposedInPlace(L, Y);
+    spd::subtractLowerGram(Y, Qg);
+    for (int c = 0; c < m; ++c)
+      for (int r = 0; r < m; ++r) {
+        if (r >= c)
+          EXPECT_NEAR(Qg(r, c), expected(r, c), 1e-9 * (1 + expected.norm())) << r << ", " << c;
+        else
+          EXPECT_EQ(Qg(r, c), Q(r, c)) << r << ", " << c;  // the strict upper triangle untouched
+      }
+    spd::solveRightLowerInPlace(L, Y);
+    EXPECT_LT((Y - XAinv).norm(), 1e-10 * (1 + XAinv.norm())) << "n = " << n;
+  }
+}
+
 TEST(SmallSpd, HandFactor) {
   // [4 2; 2 5] = L L^T with L = [2 0; 1 2]; the factor stores 1 / L_jj on the diagonal.
   Eigen::Matrix2d A, L;

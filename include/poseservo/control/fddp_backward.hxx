@@ -90,26 +90,29 @@ bool SolverFDDP<S>::backwardKnot(std::size_t i, bool with_structure) {
   if (!spd::factor(Quu, L)) return false;
   k = Qu;
   spd::solveInPlace(L, k);
+  Eigen::Map<Eigen::Matrix<S, NX, NX>> Vxx(Vxx_[i].data(), ndx, ndx);
   if (boxed() && !stepInsideBox(i)) {
     if (!solveBoxQp(i)) return false;
     boxedValue(i);
+    Vxx = S(0.5) * (Qxx + Qxx.transpose());
   } else {
-    // K^T = Qxu Quu^-1, solved by contiguous columns (a symmetric rank update instead of the
-    // product below measured no faster at this size).
+    // With Y = Qxu L^-T (Quu = L L^T): Qxu K = Y Y^T, symmetric, so only its lower triangle is
+    // formed (half the multiplications of the product), and K^T = Y L^-1. Solved by contiguous
+    // columns.
     Eigen::Map<Eigen::Matrix<S, NX, NU>> KT(KT_.data(), ndx, nu);
     Eigen::Map<Eigen::Matrix<S, NU, NX>> K(K_[i].data(), nu, ndx);
     Eigen::Map<Eigen::Matrix<S, NU, 1>> Quuk(Quuk_[i].data(), nu);
     KT = Qxu;
-    spd::solveRightInPlace(L, KT);
+    spd::solveRightTransposedInPlace(L, KT);
+    spd::subtractLowerGram(KT, Qxx);
+    spd::solveRightLowerInPlace(L, KT);
     K = KT.transpose();
     Quuk.noalias() = times<fixed>(Quu, k);
     Vx = Qx;
     Vx.noalias() -= times<fixed>(KT, Qu);
-    Qxx.noalias() -= times<fixed>(Qxu, K);
     stop_ += Qu.squaredNorm();
+    Vxx = Qxx.template selfadjointView<Eigen::Lower>();
   }
-  Eigen::Map<Eigen::Matrix<S, NX, NX>> Vxx(Vxx_[i].data(), ndx, ndx);
-  Vxx = S(0.5) * (Qxx + Qxx.transpose());
   Vxx.diagonal().array() += reg_;
   if (!is_feasible_)
     Vx.noalias() += times<fixed>(Vxx, Eigen::Map<const Eigen::Matrix<S, NX, 1>>(fs_[i].data(), ndx));

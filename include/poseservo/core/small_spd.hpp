@@ -54,30 +54,73 @@ void solveInPlace(const MatL& L, MatX& X) {
   }
 }
 
+namespace detail {
+template <class S>
+struct Columns {  // raw column operations of the right solves
+  Eigen::Index m;
+  void axpy(S* to, const S* from, S a) const {
+    for (Eigen::Index r = 0; r < m; ++r) to[r] -= a * from[r];
+  }
+  void scale(S* to, S a) const {
+    for (Eigen::Index r = 0; r < m; ++r) to[r] *= a;
+  }
+};
+}  // namespace detail
+
+/// X = X L^-T in place (X: m x n, column-major with contiguous columns), with L from factor():
+/// the first half of solveRightInPlace. With Y = X L^-T, Y Y^T = X A^-1 X^T.
+template <class MatL, class MatX>
+void solveRightTransposedInPlace(const MatL& L, MatX& X) {
+  using S = typename MatX::Scalar;
+  static_assert(!MatX::IsRowMajor, "solveRightTransposedInPlace works on contiguous columns");
+  const Eigen::Index n = L.rows(), stride = X.outerStride();
+  const detail::Columns<S> col{X.rows()};
+  S* x = X.data();
+  for (Eigen::Index j = 0; j < n; ++j) {  // Y L^T = X
+    for (Eigen::Index k = 0; k < j; ++k) col.axpy(x + j * stride, x + k * stride, L(j, k));
+    col.scale(x + j * stride, L(j, j));
+  }
+}
+
+/// X = X L^-1 in place (the second half of solveRightInPlace), with L from factor().
+template <class MatL, class MatX>
+void solveRightLowerInPlace(const MatL& L, MatX& X) {
+  using S = typename MatX::Scalar;
+  static_assert(!MatX::IsRowMajor, "solveRightLowerInPlace works on contiguous columns");
+  const Eigen::Index n = L.rows(), stride = X.outerStride();
+  const detail::Columns<S> col{X.rows()};
+  S* x = X.data();
+  for (Eigen::Index j = n - 1; j >= 0; --j) {  // Z L = Y
+    for (Eigen::Index k = j + 1; k < n; ++k) col.axpy(x + j * stride, x + k * stride, L(k, j));
+    col.scale(x + j * stride, L(j, j));
+  }
+}
+
 /// X = X A^-1 in place (X: m x n, column-major with contiguous columns), with L from factor().
 /// Works on whole columns of X: the form to use when X has many rows (DDP gains
 /// K^T = Qxu Quu^-1). Raw column loops: Eigen's per-column expressions cost more than the
 /// arithmetic at these sizes.
 template <class MatL, class MatX>
 void solveRightInPlace(const MatL& L, MatX& X) {
-  using S = typename MatX::Scalar;
-  static_assert(!MatX::IsRowMajor, "solveRightInPlace works on contiguous columns");
-  const Eigen::Index n = L.rows(), m = X.rows(), stride = X.outerStride();
-  S* x = X.data();
-  const auto axpy = [m](S* to, const S* from, S a) {
-    for (Eigen::Index r = 0; r < m; ++r) to[r] -= a * from[r];
-  };
-  const auto scale = [m](S* to, S a) {
-    for (Eigen::Index r = 0; r < m; ++r) to[r] *= a;
-  };
-  for (Eigen::Index j = 0; j < n; ++j) {  // Y L^T = X
-    for (Eigen::Index k = 0; k < j; ++k) axpy(x + j * stride, x + k * stride, L(j, k));
-    scale(x + j * stride, L(j, j));
-  }
-  for (Eigen::Index j = n - 1; j >= 0; --j) {  // Z L = Y
-    for (Eigen::Index k = j + 1; k < n; ++k) axpy(x + j * stride, x + k * stride, L(k, j));
-    scale(x + j * stride, L(j, j));
-  }
+  solveRightTransposedInPlace(L, X);
+  solveRightLowerInPlace(L, X);
+}
+
+/// The lower triangle (diagonal included) of Q -= Y Y^T (Y: m x k, Q: m x m, both column-major);
+/// Q's strict upper triangle is not touched. Half the multiplications of the full product.
+template <class MatY, class MatQ>
+void subtractLowerGram(const MatY& Y, MatQ& Q) {
+  using S = typename MatQ::Scalar;
+  static_assert(!MatY::IsRowMajor && !MatQ::IsRowMajor, "subtractLowerGram works on contiguous columns");
+  const Eigen::Index m = Y.rows(), ys = Y.outerStride(), qs = Q.outerStride();
+  const S* y = Y.data();
+  S* q = Q.data();
+  for (Eigen::Index c = 0; c < m; ++c)
+    for (Eigen::Index k = 0; k < Y.cols(); ++k) {
+      const S a = y[c + k * ys];
+      const S* yk = y + k * ys;
+      for (Eigen::Index r = c; r < m; ++r) q[r + c * qs] -= a * yk[r];
+    }
 }
 
 /// Ainv = A^-1 (both triangles), with L from factor(); L is overwritten by L^-1.
