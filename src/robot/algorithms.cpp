@@ -31,6 +31,8 @@ template double potentialEnergy<double>(const Modeld&, Datad&, const RefXd&);
 template void computeRNEADerivatives<double>(const Modeld&, Datad&, const RefXd&, const RefXd&, const RefXd&);
 template void computeGeneralizedGravityDerivatives<double>(const Modeld&, Datad&, const RefXd&);
 template void computeGeneralizedGravityDerivatives<double>(const Modeld&, Datad&);
+template void computeGeneralizedGravityDerivativesFromGravity<double>(const Modeld&, Datad&);
+template void jointJacobiansFromDerivatives<double>(const Modeld&, Datad&);
 template void computeABADerivatives<double>(const Modeld&, Datad&, const RefXd&, const RefXd&, const RefXd&);
 template void computeABADerivativesAt<double>(const Modeld&, Datad&, const RefXd&, const RefXd&,
                                               const RefXd&);

@@ -130,6 +130,30 @@ TEST(Derivatives, GravityMatchesRneaAndFiniteDifferences) {
   }
 }
 
+TEST(Derivatives, ShortcutsFromEarlierPassesEqualTheFullComputations) {
+  // Gravity derivatives from the subtree sums a computeGeneralizedGravity left, and the joint
+  // Jacobians from the axes the ABA derivatives left, against their stand-alone computations.
+  for (const auto& [name, model] : cases()) {
+    Datad data(model), reference(model);
+    for (int trial = 0; trial < 3; ++trial) {
+      const VectorXd q = randomConfiguration(model, test::robotRng());
+      const VectorXd v = test::randomVector(model.nv), tau = test::randomVector(model.nv, 5.0);
+      forwardKinematics(model, data, q);
+      computeGeneralizedGravity(model, data);
+      data.dg_dq.setConstant(7.0);  // must be overwritten
+      computeGeneralizedGravityDerivativesFromGravity(model, data);
+      computeGeneralizedGravityDerivatives(model, reference, q);
+      EXPECT_EQ(data.dg_dq, reference.dg_dq) << name;
+
+      computeABADerivatives(model, data, q, v, tau);
+      data.J.setConstant(7.0);
+      jointJacobiansFromDerivatives(model, data);
+      computeJointJacobians(model, reference, q);
+      EXPECT_LT((data.J - reference.J).norm(), 1e-14 * (1 + reference.J.norm())) << name;
+    }
+  }
+}
+
 TEST(Derivatives, RneaDerivativeInAccelerationIsTheMassMatrix) {
   // On every model (the branched one has zeros between the fingers): CRBA's M, the derivative
   // passes' M and d tau / d a by differences.

@@ -35,6 +35,15 @@ void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data, 
 /// The same at the placements already in data.oMi (after forwardKinematics).
 template <class S>
 void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data);
+/// data.J (the joint Jacobians, as computeJointJacobians) from the world joint axes data.oS that
+/// computeRNEADerivatives, computeABADerivatives or computeABADerivativesAt left, instead of
+/// forming them again from the placements.
+template <class S>
+void jointJacobiansFromDerivatives(const Model<S>& model, Data<S>& data);
+/// d g / d q alone, from the subtree masses and first moments that computeGeneralizedGravity
+/// left in data at the same placements (a cost's derivatives after its residual).
+template <class S>
+void computeGeneralizedGravityDerivativesFromGravity(const Model<S>& model, Data<S>& data);
 /// The same derivatives when ddq = ABA(q, v, tau) is already known (skips the ABA pass).
 template <class S>
 void computeABADerivativesAt(const Model<S>& model, Data<S>& data, const VectorXRef<S>& q,
@@ -51,6 +60,8 @@ extern template void computeRNEADerivatives<double>(const Modeld&, Datad&, const
 extern template void computeGeneralizedGravityDerivatives<double>(const Modeld&, Datad&,
                                                                   const VectorXRef<double>&);
 extern template void computeGeneralizedGravityDerivatives<double>(const Modeld&, Datad&);
+extern template void computeGeneralizedGravityDerivativesFromGravity<double>(const Modeld&, Datad&);
+extern template void jointJacobiansFromDerivatives<double>(const Modeld&, Datad&);
 extern template void computeABADerivatives<double>(const Modeld&, Datad&, const VectorXRef<double>&,
                                                    const VectorXRef<double>&, const VectorXRef<double>&);
 extern template void computeABADerivativesAt<double>(const Modeld&, Datad&, const VectorXRef<double>&,

@@ -209,6 +209,18 @@ template <class S>
 void computeGeneralizedGravityDerivatives(const Model<S>& model, Data<S>& data) {
   detail::checkData(model, data, "computeGeneralizedGravityDerivatives");
   computeGeneralizedGravity(model, data);  // composite masses and first moments
+  computeGeneralizedGravityDerivativesFromGravity(model, data);
+}
+
+template <class S>
+void jointJacobiansFromDerivatives(const Model<S>& model, Data<S>& data) {
+  detail::checkData(model, data, "jointJacobiansFromDerivatives");
+  for (int i = 1; i < model.njoints; ++i) data.J.col(i - 1) = data.oS[std::size_t(i)];
+}
+
+template <class S>
+void computeGeneralizedGravityDerivativesFromGravity(const Model<S>& model, Data<S>& data) {
+  detail::checkData(model, data, "computeGeneralizedGravityDerivativesFromGravity");
   // g = dU/dq with U = a0 . H_total. Moving q_k turns (or shifts) the subtree of k, so the
   // subtree's first moment H_k changes by dH_k = w_k x H_k + M_k v_k (S_k = (v_k, w_k)) and its
   // mass not at all; a joint i at or above k sees d g_i / d q_k = w_i . (dH_k x a0) (zero for a
