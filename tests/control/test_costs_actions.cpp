@@ -259,6 +259,32 @@ TEST_F(PandaActions, EulerModelDerivativesMatchFiniteDifferences) {
   EXPECT_TRUE(d->xnext.head(7).isApprox(x.head(7) + 0.01 * v_next, 1e-12));
 }
 
+TEST_F(PandaActions, EulerKnotHoldsTheDifferentialDerivativesTimesDt) {
+  // The differential model writes straight into the knot (Ax, Au, and the cost derivatives
+  // scaled by dt); against its own outputs, written into its own data.
+  const double dt = 0.01;
+  const IntegratedActionModelEuler<double> euler(makeDifferential(), dt);
+  const auto& differential = euler.differential();
+  auto d = euler.createData();
+  auto own = differential.createData();
+  for (int trial = 0; trial < 3; ++trial) {
+    const VectorXd x = randomState(), u = test::randomVector(7, 5.0);
+    euler.calc(*d, x, u);
+    euler.calcDiff(*d, x, u);
+    differential.calc(*own, x, u);
+    differential.calcDiff(*own, x, u);
+    const auto near = [](const auto& a, const auto& b) { return (a - b).norm() <= 1e-13 * (1 + b.norm()); };
+    EXPECT_TRUE(near(d->Ax, own->Fx));
+    EXPECT_TRUE(near(d->Au, own->Fu));
+    EXPECT_TRUE(near(d->Lx, VectorXd(dt * own->Lx)));
+    EXPECT_TRUE(near(d->Lu, VectorXd(dt * own->Lu)));
+    EXPECT_TRUE(near(d->Lxx, MatrixXd(dt * own->Lxx)));
+    EXPECT_TRUE(near(d->Lxu, MatrixXd(dt * own->Lxu)));
+    EXPECT_TRUE(near(d->Luu, MatrixXd(dt * own->Luu)));
+    EXPECT_FALSE(own->Lxx.isZero());
+  }
+}
+
 TEST_F(PandaActions, CalcWithDiffEqualsCalcThenCalcDiff) {
   // The fused path takes its accelerations from the derivative passes (M^-1 (tau - b)) instead
   // of ABA: the same numbers to rounding, for a running and a terminal knot.

@@ -60,7 +60,14 @@ class CostModel {
   CostModel(const robot::Model<S>& model, int nu, VectorX<S> weights, ResidualStructure structure = {});
   virtual ~CostModel() = default;
 
-  CostData<S> createData() const { return CostData<S>(nr(), 2 * model_.nv, nu_); }
+  /// The data with the residual Jacobian's constant blocks written once: zero, and the identity
+  /// where structure() says so (residualDiff writes only the blocks that vary).
+  CostData<S> createData() const {
+    CostData<S> d(nr(), 2 * model_.nv, nu_);
+    if (structure_.Rx_identity) d.Rx.setIdentity();
+    if (structure_.Ru_identity) d.Ru.setIdentity();
+    return d;
+  }
   void calc(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u) const;
   /// Residual Jacobians and data.Lx ... data.Luu (Gauss-Newton: Lxx = Rx^T W Rx, ...).
   void calcDiff(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x,
@@ -79,8 +86,9 @@ class CostModel {
  protected:
   virtual void residual(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x,
                         const VectorX<S>& u) const = 0;
-  /// data.Rx and data.Ru (data.r is already set by residual()). Blocks that structure() says
-  /// are zero or identity must hold exactly that.
+  /// data.Rx and data.Ru (data.r is already set by residual()): the blocks that vary. The blocks
+  /// that structure() says are zero or identity hold that from createData(); a residualDiff that
+  /// leaves a block zero writes nothing there either (the data's blocks start at zero).
   virtual void residualDiff(CostData<S>& data, robot::Data<S>& robot_data, const VectorX<S>& x,
                             const VectorX<S>& u) const = 0;
   const robot::Model<S>& model_;
@@ -188,10 +196,11 @@ class CostSum {
   Data createData() const;
   void calc(Data& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u) const;
   void calcDiff(Data& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u) const;
-  /// The same sums written to the given outputs (ndx, nu, ndx x ndx, ndx x nu, nu x nu) instead
-  /// of data's: a caller that keeps its own copy saves one.
+  /// The same sums times `scale` written to the given outputs (ndx, nu, ndx x ndx, ndx x nu,
+  /// nu x nu) instead of data's: a caller that keeps its own (scaled) copy saves one.
   void calcDiff(Data& data, robot::Data<S>& robot_data, const VectorX<S>& x, const VectorX<S>& u,
-                VectorX<S>& Lx, VectorX<S>& Lu, MatrixX<S>& Lxx, MatrixX<S>& Lxu, MatrixX<S>& Luu) const;
+                VectorX<S>& Lx, VectorX<S>& Lu, MatrixX<S>& Lxx, MatrixX<S>& Lxu, MatrixX<S>& Luu,
+                S scale = S(1)) const;
 
  private:
   int ndx_, nu_;

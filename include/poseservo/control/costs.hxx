@@ -137,8 +137,7 @@ void FramePlacementCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, con
   robot::frameJacobian(this->model_, rd, frame_id_, robot::ReferenceFrame::local, d.frame_jacobian);
   d.Rx.leftCols(nv).noalias() =
       SE3<S>::rightJacobianInverse(typename SE3<S>::Vector6(d.r)) * d.frame_jacobian;
-  d.Rx.rightCols(nv).setZero();
-  d.Ru.setZero();
+  // d.Rx's v columns and d.Ru stay zero from createData().
 }
 
 // ---- frame velocity ----
@@ -217,9 +216,9 @@ void StateCost<S>::residual(CostData<S>& d, robot::Data<S>&, const VectorX<S>& x
 }
 
 template <class S>
-void StateCost<S>::residualDiff(CostData<S>& d, robot::Data<S>&, const VectorX<S>&, const VectorX<S>&) const {
-  d.Rx.setIdentity();  // Euclidean joints; a manifold joint would put the Jacobian of difference here
-  d.Ru.setZero();
+void StateCost<S>::residualDiff(CostData<S>&, robot::Data<S>&, const VectorX<S>&, const VectorX<S>&) const {
+  // Rx = I (Euclidean joints; a manifold joint would put the Jacobian of difference here) and
+  // Ru = 0, both written by createData().
 }
 
 // ---- control minus gravity ----
@@ -241,10 +240,9 @@ template <class S>
 void ControlGravityCost<S>::residualDiff(CostData<S>& d, robot::Data<S>& rd, const VectorX<S>&,
                                          const VectorX<S>&) const {
   const int nv = this->model_.nv;
-  robot::computeGeneralizedGravityDerivatives(this->model_, rd);
-  d.Rx.leftCols(nv) = -rd.dg_dq;
-  d.Rx.rightCols(nv).setZero();
-  d.Ru.setIdentity();
+  // residual() left the subtree masses and first moments of these placements in rd.
+  robot::computeGeneralizedGravityDerivativesFromGravity(this->model_, rd);
+  d.Rx.leftCols(nv) = -rd.dg_dq;  // the v columns stay zero and Ru = I from createData()
 }
 
 // ---- sum ----
@@ -305,8 +303,9 @@ void CostSum<S>::calcDiff(Data& d, robot::Data<S>& rd, const VectorX<S>& x, cons
 }
 
 template <class S>
-void CostSum<S>::calcDiff(Data& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u, VectorX<S>& Lx,
-                          VectorX<S>& Lu, MatrixX<S>& Lxx, MatrixX<S>& Lxu, MatrixX<S>& Luu) const {
+void CostSum<S>::calcDiff(Data& d, robot::Data<S>& rd, const VectorX<S>& x, const VectorX<S>& u,
+                          VectorX<S>& Lx, VectorX<S>& Lu, MatrixX<S>& Lxx, MatrixX<S>& Lxu, MatrixX<S>& Luu,
+                          S scale) const {
   require(Lx.size() == ndx_ && Lu.size() == nu_ && Lxx.rows() == ndx_ && Lxx.cols() == ndx_ &&
               Lxu.rows() == ndx_ && Lxu.cols() == nu_ && Luu.rows() == nu_ && Luu.cols() == nu_,
           "CostSum::calcDiff: outputs must be ", ndx_, ", ", nu_, ", ", ndx_, "x", ndx_, ", ", ndx_, "x", nu_,
@@ -318,7 +317,7 @@ void CostSum<S>::calcDiff(Data& d, robot::Data<S>& rd, const VectorX<S>& x, cons
   Luu.setZero();
   for (std::size_t i = 0; i < terms_.size(); ++i) {
     if (!terms_[i].active) continue;
-    terms_[i].cost->calcDiffAdd(d.terms[i], rd, x, u, terms_[i].weight, Lx, Lu, Lxx, Lxu, Luu);
+    terms_[i].cost->calcDiffAdd(d.terms[i], rd, x, u, scale * terms_[i].weight, Lx, Lu, Lxx, Lxu, Luu);
   }
 }
 

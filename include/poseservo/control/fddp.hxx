@@ -214,6 +214,21 @@ S SolverFDDP<S>::expectedImprovement(S alpha) {
   return alpha * (d0 + S(0.5) * alpha * d1);
 }
 
+namespace detail {
+/// u -= K dx; the Panda's 7 x 14 gain on fixed sizes (Eigen's matrix-vector dispatch cost more
+/// than its 98 multiply-adds: 1 % of an iteration).
+template <class S>
+void subtractFeedback(const MatrixX<S>& K, const VectorX<S>& dx, VectorX<S>& u) {
+  if (K.rows() == 7 && K.cols() == 14) {
+    Eigen::Map<Eigen::Matrix<S, 7, 1>>(u.data()).noalias() -=
+        Eigen::Map<const Eigen::Matrix<S, 7, 14>>(K.data()).lazyProduct(
+            Eigen::Map<const Eigen::Matrix<S, 14, 1>>(dx.data()));
+  } else {
+    u.noalias() -= K * dx;
+  }
+}
+}  // namespace detail
+
 template <class S>
 S SolverFDDP<S>::forwardPass(S alpha) {
   S cost = S(0);
@@ -232,7 +247,7 @@ S SolverFDDP<S>::forwardPass(S alpha) {
     }
     m.difference(xs_[i], xs_try_[i], dx_work_);
     us_try_[i] = us_[i] - alpha * k_[i];
-    us_try_[i].noalias() -= K_[i] * dx_work_;
+    detail::subtractFeedback(K_[i], dx_work_, us_try_[i]);
     clampControl(us_try_[i]);
     ActionData<S>& d = problem_.runningData(t);
     m.calc(d, xs_try_[i], us_try_[i]);

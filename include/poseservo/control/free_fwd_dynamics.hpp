@@ -28,6 +28,25 @@ struct DifferentialActionData {
   VectorX<S> tau;  ///< u - damping v
 };
 
+/// Where calcDiff writes the derivatives: the differential data's own Fx ... Luu (ownOutputs),
+/// or straight into an integrator's knot data, the cost derivatives scaled by cost_scale (the
+/// Euler integrator's dt), which saves copying and scaling them there.
+template <class S>
+struct DifferentialOutputs {
+  MatrixX<S>& Fx;  ///< da/dx, nv x 2nv (resized if needed)
+  MatrixX<S>& Fu;  ///< da/du, nv x nu
+  VectorX<S>& Lx;
+  VectorX<S>& Lu;
+  MatrixX<S>& Lxx;
+  MatrixX<S>& Lxu;
+  MatrixX<S>& Luu;
+  S cost_scale = S(1);
+};
+template <class S>
+DifferentialOutputs<S> ownOutputs(DifferentialActionData<S>& d) {
+  return {d.Fx, d.Fu, d.Lx, d.Lu, d.Lxx, d.Lxu, d.Luu, S(1)};
+}
+
 template <class S>
 class DifferentialActionModelFreeFwdDynamics {
  public:
@@ -36,11 +55,21 @@ class DifferentialActionModelFreeFwdDynamics {
 
   std::unique_ptr<DifferentialActionData<S>> createData() const;
   void calc(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
-  /// Derivatives at (x, u); calc() must have been called at the same point.
-  void calcDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+  /// Derivatives at (x, u) into data.Fx ... data.Luu; calc() must have been called at the same
+  /// point.
+  void calcDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const {
+    calcDiff(data, x, u, ownOutputs(data));
+  }
+  /// The same into `out` (data.Fx ... data.Luu are then not written).
+  void calcDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u,
+                const DifferentialOutputs<S>& out) const;
   /// calc and calcDiff at once: the accelerations come out of the derivative passes
   /// (computeABADerivatives) instead of a separate ABA; equal to calc + calcDiff to rounding.
-  void calcWithDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+  void calcWithDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const {
+    calcWithDiff(data, x, u, ownOutputs(data));
+  }
+  void calcWithDiff(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u,
+                    const DifferentialOutputs<S>& out) const;
   /// The cost alone, without the dynamics (data.a, Fx, Fu are left as they are): for terminal
   /// knots, whose integrator does not move. calcCostDiff after calcCost at the same point.
   void calcCost(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
@@ -57,11 +86,13 @@ class DifferentialActionModelFreeFwdDynamics {
  private:
   /// The costs at the world placements already in data.robot: data.costs and data.cost.
   void costsAtPlacements(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
-  /// Fx, Fu and the costs' derivatives from the ABA derivatives in data.robot (whose world
-  /// placements they left).
-  void derivativesFromAba(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
-  /// Costs' derivatives into data.L.. (the robot data prepared for them).
-  void costDerivatives(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u) const;
+  /// Fx, Fu and the costs' derivatives into `out` from the ABA derivatives in data.robot (whose
+  /// world placements they left).
+  void derivativesFromAba(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u,
+                          const DifferentialOutputs<S>& out) const;
+  /// Costs' derivatives into out.L.. (the robot data prepared for them).
+  void costDerivatives(DifferentialActionData<S>& data, const VectorX<S>& x, const VectorX<S>& u,
+                       const DifferentialOutputs<S>& out) const;
 
   std::shared_ptr<const robot::Model<S>> model_;
   CostSum<S> costs_;
@@ -70,7 +101,10 @@ class DifferentialActionModelFreeFwdDynamics {
 template <class S>
 struct IntegratedActionData : ActionData<S> {
   IntegratedActionData(int nx, int ndx, int nu, std::unique_ptr<DifferentialActionData<S>> d)
-      : ActionData<S>(nx, ndx, nu), differential(std::move(d)), dq(VectorX<S>::Zero(ndx / 2)) {}
+      : ActionData<S>(nx, ndx, nu), differential(std::move(d)), dq(VectorX<S>::Zero(ndx / 2)) {
+    this->Ax.setZero(ndx / 2, ndx);
+    this->Au.setZero(ndx / 2, nu);
+  }
   std::unique_ptr<DifferentialActionData<S>> differential;
   VectorX<S> dq;  ///< dt * v_next, calc's workspace
 };
@@ -97,7 +131,10 @@ class IntegratedActionModelEuler final : public ActionModel<S> {
  private:
   /// The Euler step after the differential calc: xnext and the cost.
   void integrateStep(IntegratedActionData<S>& data, const VectorX<S>& x) const;
-  /// The Euler chain rule after the differential calcDiff.
+  /// Where the differential writes its derivatives for this knot: Ax, Au and the knot's cost
+  /// derivatives, scaled by dt (the Euler chain rule of the cost).
+  DifferentialOutputs<S> knotOutputs(IntegratedActionData<S>& data) const;
+  /// The rest of the Euler chain rule after the differential calcDiff: the structure flags.
   void chainDerivatives(IntegratedActionData<S>& data) const;
 
   std::unique_ptr<DifferentialActionModelFreeFwdDynamics<S>> differential_;

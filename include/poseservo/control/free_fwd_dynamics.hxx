@@ -55,33 +55,36 @@ void DifferentialActionModelFreeFwdDynamics<S>::costsAtPlacements(DifferentialAc
 
 template <class S>
 void DifferentialActionModelFreeFwdDynamics<S>::calcDiff(DifferentialActionData<S>& d, const VectorX<S>& x,
-                                                         const VectorX<S>& u) const {
+                                                         const VectorX<S>& u,
+                                                         const DifferentialOutputs<S>& out) const {
   const robot::Model<S>& m = *model_;
   const int nv = m.nv;
   const auto q = x.head(m.nq);
   const auto v = x.tail(nv);
   // calc() at this point already ran ABA: reuse its accelerations.
   robot::computeABADerivativesAt(m, d.robot, q, v, d.a);
-  derivativesFromAba(d, x, u);
+  derivativesFromAba(d, x, u, out);
 }
 
 template <class S>
 void DifferentialActionModelFreeFwdDynamics<S>::derivativesFromAba(DifferentialActionData<S>& d,
-                                                                   const VectorX<S>& x,
-                                                                   const VectorX<S>& u) const {
+                                                                   const VectorX<S>& x, const VectorX<S>& u,
+                                                                   const DifferentialOutputs<S>& out) const {
   const robot::Model<S>& m = *model_;
   const int nv = m.nv;
-  d.Fx.leftCols(nv) = d.robot.ddq_dq;
-  d.Fx.rightCols(nv) = d.robot.ddq_dv;
-  d.Fx.rightCols(nv).noalias() -= d.robot.Minv * m.damping.asDiagonal();
-  d.Fu = d.robot.Minv;
-  robot::computeJointJacobians(m, d.robot);  // the RNEA derivatives left the world placements of q
-  costDerivatives(d, x, u);
+  out.Fx.resize(nv, 2 * nv);
+  out.Fx.leftCols(nv) = d.robot.ddq_dq;
+  out.Fx.rightCols(nv) = d.robot.ddq_dv;
+  out.Fx.rightCols(nv).noalias() -= d.robot.Minv * m.damping.asDiagonal();
+  out.Fu = d.robot.Minv;
+  robot::jointJacobiansFromDerivatives(m, d.robot);  // the derivatives left the world axes of q
+  costDerivatives(d, x, u, out);
 }
 
 template <class S>
 void DifferentialActionModelFreeFwdDynamics<S>::calcWithDiff(DifferentialActionData<S>& d,
-                                                             const VectorX<S>& x, const VectorX<S>& u) const {
+                                                             const VectorX<S>& x, const VectorX<S>& u,
+                                                             const DifferentialOutputs<S>& out) const {
   const robot::Model<S>& m = *model_;
   const auto q = x.head(m.nq);
   const auto v = x.tail(m.nv);
@@ -89,14 +92,14 @@ void DifferentialActionModelFreeFwdDynamics<S>::calcWithDiff(DifferentialActionD
   robot::computeABADerivatives(m, d.robot, q, v, d.tau);  // also the world placements of q
   d.a = d.robot.ddq;
   costsAtPlacements(d, x, u);
-  derivativesFromAba(d, x, u);
+  derivativesFromAba(d, x, u, out);
 }
 
 template <class S>
 void DifferentialActionModelFreeFwdDynamics<S>::costDerivatives(DifferentialActionData<S>& d,
-                                                                const VectorX<S>& x,
-                                                                const VectorX<S>& u) const {
-  costs_.calcDiff(d.costs, d.robot, x, u, d.Lx, d.Lu, d.Lxx, d.Lxu, d.Luu);
+                                                                const VectorX<S>& x, const VectorX<S>& u,
+                                                                const DifferentialOutputs<S>& out) const {
+  costs_.calcDiff(d.costs, d.robot, x, u, out.Lx, out.Lu, out.Lxx, out.Lxu, out.Luu, out.cost_scale);
 }
 
 template <class S>
@@ -111,7 +114,7 @@ template <class S>
 void DifferentialActionModelFreeFwdDynamics<S>::calcCostDiff(DifferentialActionData<S>& d,
                                                              const VectorX<S>& x, const VectorX<S>& u) const {
   robot::computeJointJacobians(*model_, d.robot, x.head(model_->nq));
-  costDerivatives(d, x, u);
+  costDerivatives(d, x, u, ownOutputs(d));
 }
 
 template <class S>
@@ -171,7 +174,7 @@ void IntegratedActionModelEuler<S>::calcDiff(ActionData<S>& data, const VectorX<
     d.Luu.setZero();
     return;
   }
-  differential_->calcDiff(dd, x, u);
+  differential_->calcDiff(dd, x, u, knotOutputs(d));
   chainDerivatives(d);
 }
 
@@ -183,26 +186,24 @@ void IntegratedActionModelEuler<S>::calcWithDiff(ActionData<S>& data, const Vect
     return;
   }
   auto& d = static_cast<IntegratedActionData<S>&>(data);
-  differential_->calcWithDiff(*d.differential, x, u);
+  differential_->calcWithDiff(*d.differential, x, u, knotOutputs(d));
   integrateStep(d, x);
   chainDerivatives(d);
 }
 
 template <class S>
+DifferentialOutputs<S> IntegratedActionModelEuler<S>::knotOutputs(IntegratedActionData<S>& d) const {
+  // l_knot = dt l(x, u): the differential's cost derivatives times dt, written in place.
+  return {d.Ax, d.Au, d.Lx, d.Lu, d.Lxx, d.Lxu, d.Luu, dt_};
+}
+
+template <class S>
 void IntegratedActionModelEuler<S>::chainDerivatives(IntegratedActionData<S>& d) const {
-  const DifferentialActionData<S>& dd = *d.differential;
   // v' = v + dt a, q' = q + dt v' (Euclidean joints: integrate's Jacobians are identities):
   // Fx = [I, dt I; 0, I] + [dt^2 I; dt I] Ax, Fu = [dt^2 I; dt I] Au, written by denseJacobians
-  // when someone asks.
+  // when someone asks. Ax, Au and the cost derivatives are already in d (knotOutputs).
   d.euler_dt = dt_;
-  d.Ax = dd.Fx;
-  d.Au = dd.Fu;
   d.dense_jacobians = false;
-  d.Lx = dt_ * dd.Lx;
-  d.Lu = dt_ * dd.Lu;
-  d.Lxx = dt_ * dd.Lxx;
-  d.Lxu = dt_ * dd.Lxu;
-  d.Luu = dt_ * dd.Luu;
 }
 
 template <class S>
