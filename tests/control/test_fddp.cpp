@@ -106,6 +106,18 @@ TEST(Fddp, RejectsBadWarmStartsWithAStatus) {
   EXPECT_THROW(problem->setX0(VectorXd::Constant(lqr.n, std::nan(""))), InvalidArgument);
 }
 
+TEST(Fddp, ANonFiniteValueFunctionEndsWithAStatus) {
+  // A NaN drift in one knot: its gap is NaN, so is the value gradient of the knot before it
+  // (Quu stays finite, the factorisation succeeds); the backward pass's finiteness test must
+  // catch it at every regularisation, and solve() ends with a status instead of NaN gains.
+  const Lqr lqr;
+  auto problem = lqr.problem(VectorXd::Ones(lqr.n));
+  static_cast<ActionModelLQR<double>&>(problem->running(7)).c(1) = std::nan("");
+  SolverFDDP<double> solver(*problem);
+  EXPECT_EQ(solver.solve(), SolverStatus::regularization_limit);
+  EXPECT_EQ(solver.iterations(), 0);  // in the first backward pass, not after failed line searches
+}
+
 using PandaServo = test::PandaServoFixture;
 
 TEST_F(PandaServo, ColdStartConvergesTowardTheCameraTargetWithinTorqueLimits) {
