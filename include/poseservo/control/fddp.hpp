@@ -145,7 +145,7 @@ class SolverFDDP {
   VectorX<S> Qx_;
   VectorX<S> g_;                               ///< G^T Vx_next (structured Q function)
   MatrixX<S> Quu_factor_;                      ///< Cholesky factor of Quu (core/small_spd.hpp layout)
-  MatrixX<S> KT_;                              ///< K^T workspace
+  MatrixX<S> KT_;                              ///< [K^T; k^T] workspace (ndx + 1 x nu)
   MatrixX<S> QxuK_;                            ///< Qxu K workspace (box-FDDP)
   VectorX<S> xnext_, dx_work_, Vdx_, u_zero_;  ///< forward pass and expected-improvement workspaces
   S cost_ = S(0), cost_try_ = S(0), stop_ = S(0), reg_ = S(0), dg_ = S(0), dq_ = S(0);

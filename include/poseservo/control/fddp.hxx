@@ -31,7 +31,7 @@ SolverFDDP<S>::SolverFDDP(ShootingProblem<S>& problem, FddpConfig cfg) : config(
   Qxu_ = MatrixX<S>::Zero(ndx, nu);
   Quu_ = MatrixX<S>::Zero(nu, nu);
   Quu_factor_ = MatrixX<S>::Zero(nu, nu);
-  KT_ = MatrixX<S>::Zero(ndx, nu);
+  KT_ = MatrixX<S>::Zero(ndx + 1, nu);  // K^T and k^T
   const int n = ndx / 2;
   VG_ = MatrixX<S>::Zero(ndx, n);
   P_ = VG_;

@@ -90,26 +90,34 @@ bool SolverFDDP<S>::backwardKnot(std::size_t i, bool with_structure) {
     denseQ(d, i);
   Quu.diagonal().array() += reg_;
   if (!spd::factor(Quu, L)) return false;
-  k = Qu;
-  spd::solveInPlace(L, k);
   Eigen::Map<Eigen::Matrix<S, NX, NX>> Vxx(Vxx_[i].data(), ndx, ndx);
-  if (boxed() && !stepInsideBox(i)) {
+  const bool box = boxed();
+  if (box) {  // the box test needs the unconstrained step first
+    k = Qu;
+    spd::solveInPlace(L, k);
+  }
+  if (box && !stepInsideBox(i)) {
     if (!solveBoxQp(i)) return false;
     boxedValue(i);
     Vxx = S(0.5) * (Qxx + Qxx.transpose());
   } else {
-    // With Y = Qxu L^-T (Quu = L L^T): Qxu K = Y Y^T, symmetric, so only its lower triangle is
-    // formed (half the multiplications of the product), and K^T = Y L^-1. Solved by contiguous
-    // columns.
-    Eigen::Map<Eigen::Matrix<S, NX, NU>> KT(KT_.data(), ndx, nu);
+    // [Qxu; Qu^T] through both halves of the right solve, by contiguous columns. With
+    // Y = Qxu L^-T (Quu = L L^T): Qxu K = Y Y^T, symmetric, so only its lower triangle is formed
+    // (half the multiplications of the product), K^T = Y L^-1, and the last row gives
+    // k^T = Qu^T Quu^-1 without a solve of its own.
+    constexpr int NX1 = fixed ? NX + 1 : Eigen::Dynamic;
+    Eigen::Map<Eigen::Matrix<S, NX1, NU>> KTk(KT_.data(), ndx + 1, nu);
+    auto KT = KTk.template topRows<NX>(ndx);
     Eigen::Map<Eigen::Matrix<S, NU, NX>> K(K_[i].data(), nu, ndx);
     Eigen::Map<Eigen::Matrix<S, NU, 1>> Quuk(Quuk_[i].data(), nu);
     KT = Qxu;
-    spd::solveRightTransposedInPlace(L, KT);
+    KTk.row(ndx) = Qu.transpose();
+    spd::solveRightTransposedInPlace(L, KTk);
     spd::subtractLowerGram(KT, Qxx);
-    spd::solveRightLowerInPlace(L, KT);
+    spd::solveRightLowerInPlace(L, KTk);
+    if (!box) k = KTk.row(ndx).transpose();
     K = KT.transpose();
-    Quuk.noalias() = times<fixed>(Quu, k);
+    Quuk = Qu;  // Quu k, with Quu as factored (its regularisation included)
     Vx = Qx;
     Vx.noalias() -= times<fixed>(KT, Qu);
     stop_ += Qu.squaredNorm();
