@@ -13,6 +13,17 @@ inline S motionSubspaceDot(JointType type, const Vector6<S>& f) {
   return f(type == JointType::revolute ? 5 : 2);
 }
 
+/// motionSubspaceDot(type, actForce(X, f)) without the rest of the transformed force: the z
+/// component of R n + p x (R f) (revolute) or of R f (prismatic), X = (R, p).
+template <class S>
+inline S forceAlongAxis(const SE3<S>& X, const Vector6<S>& f, JointType type) {
+  const auto& R = X.rotationMatrix();
+  const auto fl = f.template head<3>();
+  if (type != JointType::revolute) return R.row(2).dot(fl);
+  const auto& p = X.translation();
+  return R.row(2).dot(f.template tail<3>()) + p(0) * R.row(1).dot(fl) - p(1) * R.row(0).dot(fl);
+}
+
 template <class S>
 inline Vector6<S> gravityAcceleration(const Model<S>& model) {
   Vector6<S> a0 = Vector6<S>::Zero();
@@ -193,6 +204,15 @@ const typename Data<S>::MatrixX& crba(const Model<S>& model, Data<S>& data, cons
     // Every column l of the subtree has its force Ic_l S_l in this frame now; carry them all to
     // the parent together (independent of each other, unlike one column's chain to the root).
     const JointType parent_type = model.joint_types[std::size_t(parent)];
+    if (model.parents[std::size_t(parent)] == 0) {
+      // The parent is a root joint: nothing carries these forces further, so only their
+      // component along its axis is formed (a third of a force transform).
+      for (int l = i; l <= model.subtree_last[k]; ++l) {
+        const S m_pl = detail::forceAlongAxis(data.liMi[k], data.Fcrb[std::size_t(l)], parent_type);
+        data.M(parent - 1, l - 1) = data.M(l - 1, parent - 1) = m_pl;
+      }
+      continue;
+    }
     for (int l = i; l <= model.subtree_last[k]; ++l) {
       Vector6<S>& F = data.Fcrb[std::size_t(l)];
       F = actForce(data.liMi[k], F);
