@@ -104,6 +104,44 @@ TEST(PandaWithFingersDynamics, RneaCrbaAndAbaAgreeOnPrismaticBranches) {
   }
 }
 
+// A prismatic root joint carrying two revolute links (tilted axes, off-axis inertias): CRBA
+// forms the forces that reach a root joint only along its axis, here the slider's, so M is
+// checked column by column against RNEA (M e_i = rnea(q, 0, e_i) - rnea(q, 0, 0)).
+TEST(SliderArmDynamics, CrbaMatchesRneaColumnsBelowAPrismaticRoot) {
+  const std::string urdf =
+      "<robot name=\"slider_arm\"><link name=\"base\"/>"
+      "<link name=\"carriage\"><inertial><origin xyz=\"0.05 0.02 0\"/><mass value=\"2.0\"/>"
+      "<inertia ixx=\"0.02\" ixy=\"0.001\" ixz=\"0\" iyy=\"0.03\" iyz=\"0\" izz=\"0.04\"/></inertial></link>"
+      "<link name=\"upper\"><inertial><origin xyz=\"0.2 0 0.05\"/><mass value=\"1.1\"/>"
+      "<inertia ixx=\"0.01\" ixy=\"0\" ixz=\"0.002\" iyy=\"0.02\" iyz=\"0\" izz=\"0.02\"/></inertial></link>"
+      "<link name=\"fore\"><inertial><origin xyz=\"0.15 0.03 0\"/><mass value=\"0.7\"/>"
+      "<inertia ixx=\"0.004\" ixy=\"0\" ixz=\"0\" iyy=\"0.006\" iyz=\"0.001\" "
+      "izz=\"0.007\"/></inertial></link>"
+      "<joint name=\"slide\" type=\"prismatic\"><parent link=\"base\"/><child link=\"carriage\"/>"
+      "<axis xyz=\"0.6 0 0.8\"/><limit lower=\"-1\" upper=\"1\" effort=\"100\" velocity=\"1\"/></joint>"
+      "<joint name=\"shoulder\" type=\"revolute\"><parent link=\"carriage\"/><child link=\"upper\"/>"
+      "<origin xyz=\"0.1 0 0.2\" rpy=\"0.3 0 0\"/><axis xyz=\"0 1 0\"/>"
+      "<limit lower=\"-3\" upper=\"3\" effort=\"50\" velocity=\"2\"/></joint>"
+      "<joint name=\"elbow\" type=\"revolute\"><parent link=\"upper\"/><child link=\"fore\"/>"
+      "<origin xyz=\"0.4 0 0\" rpy=\"0 0.2 0.1\"/><axis xyz=\"0 0 1\"/>"
+      "<limit lower=\"-3\" upper=\"3\" effort=\"50\" velocity=\"2\"/></joint></robot>";
+  Modeld model = buildModel(parseUrdfString(urdf, "slider_arm.urdf"));
+  ASSERT_EQ(model.nv, 3);
+  ASSERT_EQ(model.joint_types[1], JointType::prismatic);
+  model.armature = Eigen::Vector3d(0.1, 0.2, 0.3);
+  Datad data(model);
+  const VectorXd zero = VectorXd::Zero(3);
+  for (int trial = 0; trial < 5; ++trial) {
+    const VectorXd q = randomConfiguration(model, test::robotRng());
+    const MatrixXd M = crba(model, data, q);
+    const VectorXd b = rnea(model, data, q, zero, zero);
+    for (int i = 0; i < 3; ++i) {
+      const VectorXd column = rnea(model, data, q, zero, VectorXd::Unit(3, i)) - b;
+      EXPECT_LT((M.col(i) - column).norm(), 1e-12 * (1 + column.norm())) << "column " << i;
+    }
+  }
+}
+
 TEST_F(PandaDynamics, GravityIsTheGradientOfPotentialEnergy) {
   const double h = 1e-6;
   for (int trial = 0; trial < 5; ++trial) {
