@@ -47,6 +47,8 @@ void visitRangedFields(Config& c, Visit&& visit) {
   visit("max_instances", c.max_instances, Range::closed(1, 1000));
   visit("nms_distance", c.nms_distance, Range::closed(0, 100));
   visit("max_shared_support", c.max_shared_support, Range::unit());
+  visit("flip_candidates", c.flip_candidates, Range::closed(0, 1000));
+  visit("flip_margin", c.flip_margin, Range::unit());
   visit("time_budget_ms", c.time_budget_ms, Range::closed(0, 1e7));
   visit("threads", c.threads, Range::closed(1, 64));
   visit("color_gate_fraction", c.color_gate_fraction, Range::unit());
@@ -274,10 +276,7 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
   auto by_score = [](const auto& a, const auto& b) { return a.check.score > b.check.score; };
   // Candidates are independent: both steps are spread over the voting threads.
   const auto each = [&](std::vector<Candidate>& list, auto&& body) {
-    if (vote_pool)
-      vote_pool->run(int(list.size()), [&](int i) { body(list[std::size_t(i)]); });
-    else
-      for (auto& c : list) body(c);
+    forEachIndex(int(list.size()), [&](int i) { body(list[std::size_t(i)]); });
   };
   each(candidates, [&](Candidate& c) {
     if (config.time_budget_ms > 0 && msSince(start) > config.time_budget_ms) {
@@ -312,8 +311,14 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
     c.check = check(object, c.X_CO, frame, true);
   });
   // The final order is the detection score's (the product above only ranks the geometric checks).
-  std::sort(distinct.begin(), distinct.end(),
-            [](const auto& a, const auto& b) { return a.check.confidence > b.check.confidence; });
+  const auto by_confidence = [](const auto& a, const auto& b) {
+    return a.check.confidence > b.check.confidence;
+  };
+  std::sort(distinct.begin(), distinct.end(), by_confidence);
+  if (config.time_budget_ms <= 0 || msSince(start) <= config.time_budget_ms) {
+    applyNearFlips(object, distinct, frame);
+    std::sort(distinct.begin(), distinct.end(), by_confidence);
+  }
   // The partial-face candidates are a fallback: they place a box that no cluster can, but where a
   // cluster is confident, theirs is the less precise placement within the face.
   if (std::any_of(distinct.begin(), distinct.end(), [&](const Candidate& c) {
@@ -323,6 +328,24 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
                           [](const Candidate& c) { return !c.partial_face; });
   timing.verify_ms += msSince(t0);
   return distinct;
+}
+
+void PpfLocalizer::Impl::applyNearFlips(const Object& object, std::vector<Candidate>& list,
+                                        const RgbdFrame& frame) const {
+  const auto& flips = object.model->nearFlips();
+  if (flips.empty() || !object.model->textured() || frame.color.empty()) return;
+  const std::size_t heads = std::min(list.size(), std::size_t(config.flip_candidates));
+  std::vector<Candidate> turned(heads * flips.size());
+  forEachIndex(int(turned.size()), [&](int i) {
+    const auto k = std::size_t(i);
+    turned[k] = flipped(object, list[k / flips.size()], flips[k % flips.size()], frame);
+  });
+  // A turn must be clearly more confident: where colour barely tells the two apart (a can's plain
+  // lid against its plain bottom), the candidate's own orientation came from the vote.
+  for (std::size_t k = 0; k < turned.size(); ++k) {
+    Candidate& head = list[k / flips.size()];
+    if (turned[k].check.confidence > head.check.confidence + config.flip_margin) head = turned[k];
+  }
 }
 
 namespace {

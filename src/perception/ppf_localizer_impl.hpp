@@ -261,6 +261,20 @@ struct PpfLocalizer::Impl {
 
   // The shape symmetry of X_CO whose colours agree best (a geometric match cannot tell them apart).
   SE3d bestSymmetry(const Object& object, const SE3d& X_CO, const RgbdFrame& frame) const;
+  // The candidate turned by `flip` (one of the model's near flips), refined and verified.
+  Candidate flipped(const Object& object, const Candidate& candidate, const SE3d& flip,
+                    const RgbdFrame& frame) const;
+  // The first config.flip_candidates of the colour-checked list (best first) each replaced by its
+  // most confident near flip where that is more confident than itself.
+  void applyNearFlips(const Object& object, std::vector<Candidate>& list, const RgbdFrame& frame) const;
+  // body(i) for i in [0, count), spread over the voting threads where there are any.
+  template <class Body>
+  void forEachIndex(int count, Body&& body) const {
+    if (vote_pool)
+      vote_pool->run(count, body);
+    else
+      for (int i = 0; i < count; ++i) body(i);
+  }
 
   PoseVerification check(const Object& object, const SE3d& X_CO, const RgbdFrame& frame,
                          bool with_color = true) const;

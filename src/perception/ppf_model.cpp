@@ -23,7 +23,8 @@ namespace poseservo {
 
 namespace {
 constexpr char kMagic[4] = {'P', 'S', 'P', 'F'};
-constexpr std::uint32_t kVersion = 4;  // 2: angles in 1/65536 turns; 3: by fastAtan2; 4: colour footprint
+// 2: angles in 1/65536 turns; 3: by fastAtan2; 4: colour footprint; 5: near flips
+constexpr std::uint32_t kVersion = 5;
 
 }  // namespace
 
@@ -36,6 +37,8 @@ void readConfig(ConfigMap& map, PpfModelConfig& c) {
       .field("color_points", c.color_points)
       .field("color_footprint", c.color_footprint)
       .field("symmetry_tolerance", c.symmetry_tolerance)
+      .field("flip_tolerance", c.flip_tolerance)
+      .field("flip_misses", c.flip_misses)
       .field("seed", c.seed);
 }
 
@@ -68,58 +71,84 @@ SE3d poseFromVote(const Eigen::Vector3f& m, const Eigen::Matrix3f& R_m, const Ei
   return SE3d(rotation, s.cast<double>() - rotation.matrix() * m.cast<double>());
 }
 
-std::vector<SE3d> shapeSymmetries(const std::vector<Eigen::Vector3f>& points, float tolerance) {
-  std::vector<SE3d> group{SE3d()};
-  if (points.size() < 10 || !(tolerance > 0)) return group;
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  for (const auto& p : points) centroid += p.cast<double>();
-  centroid /= double(points.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto& p : points)
-    cov += (p.cast<double>() - centroid) * (p.cast<double>() - centroid).transpose();
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+namespace {
+// The principal axes of a point set and a test of whether a rigid map carries it onto itself.
+class SurfaceMatcher {
+ public:
+  SurfaceMatcher(const std::vector<Eigen::Vector3f>& points, float tolerance)
+      : points_(points), tolerance_(tolerance) {
+    centroid_ = Eigen::Vector3d::Zero();
+    for (const auto& p : points) centroid_ += p.cast<double>();
+    centroid_ /= double(points.size());
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (const auto& p : points)
+      cov += (p.cast<double>() - centroid_) * (p.cast<double>() - centroid_).transpose();
+    axes_ = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors();
+    for (std::size_t i = 0; i < points.size(); ++i) grid_.push_back({cellKey(points[i]), std::uint32_t(i)});
+    std::sort(grid_.begin(), grid_.end());
+  }
+  /// Principal axis `axis` (0-2), unit length.
+  Eigen::Vector3d axis(int axis) const { return axes_.col(axis); }
+  /// The rotation R about the centroid.
+  SE3d about(const Eigen::Matrix3d& R) const {
+    return SE3d(SO3d::projectFromMatrix(R), centroid_ - R * centroid_);
+  }
+  /// Whether S carries all but `miss_fraction` of (a spread subset of about 500) points to within
+  /// the tolerance of another point. It gives up once the misses exceed that fraction of the
+  /// points tested so far by more than two.
+  bool maps(const SE3d& S, double miss_fraction) const {
+    const Eigen::Matrix3f R = S.rotationMatrix().cast<float>();
+    const Eigen::Vector3f t = S.translation().cast<float>();
+    const std::size_t stride = std::max<std::size_t>(1, points_.size() / 500);
+    std::size_t misses = 0, tested = 0;
+    for (std::size_t i = 0; i < points_.size(); i += stride, ++tested)
+      if (!hasNeighbour(R * points_[i] + t) && ++misses > std::size_t(miss_fraction * double(tested)) + 2)
+        return false;
+    return misses <= std::size_t(miss_fraction * double(tested));
+  }
+
+ private:
   // A hash grid of cell = tolerance: a neighbour within tolerance lies in one of the 27 cells around.
-  auto cellKey = [tolerance](const Eigen::Vector3f& p) {
-    const Eigen::Vector3i c = (p / tolerance).array().floor().cast<int>() + (1 << 19);
+  std::int64_t cellKey(const Eigen::Vector3f& p) const {
+    const Eigen::Vector3i c = (p / tolerance_).array().floor().cast<int>() + (1 << 19);
     return (std::int64_t(c.x()) << 40) | (std::int64_t(c.y()) << 20) | std::int64_t(c.z());
-  };
-  std::vector<std::pair<std::int64_t, std::uint32_t>> grid;
-  for (std::size_t i = 0; i < points.size(); ++i) grid.push_back({cellKey(points[i]), std::uint32_t(i)});
-  std::sort(grid.begin(), grid.end());
-  auto hasNeighbour = [&](const Eigen::Vector3f& q) {
+  }
+  bool hasNeighbour(const Eigen::Vector3f& q) const {
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz) {
-          const std::int64_t key = cellKey(q + tolerance * Eigen::Vector3f(float(dx), float(dy), float(dz)));
-          auto it = std::lower_bound(grid.begin(), grid.end(), std::make_pair(key, std::uint32_t(0)));
-          for (; it != grid.end() && it->first == key; ++it)
-            if ((points[it->second] - q).squaredNorm() <= tolerance * tolerance) return true;
+          const std::int64_t key = cellKey(q + tolerance_ * Eigen::Vector3f(float(dx), float(dy), float(dz)));
+          auto it = std::lower_bound(grid_.begin(), grid_.end(), std::make_pair(key, std::uint32_t(0)));
+          for (; it != grid_.end() && it->first == key; ++it)
+            if ((points_[it->second] - q).squaredNorm() <= tolerance_ * tolerance_) return true;
         }
     return false;
-  };
-  const std::size_t test_stride = std::max<std::size_t>(1, points.size() / 500);
-  auto isSymmetry = [&](const SE3d& S) {
-    const Eigen::Matrix3f R = S.rotationMatrix().cast<float>();
-    const Eigen::Vector3f t = S.translation().cast<float>();
-    std::size_t misses = 0, tested = 0;
-    for (std::size_t i = 0; i < points.size(); i += test_stride, ++tested)
-      if (!hasNeighbour(R * points[i] + t) && ++misses > tested / 50 + 2) return false;
-    return misses <= tested / 50;
-  };
-  auto about = [&](const Eigen::Matrix3d& R) {
-    return SE3d(SO3d::projectFromMatrix(R), centroid - R * centroid);
-  };
+  }
+  const std::vector<Eigen::Vector3f>& points_;
+  float tolerance_;
+  Eigen::Vector3d centroid_;
+  Eigen::Matrix3d axes_;
+  std::vector<std::pair<std::int64_t, std::uint32_t>> grid_;
+};
+
+bool sameRotation(const SE3d& a, const SE3d& b, double angle) {
+  return (a.rotationMatrix().transpose() * b.rotationMatrix()).trace() > 1 + 2 * std::cos(angle);
+}
+}  // namespace
+
+std::vector<SE3d> shapeSymmetries(const std::vector<Eigen::Vector3f>& points, float tolerance) {
+  std::vector<SE3d> group{SE3d()};
+  if (points.size() < 10 || !(tolerance > 0)) return group;
+  const SurfaceMatcher matcher(points, tolerance);
   std::vector<SE3d> generators;
   for (int axis = 0; axis < 3; ++axis)
     for (int k = 1; k < 36; ++k) {
-      const SE3d S = about(Eigen::AngleAxisd(double(k) * std::numbers::pi / 18, eig.eigenvectors().col(axis))
-                               .toRotationMatrix());
-      if (isSymmetry(S)) generators.push_back(S);
+      const SE3d S = matcher.about(
+          Eigen::AngleAxisd(double(k) * std::numbers::pi / 18, matcher.axis(axis)).toRotationMatrix());
+      if (matcher.maps(S, 0.02)) generators.push_back(S);
     }
   auto known = [&](const SE3d& S) {
-    return std::any_of(group.begin(), group.end(), [&](const SE3d& G) {
-      return (G.rotationMatrix().transpose() * S.rotationMatrix()).trace() > 1 + 2 * std::cos(0.03);
-    });
+    return std::any_of(group.begin(), group.end(), [&](const SE3d& G) { return sameRotation(G, S, 0.03); });
   };
   for (std::size_t i = 0; i < group.size() && group.size() < 144; ++i)
     for (const auto& g : generators) {
@@ -127,6 +156,20 @@ std::vector<SE3d> shapeSymmetries(const std::vector<Eigen::Vector3f>& points, fl
       if (!known(S) && group.size() < 144) group.push_back(S);
     }
   return group;
+}
+
+std::vector<SE3d> nearFlips(const std::vector<Eigen::Vector3f>& points, float tolerance, double miss_fraction,
+                            const std::vector<SE3d>& symmetries) {
+  std::vector<SE3d> flips;
+  if (points.size() < 10 || !(tolerance > 0)) return flips;
+  const SurfaceMatcher matcher(points, tolerance);
+  for (int axis = 0; axis < 3; ++axis) {
+    const SE3d F = matcher.about(Eigen::AngleAxisd(std::numbers::pi, matcher.axis(axis)).toRotationMatrix());
+    const bool known = std::any_of(symmetries.begin(), symmetries.end(),
+                                   [&](const SE3d& S) { return sameRotation(S, F, 0.03); });
+    if (!known && matcher.maps(F, miss_fraction)) flips.push_back(F);
+  }
+  return flips;
 }
 
 }  // namespace ppf_detail
@@ -139,7 +182,7 @@ std::uint64_t PpfModel::cacheKey(const TriangleMesh& mesh, const PpfModelConfig&
   h.add(kVersion);
   h.add(c.sampling_step), h.add(c.angle_bins), h.add(c.normal_cluster_angle), h.add(c.surface_samples);
   h.add(c.max_bucket), h.add(c.color_points), h.add(c.color_footprint), h.add(c.symmetry_tolerance),
-      h.add(c.seed);
+      h.add(c.flip_tolerance), h.add(c.flip_misses), h.add(c.seed);
   if (mesh.hasTexture())
     h.add(mesh.material.texture.data, mesh.material.texture.total() * mesh.material.texture.elemSize());
   h.add(mesh.uvs.data(), sizeof(float) * std::size_t(mesh.uvs.size()));
@@ -270,6 +313,10 @@ PpfModel PpfModel::build(const TriangleMesh& mesh, const PpfModelConfig& c,
   require(c.surface_samples >= 100, "PpfModelConfig.surface_samples must be >= 100");
   require(c.color_footprint >= 0 && c.color_footprint <= 0.1,
           "PpfModelConfig.color_footprint must be in [0, 0.1] m, got ", c.color_footprint);
+  require(c.flip_tolerance >= 0 && c.flip_tolerance <= 0.2,
+          "PpfModelConfig.flip_tolerance must be in [0, 0.2] of the diameter, got ", c.flip_tolerance);
+  require(c.flip_misses >= 0 && c.flip_misses <= 0.5, "PpfModelConfig.flip_misses must be in [0, 0.5], got ",
+          c.flip_misses);
   PpfModel model;
   model.config_ = c;
   model.key_ = cacheKey(mesh, c);
@@ -284,6 +331,8 @@ PpfModel PpfModel::build(const TriangleMesh& mesh, const PpfModelConfig& c,
   std::vector<Eigen::Vector3f> all;
   for (const auto& sample : samples) all.push_back(sample.p);
   model.symmetries_ = ppf_detail::shapeSymmetries(all, float(c.symmetry_tolerance * model.diameter_));
+  model.flips_ =
+      ppf_detail::nearFlips(all, float(c.flip_tolerance * model.diameter_), c.flip_misses, model.symmetries_);
   std::stable_sort(samples.begin(), samples.end(),
                    [](const SurfaceSample& x, const SurfaceSample& y) { return x.voxel < y.voxel; });
   std::vector<Eigen::Vector3f> points, normals;
@@ -351,7 +400,8 @@ void PpfModel::write(const std::string& path) const {
   binary_cache::Writer out;
   out.put(config_.sampling_step), out.put(config_.angle_bins), out.put(config_.normal_cluster_angle);
   out.put(config_.surface_samples), out.put(config_.max_bucket), out.put(config_.color_points);
-  out.put(config_.color_footprint), out.put(config_.symmetry_tolerance), out.put(config_.seed);
+  out.put(config_.color_footprint), out.put(config_.symmetry_tolerance), out.put(config_.flip_tolerance);
+  out.put(config_.flip_misses), out.put(config_.seed);
   out.put(diameter_);
   out.put(std::uint32_t(points_.cols()));
   out.putBytes(points_.data(), sizeof(float) * std::size_t(points_.size()));
@@ -363,10 +413,12 @@ void PpfModel::write(const std::string& path) const {
   out.put(std::uint32_t(color_points_.size()));
   out.putBytes(color_points_.data(), sizeof(ColorPoint) * color_points_.size());
   out.put(std::uint8_t(textured_));
-  out.put(std::uint32_t(symmetries_.size()));
-  for (const auto& S : symmetries_) {
-    const Eigen::Matrix4d M = S.matrix();
-    out.putBytes(M.data(), sizeof(double) * 16);
+  for (const auto* list : {&symmetries_, &flips_}) {
+    out.put(std::uint32_t(list->size()));
+    for (const auto& S : *list) {
+      const Eigen::Matrix4d M = S.matrix();
+      out.putBytes(M.data(), sizeof(double) * 16);
+    }
   }
   out.write(path, kMagic, kVersion, key_);
 }
@@ -384,8 +436,9 @@ std::optional<PpfModel> PpfModel::read(const std::string& path, std::uint64_t ke
   PpfModelConfig& c = model.config_;
   if (!in->get(c.sampling_step) || !in->get(c.angle_bins) || !in->get(c.normal_cluster_angle) ||
       !in->get(c.surface_samples) || !in->get(c.max_bucket) || !in->get(c.color_points) ||
-      !in->get(c.color_footprint) || !in->get(c.symmetry_tolerance) || !in->get(c.seed) ||
-      !(c.sampling_step > 0.005) || c.angle_bins < 4 || c.angle_bins > 256)
+      !in->get(c.color_footprint) || !in->get(c.symmetry_tolerance) || !in->get(c.flip_tolerance) ||
+      !in->get(c.flip_misses) || !in->get(c.seed) || !(c.sampling_step > 0.005) || c.angle_bins < 4 ||
+      c.angle_bins > 256)
     return bad("truncated");
   if (!in->get(model.diameter_) || !in->get(points) || points > in->remaining() / 24) return bad("truncated");
   model.points_.resize(3, points);
@@ -400,21 +453,24 @@ std::optional<PpfModel> PpfModel::read(const std::string& path, std::uint64_t ke
     return bad("truncated");
   model.table_.resize(entries);
   if (!in->getBytes(model.table_.data(), sizeof(Entry) * entries)) return bad("truncated");
-  std::uint32_t colors = 0, symmetries = 0;
+  std::uint32_t colors = 0;
   std::uint8_t textured = 0;
   if (!in->get(colors) || colors > in->remaining() / sizeof(ColorPoint)) return bad("truncated");
   model.color_points_.resize(colors);
-  if (!in->getBytes(model.color_points_.data(), sizeof(ColorPoint) * colors) || !in->get(textured) ||
-      !in->get(symmetries) || symmetries > in->remaining() / (16 * sizeof(double)))
+  if (!in->getBytes(model.color_points_.data(), sizeof(ColorPoint) * colors) || !in->get(textured))
     return bad("truncated");
   model.textured_ = textured != 0;
-  for (std::uint32_t k = 0; k < symmetries; ++k) {
-    Eigen::Matrix4d M;
-    if (!in->getBytes(M.data(), sizeof(double) * 16)) return bad("truncated");
-    try {
-      model.symmetries_.push_back(SE3d::fromMatrix(M, 1e-6));
-    } catch (const std::exception&) {
-      return bad("inconsistent symmetries");
+  for (auto* list : {&model.symmetries_, &model.flips_}) {
+    std::uint32_t count = 0;
+    if (!in->get(count) || count > in->remaining() / (16 * sizeof(double))) return bad("truncated");
+    for (std::uint32_t k = 0; k < count; ++k) {
+      Eigen::Matrix4d M;
+      if (!in->getBytes(M.data(), sizeof(double) * 16)) return bad("truncated");
+      try {
+        list->push_back(SE3d::fromMatrix(M, 1e-6));
+      } catch (const std::exception&) {
+        return bad("inconsistent symmetries");
+      }
     }
   }
   if (!in->atEnd()) return bad("trailing bytes");

@@ -103,6 +103,16 @@ SE3d PpfLocalizer::Impl::bestSymmetry(const Object& object, const SE3d& X_CO, co
   return best;
 }
 
+Candidate PpfLocalizer::Impl::flipped(const Object& object, const Candidate& candidate, const SE3d& flip,
+                                      const RgbdFrame& frame) const {
+  // The flip's geometry is off by up to flip_tolerance: ICP first, then the colour's choice among
+  // the shape symmetries (a can's turn about its axis), which ICP cannot see.
+  Candidate turned = candidate;
+  turned.X_CO = bestSymmetry(object, icp(object, candidate.X_CO * flip, frame.depth), frame);
+  turned.check = check(object, turned.X_CO, frame, true);
+  return turned;
+}
+
 std::vector<cv::Point2f> PpfLocalizer::Impl::supportedPixels(const Object& object, const SE3d& X_CO,
                                                              const cv::Mat& depth) const {
   std::vector<cv::Point2f> pixels;

@@ -349,6 +349,64 @@ TEST(PpfModel, ShapeSymmetriesOfABoxACanAndAnAsymmetricShape) {
   EXPECT_FALSE(PpfModel::build(flat).textured());
 }
 
+// The textured box with a slab on its top face: the slab keeps the half-turn about the vertical
+// axis a symmetry, and turns the two about the horizontal axes into near flips.
+TriangleMesh boxWithSlab() {
+  TriangleMesh mesh = loadObject("textured_box");  // 16 x 6 x 22 cm, z up
+  const TriangleMesh slab = makeBox({0.08f, 0.04f, 0.015f});
+  const Eigen::Index n = mesh.vertexCount(), m = slab.vertexCount();
+  mesh.vertices.conservativeResize(3, n + m);
+  mesh.vertices.rightCols(m) = slab.vertices.colwise() + Eigen::Vector3f(0, 0, 0.11f + 0.0075f);
+  mesh.normals.conservativeResize(3, n + m);
+  mesh.normals.rightCols(m) = slab.normals;
+  mesh.uvs.conservativeResize(2, n + m);
+  mesh.uvs.rightCols(m) = slab.uvs;
+  const Eigen::Index f = mesh.triangleCount();
+  mesh.faces.conservativeResize(3, f + slab.triangleCount());
+  mesh.faces.rightCols(slab.triangleCount()) = slab.faces.array() + std::uint32_t(n);
+  mesh.name = "box_with_slab";
+  return mesh;
+}
+
+TEST(PpfModel, NearFlipsAreTheHalfTurnsTheShapeBarelyTellsApart) {
+  const TriangleMesh mesh = boxWithSlab();
+  const PpfModel model = PpfModel::build(mesh);
+  ASSERT_EQ(model.shapeSymmetries().size(), 2u);  // the identity and the half-turn about z
+  ASSERT_EQ(model.nearFlips().size(), 2u);
+  const double tolerance = model.config().flip_tolerance * model.diameter();
+  for (const SE3d& F : model.nearFlips()) {
+    EXPECT_NEAR(F.rotationMatrix().trace(), -1.0, 1e-6);  // a half-turn ...
+    EXPECT_NEAR(F.rotationMatrix()(2, 2), -1.0, 0.02);    // ... about a horizontal axis
+    int matched = 0;
+    for (Eigen::Index i = 0; i < model.points().cols(); ++i) {
+      const Eigen::Vector3d q = F * model.points().col(i).cast<double>();
+      matched +=
+          ((model.points().cast<double>().colwise() - q).colwise().norm()).minCoeff() < 1.5 * tolerance;
+    }
+    EXPECT_GT(matched, 0.8 * double(model.points().cols()));
+  }
+  // The cache keeps them.
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("ppf_flips_" + std::to_string(::getpid()) + ".psppf"))
+          .string();
+  model.write(path);
+  std::string why;
+  const auto loaded = PpfModel::read(path, model.key(), &why);
+  std::filesystem::remove(path);
+  ASSERT_TRUE(loaded) << why;
+  ASSERT_EQ(loaded->nearFlips().size(), 2u);
+  for (std::size_t k = 0; k < 2; ++k)
+    EXPECT_TRUE(loaded->nearFlips()[k].matrix().isApprox(model.nearFlips()[k].matrix(), 1e-12));
+  // Without the slab the flips are symmetries; a bottle turned upside down is not near itself.
+  EXPECT_TRUE(PpfModel::build(loadObject("textured_box")).nearFlips().empty());
+  EXPECT_TRUE(PpfModel::build(loadObject("bottle")).nearFlips().empty());
+  PpfModelConfig none;
+  none.flip_tolerance = 0;
+  EXPECT_TRUE(PpfModel::build(mesh, none).nearFlips().empty());
+  none.flip_misses = 0.6;
+  EXPECT_THROW(PpfModel::build(mesh, none), InvalidArgument);
+}
+
 TEST(PpfModel, ACancelledBuildStopsWithinItsPairTableAndWritesNoCache) {
   const TriangleMesh mesh = loadObject("labelled_can");
   const std::string path =
@@ -692,6 +750,41 @@ TEST(PpfLocalizer, TheColourGateVotesWithTheObjectsColoursOnlyAndFindsTheSame) {
     gated.detect(frame), open.detect(frame);
     EXPECT_EQ(gated.timing().voting_points, open.timing().voting_points) << azimuth;
   }
+}
+
+// The slab-topped box on the table, seen from around: the shape barely tells it from its flips
+// about the horizontal axes, the print does. Views where the vote alone places it upside down are
+// turned right by the near flips; none is turned wrong.
+TEST(PpfLocalizer, TheNearFlipsTurnUpsideDownPlacementsRight) {
+  BoxScene s;
+  const auto mesh = std::make_shared<const TriangleMesh>(boxWithSlab());
+  s.scene.setVisible(s.box, false);
+  const int slab_box = s.scene.addInstance(s.scene.addMesh(mesh), SE3d::fromTranslation({0, 0, 0.11}));
+  s.scene.commit();
+  const auto ppf = std::make_shared<const PpfModel>(PpfModel::build(*mesh));
+  const auto views = test::boxModel(*mesh);
+  PpfLocalizerConfig config;
+  PpfLocalizer localizer(s.camera, config);
+  config.flip_candidates = 0;
+  PpfLocalizer without(s.camera, config);
+  for (PpfLocalizer* l : {&localizer, &without}) l->addObject(3, ppf, views);
+  int right = 0, right_without = 0, views_seen = 0;
+  for (double azimuth = 0.2; azimuth < 6.2; azimuth += 0.5) {
+    const SE3d X_WC = BoxScene::cameraPose(azimuth, 0.5);
+    const RgbdFrame frame = s.render(X_WC, nullptr);
+    const SE3d X_CO = X_WC.inverse() * s.scene.pose(slab_box);
+    const auto a = localizer.detect(frame), b = without.detect(frame);
+    ++views_seen;
+    const auto isRight = [&](const std::vector<Detection>& d) {
+      return d.size() == 1 && translationError(d[0].X_CO, X_CO) < 0.01 &&
+             rotationErrorDeg(d[0].X_CO, X_CO) < 5;
+    };
+    right += isRight(a);
+    right_without += isRight(b);
+    EXPECT_TRUE(isRight(a) || !isRight(b)) << azimuth;  // never turned wrong
+  }
+  EXPECT_EQ(right, views_seen);
+  EXPECT_LT(right_without, right);
 }
 
 TEST(PpfLocalizer, ABoxSeenFromStraightAboveIsPlacedByItsTopFace) {

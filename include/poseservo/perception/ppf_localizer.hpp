@@ -47,6 +47,11 @@ struct PpfModelConfig {
   /// pixels that average it.
   double color_footprint = 0.0015;
   double symmetry_tolerance = 0.02;  ///< of the diameter: a rotation maps the surface onto itself within this
+  /// Of the diameter: a half-turn about a principal axis that maps the surface onto itself within
+  /// this, all but flip_misses of it, is a near-symmetry (a box's or a can's flip that the shape
+  /// barely tells apart); the localizer tries each on its colour-checked candidates.
+  double flip_tolerance = 0.05;
+  double flip_misses = 0.2;  ///< fraction of the surface a near-symmetry may leave unmatched
   int seed = 1;
 };
 void readConfig(ConfigMap& map, PpfModelConfig& config);
@@ -88,6 +93,9 @@ class PpfModel {
   /// continuous ones in 10 degree steps, closed under composition); the identity first. The
   /// localizer tries each on a geometric match and keeps the one whose colours agree best.
   const std::vector<SE3d>& shapeSymmetries() const { return symmetries_; }
+  /// Half-turns about principal axes through the centroid that are not shape symmetries but map
+  /// the shape onto itself within flip_tolerance (PpfModelConfig); at most three.
+  const std::vector<SE3d>& nearFlips() const { return flips_; }
   std::size_t pairCount() const { return table_.size(); }
 
   /// Quantised key of the feature of (p1, n1) -> (p2, n2); -1 when the pair is too far apart or degenerate.
@@ -119,7 +127,7 @@ class PpfModel {
   std::vector<Entry> table_;
   std::vector<ColorPoint> color_points_;
   bool textured_ = false;
-  std::vector<SE3d> symmetries_;
+  std::vector<SE3d> symmetries_, flips_;
   static constexpr int kCosTable = 4096;
   std::vector<std::uint8_t> cos_bins_;  // feature angle bin of a cosine, by table lookup
   int angleBin(float cosine) const {
@@ -170,6 +178,10 @@ SE3d poseFromVote(const Eigen::Vector3f& m, const Eigen::Matrix3f& R_m, const Ei
 /// Rotations about the principal axes through the centroid (10 degree steps) under which every
 /// point has another within `tolerance`, closed under composition (at most 144); identity first.
 std::vector<SE3d> shapeSymmetries(const std::vector<Eigen::Vector3f>& points, float tolerance);
+/// The half-turns about the principal axes through the centroid, not in `symmetries`, under which
+/// all but miss_fraction of the points have another within `tolerance`.
+std::vector<SE3d> nearFlips(const std::vector<Eigen::Vector3f>& points, float tolerance, double miss_fraction,
+                            const std::vector<SE3d>& symmetries);
 /// Pearson correlation of the model's colour points (facing the camera; with depth, only where the
 /// measurement is within inlier_distance of the model) with the image's colours: invariant to the
 /// gain and offset of the lighting. 1 for an untextured model or no colour image, 0 with < 20 points.
@@ -314,6 +326,11 @@ struct PpfLocalizerConfig {
   /// supported points, 1.5 x their median spacing) is explaining the same surface and is dropped;
   /// that object's next candidate can then take its place. 1: off (every object judged alone).
   double max_shared_support = 0.5;
+  /// Near flips (PpfModel::nearFlips): this many of each object's most confident colour-checked
+  /// candidates are also tried turned by each flip (ICP, the colour's choice among shape
+  /// symmetries, verification), and each is replaced by a turn more confident by flip_margin. 0: off.
+  int flip_candidates = 2;
+  double flip_margin = 0.05;
   bool tracker_refinement = true;  ///< finish the accepted poses with region + depth tracking
   double roi_radius = 1.0;         ///< of the diameter, around a hinted pose (detect with hints)
   double time_budget_ms = 0;       ///< > 0: stop verifying further clusters after this (best so far kept)
@@ -354,7 +371,7 @@ struct PoseVerification {
 /// A colour-checked candidate of the last detect call: what the score ranks and thresholds.
 struct PpfCandidate {
   int obj_id = 0;
-  SE3d X_CO;  ///< after ICP and the choice among shape symmetries (before the tracker refinement)
+  SE3d X_CO;  ///< after ICP, the choice among shape symmetries and near flips (before the tracker refinement)
   PoseVerification check;
   /// Laid along a partly hidden face (PpfLocalizerConfig.partial_face_candidates).
   bool partial_face = false;
