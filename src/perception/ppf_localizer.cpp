@@ -80,6 +80,7 @@ void readConfig(ConfigMap& map, PpfLocalizerConfig& c) {
     map.fail("score_weights",
              detail::concat("expected ", kScoreWeights, ", got ", c.score_weights.size(), " values"));
   map.field("remove_support_plane", c.remove_support_plane)
+      .field("support_contact", c.support_contact)
       .field("color_gate", c.color_gate)
       .field("vote_once_per_bin", c.vote_once_per_bin)
       .field("partial_face_candidates", c.partial_face_candidates)
@@ -557,7 +558,8 @@ std::vector<Detection> PpfLocalizer::localize(const LocalizerInput& input) {
 
 PoseVerification PpfLocalizer::verify(int obj_id, const SE3d& X_CO, const RgbdFrame& frame) const {
   checkFrame(frame, impl_->camera, false, true, "PpfLocalizer::verify: frame");
-  return impl_->check(impl_->object(obj_id), X_CO, frame);
+  const Impl::Object& object = impl_->object(obj_id);
+  return impl_->check(object, X_CO, frame, true, impl_->supportPlaneOf(frame.depth, impl_->sceneStep()));
 }
 
 const PpfTiming& PpfLocalizer::timing() const { return impl_->timing; }

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <functional>
 #include <numbers>
+#include <optional>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
@@ -169,6 +170,9 @@ struct PpfLocalizer::Impl {
   std::vector<Object> objects;
   Tracker tracker;
   PpfTiming timing;
+  // The last preprocessed frame's support plane (n, d), if it had one: where an object meets it,
+  // the silhouette check expects the plane to continue past the contour.
+  std::optional<Eigen::Vector4f> support_plane;
   std::vector<PpfCandidate> last_candidates;
   std::vector<ScenePoint> scene;
   bool scene_has_color = false;  // the frame had a colour image: the points carry colour classes
@@ -225,7 +229,16 @@ struct PpfLocalizer::Impl {
     int u, v;
   };
   std::vector<VoxelMean> voxelMeans(const cv::Mat& depth, double step, int stride) const;
-  void removeSupportPlane(
+  // Scene voxels at `step` with the pixel stride that puts samples about half a voxel apart at the
+  // median depth; empty without valid depth.
+  std::vector<VoxelMean> sceneVoxels(const cv::Mat& depth, double step) const;
+  // A voxel's point with the normal of a 7 x 7 pixel neighbourhood of its middle pixel spanning
+  // normal_radius, and the colour class there; false where the normal is undefined.
+  bool voxelPoint(const cv::Mat& depth, const cv::Mat& color, const VoxelMean& m,
+                  Eigen::Matrix3Xf& neighbours, ScenePoint& out) const;
+  // Removes the support plane's voxels and those behind it; returns the plane (n, d) with n.p = d
+  // and n towards the camera, or nothing when no plane holds plane_min_fraction of the voxels.
+  std::optional<Eigen::Vector4f> removeSupportPlane(
       std::vector<VoxelMean>& means,
       const std::function<bool(const VoxelMean&, Eigen::Matrix3Xf&, ScenePoint&)>& pointOf) const;
 
@@ -276,8 +289,20 @@ struct PpfLocalizer::Impl {
       for (int i = 0; i < count; ++i) body(i);
   }
 
+  // The verification terms of X_CO against the frame whose support plane (if any) is `plane`.
+  PoseVerification check(const Object& object, const SE3d& X_CO, const RgbdFrame& frame, bool with_color,
+                         const std::optional<Eigen::Vector4f>& plane) const;
+  // The detect call's check: against the preprocessed frame's support plane.
   PoseVerification check(const Object& object, const SE3d& X_CO, const RgbdFrame& frame,
-                         bool with_color = true) const;
+                         bool with_color = true) const {
+    return check(object, X_CO, frame, with_color, support_plane);
+  }
+  // Whether the measurement at `pixel` (depth z), just outside the contour point p_C, lies on the
+  // support plane while p_C is within two plane_distance of it: the object meets its support.
+  bool onSupportPlaneAtContact(const Eigen::Vector4f& plane, const Eigen::Vector3d& p_C,
+                               const Eigen::Vector2d& pixel, float z) const;
+  // The support plane of a depth image (as preprocess finds it), for verify.
+  std::optional<Eigen::Vector4f> supportPlaneOf(const cv::Mat& depth, double step) const;
 
   // The object's hints as a filter on scene points: near a hinted pose's centre or in a hinted box.
   std::vector<ScenePoint> withinHints(const Object& object, const std::vector<ScenePoint>& cloud,

@@ -140,40 +140,59 @@ std::vector<PpfLocalizer::Impl::VoxelMean> PpfLocalizer::Impl::voxelMeans(const 
   return means;
 }
 
-void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, const cv::Mat& color, double step) {
-  scene.clear();
-  scene_has_color = !color.empty();
+std::vector<PpfLocalizer::Impl::VoxelMean> PpfLocalizer::Impl::sceneVoxels(const cv::Mat& depth,
+                                                                           double step) const {
   const float max_depth = float(config.max_depth);
   // Back-project every pixel on a grid about half a voxel apart at the median depth.
   std::vector<float> valid;
   for (int v = 0; v < depth.rows; v += 8)
     for (int u = 0; u < depth.cols; u += 8)
       if (const float z = depthAt(depth, u, v); z > 0 && z < max_depth) valid.push_back(z);
-  if (valid.empty()) return;
+  if (valid.empty()) return {};
   std::nth_element(valid.begin(), valid.begin() + std::ptrdiff_t(valid.size() / 2), valid.end());
   const float median = valid[valid.size() / 2];
   const int stride = std::clamp(int(camera.fx() * step / (2.0 * double(median))), 1, 8);
-  std::vector<VoxelMean> means = voxelMeans(depth, step, stride);
-  // The normal of a 7 x 7 pixel neighbourhood of a voxel's middle pixel spanning normal_radius.
+  return voxelMeans(depth, step, stride);
+}
+
+bool PpfLocalizer::Impl::voxelPoint(const cv::Mat& depth, const cv::Mat& color, const VoxelMean& m,
+                                    Eigen::Matrix3Xf& neighbours, ScenePoint& out) const {
+  const float z = m.centre.z();
+  const int spacing = std::max(1, int(camera.fx() * config.normal_radius / double(z) / 3.0));
+  int count = 0;
+  for (int dv = -3; dv <= 3; ++dv)
+    for (int du = -3; du <= 3; ++du) {
+      const int u = m.u + du * spacing, v = m.v + dv * spacing;
+      const float zn = depthAt(depth, u, v);
+      if (zn <= 0 || double(std::abs(zn - z)) > 2 * config.normal_radius) continue;
+      neighbours.col(count++) = camera.unproject(Eigen::Vector2d(u, v), zn).cast<float>();
+    }
+  if (!pcaNormal(neighbours, count, m.p, out.n)) return false;
+  out.p = m.p;
+  out.color_class = color.empty() ? std::uint8_t(0) : colorClassAround(color, m.u, m.v);
+  return true;
+}
+
+std::optional<Eigen::Vector4f> PpfLocalizer::Impl::supportPlaneOf(const cv::Mat& depth, double step) const {
+  if (!config.remove_support_plane) return std::nullopt;
+  std::vector<VoxelMean> means = sceneVoxels(depth, step);
+  return removeSupportPlane(means, [&](const VoxelMean& m, Eigen::Matrix3Xf& neighbours, ScenePoint& out) {
+    return voxelPoint(depth, cv::Mat(), m, neighbours, out);
+  });
+}
+
+void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, const cv::Mat& color, double step) {
+  scene.clear();
+  support_plane.reset();
+  scene_has_color = !color.empty();
+  std::vector<VoxelMean> means = sceneVoxels(depth, step);
+  if (means.empty()) return;
   const auto pointOf = [&](const VoxelMean& m, Eigen::Matrix3Xf& neighbours, ScenePoint& out) {
-    const float z = m.centre.z();
-    const int spacing = std::max(1, int(camera.fx() * config.normal_radius / double(z) / 3.0));
-    int count = 0;
-    for (int dv = -3; dv <= 3; ++dv)
-      for (int du = -3; du <= 3; ++du) {
-        const int u = m.u + du * spacing, v = m.v + dv * spacing;
-        const float zn = depthAt(depth, u, v);
-        if (zn <= 0 || double(std::abs(zn - z)) > 2 * config.normal_radius) continue;
-        neighbours.col(count++) = camera.unproject(Eigen::Vector2d(u, v), zn).cast<float>();
-      }
-    if (!pcaNormal(neighbours, count, m.p, out.n)) return false;
-    out.p = m.p;
-    out.color_class = scene_has_color ? colorClassAround(color, m.u, m.v) : std::uint8_t(0);
-    return true;
+    return voxelPoint(depth, color, m, neighbours, out);
   };
   // The support plane is found on a sample of the voxels and removed before the normals of the
   // rest are estimated: on a table top it is most of the view.
-  if (config.remove_support_plane) removeSupportPlane(means, pointOf);
+  support_plane = config.remove_support_plane ? removeSupportPlane(means, pointOf) : std::nullopt;
   // The voxels are split between the voting threads, their points joined in order.
   const auto pointsOfVoxels = [&](std::size_t first, std::size_t last, std::vector<ScenePoint>& out) {
     Eigen::Matrix3Xf neighbours(3, 49);
@@ -195,7 +214,7 @@ void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, const cv::Mat& color, 
 // RANSAC on the points (with normals) of an even sample of at most kPlaneSample voxels: the plane
 // with most inliers of parallel normal. If it holds plane_min_fraction of the sample, every voxel
 // on it or behind it (seen from the camera) is dropped.
-void PpfLocalizer::Impl::removeSupportPlane(
+std::optional<Eigen::Vector4f> PpfLocalizer::Impl::removeSupportPlane(
     std::vector<VoxelMean>& means,
     const std::function<bool(const VoxelMean&, Eigen::Matrix3Xf&, ScenePoint&)>& pointOf) const {
   constexpr std::size_t kPlaneSample = 4000;
@@ -205,7 +224,7 @@ void PpfLocalizer::Impl::removeSupportPlane(
   for (std::size_t k = 0; k < means.size(); k += every)
     if (ScenePoint point; pointOf(means[k], neighbours, point)) sample.push_back(point);
   const std::size_t n = sample.size();
-  if (n < 50) return;
+  if (n < 50) return std::nullopt;
   std::mt19937 rng(7);
   std::uniform_int_distribution<std::size_t> pick(0, n - 1);
   const float threshold = float(config.plane_distance);
@@ -223,7 +242,7 @@ void PpfLocalizer::Impl::removeSupportPlane(
       count += std::abs(normal.dot(s.p) - offset) < threshold && std::abs(normal.dot(s.n)) > 0.9f;
     if (count > best_count) best_count = count, best_normal = normal, best_offset = offset;
   }
-  if (double(best_count) < config.plane_min_fraction * double(n)) return;
+  if (double(best_count) < config.plane_min_fraction * double(n)) return std::nullopt;
   // The best hypothesis rests on three points: refit it to its inliers (least squares, twice).
   for (int refit = 0; refit < 2; ++refit) {
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
@@ -244,6 +263,7 @@ void PpfLocalizer::Impl::removeSupportPlane(
   // Orient the plane towards the camera (the origin): drop the plane and everything behind it.
   if (best_offset > 0) best_normal = -best_normal, best_offset = -best_offset;
   std::erase_if(means, [&](const VoxelMean& m) { return best_normal.dot(m.p) - best_offset < threshold; });
+  return Eigen::Vector4f(best_normal.x(), best_normal.y(), best_normal.z(), best_offset);
 }
 
 // The scene cloud at an object's own step (voxel means of the finer base cloud).

@@ -3,6 +3,7 @@
 // among a symmetric shape's poses by colour.
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include <opencv2/imgproc.hpp>
 
@@ -125,8 +126,17 @@ std::vector<cv::Point2f> PpfLocalizer::Impl::supportedPixels(const Object& objec
   return pixels;
 }
 
+bool PpfLocalizer::Impl::onSupportPlaneAtContact(const Eigen::Vector4f& plane, const Eigen::Vector3d& p_C,
+                                                 const Eigen::Vector2d& pixel, float z) const {
+  const Eigen::Vector3f n = plane.head<3>();
+  const float d = plane[3], band = float(config.plane_distance);
+  const Eigen::Vector3f q = camera.unproject(pixel, double(z)).cast<float>();
+  return std::abs(n.dot(q) - d) < band && n.dot(p_C.cast<float>()) - d < 2 * band;
+}
+
 PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_CO, const RgbdFrame& frame,
-                                           bool with_color) const {
+                                           bool with_color,
+                                           const std::optional<Eigen::Vector4f>& plane) const {
   const cv::Mat& depth = frame.depth;
   PoseVerification result;
   if (!X_CO.allFinite() || X_CO.translation().z() <= 0.05) return result;
@@ -134,15 +144,23 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
   const double tau = config.inlier_distance;
   int support = 0, violation = 0, missing = 0;
   const auto total = int(view.surface.size());
+  // With the support plane known, a surface point on it says nothing: the measurement there is the
+  // table's (a box sunk flush into the table would otherwise be fully supported).
+  std::function<bool(const Eigen::Vector3d&)> on_plane;
+  if (plane && config.support_contact)
+    on_plane = [&](const Eigen::Vector3d& p_C) {
+      return std::abs(plane->head<3>().dot(p_C.cast<float>()) - (*plane)[3]) < float(config.plane_distance);
+    };
   forEachProjectedSurfacePoint(view, X_CO, depth,
                                [&](const Eigen::Vector3d& p_C, const Eigen::Vector2d&, float z) {
                                  if (z <= 0)
                                    ++missing;
                                  else if (double(z) < p_C.z() - tau)
                                    return;  // occluded
-                                 else if (double(z) <= p_C.z() + tau)
+                                 else if (double(z) <= p_C.z() + tau) {
+                                   if (on_plane && on_plane(p_C)) return;  // the table, not the object
                                    ++support;
-                                 else
+                                 } else
                                    ++violation;  // the sensor sees through where the object would be
                                });
   // Silhouette: just outside the projected contour the surface must not continue at the object's depth.
@@ -159,6 +177,8 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
     if (!inImage(out) || !inImage(pixel)) continue;
     const float z = depthAt(depth, pixelIndex(out.x()), pixelIndex(out.y()));
     if (z > 0 && double(z) < p_C.z() - tau) continue;  // an occluder: says nothing
+    if (z > 0 && plane && config.support_contact && onSupportPlaneAtContact(*plane, p_C, out, z))
+      continue;  // the table it stands on
     if (z > 0 && std::abs(double(z) - p_C.z()) <= 0.5 * tau)
       ++edge_bad;
     else

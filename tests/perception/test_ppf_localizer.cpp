@@ -787,6 +787,38 @@ TEST(PpfLocalizer, TheNearFlipsTurnUpsideDownPlacementsRight) {
   EXPECT_LT(right_without, right);
 }
 
+// The box standing on the table, seen from 57 degrees up: along its bottom edge the table continues past
+// the silhouette at the box's own depth. With support_contact the silhouette check says nothing
+// there (the box meets its support); without it those contour points count against the truth.
+// A pose lifted 3 cm off the table gets no such allowance.
+TEST(PpfLocalizer, TheSilhouetteCheckExpectsTheTableWhereAnObjectStandsOnIt) {
+  TableScene s;
+  PpfLocalizerConfig config;
+  PpfLocalizer localizer(s.camera, config);
+  config.support_contact = false;
+  PpfLocalizer without(s.camera, config);
+  for (PpfLocalizer* l : {&localizer, &without}) l->addObject(7, s.box_ppf, s.box_views);
+  for (double azimuth : {0.3, 2.6}) {
+    const SE3d X_WC = BoxScene::cameraPose(azimuth, 1.0);
+    SE3d X_CO;
+    const RgbdFrame frame = s.render(X_WC, &X_CO);
+    const PoseVerification with_contact = localizer.verify(7, X_CO, frame),
+                           plain = without.verify(7, X_CO, frame);
+    EXPECT_LT(plain.edge_agreement, 0.9) << azimuth;
+    EXPECT_GT(with_contact.edge_agreement, plain.edge_agreement + 0.05) << azimuth;
+    EXPECT_GT(with_contact.edge_agreement, 0.95) << azimuth;
+    EXPECT_EQ(with_contact.depth_agreement, plain.depth_agreement);
+    // Lifted off the table, its bottom edge is no contact: the same as without the allowance.
+    const SE3d lifted = X_WC.inverse() * SE3d::fromTranslation({0, 0, 0.03}) * X_WC * X_CO;
+    EXPECT_EQ(localizer.verify(7, lifted, frame).edge_agreement,
+              without.verify(7, lifted, frame).edge_agreement);
+    // And the detection is the truth.
+    const auto detections = localizer.detect(frame);
+    ASSERT_EQ(detections.size(), 1u) << azimuth;
+    EXPECT_LT(translationError(detections[0].X_CO, X_CO), 0.01) << azimuth;
+  }
+}
+
 TEST(PpfLocalizer, ABoxSeenFromStraightAboveIsPlacedByItsTopFace) {
   // One plane in view: point pairs alone cannot place it; the model's faces laid on the patch can.
   TableScene s;

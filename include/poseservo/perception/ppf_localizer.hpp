@@ -287,7 +287,10 @@ struct PpfLocalizerConfig {
   int reference_stride = 5;          ///< every n-th scene point is a reference point (Drost: 1/5)
   double scene_sampling_step = 0;    ///< m; 0 = the smallest model distance step
   bool remove_support_plane = true;  ///< RANSAC plane covering >= plane_min_fraction of the points
-  double plane_distance = 0.008;     ///< m, inlier distance of the support plane
+  /// The silhouette check says nothing at contour points within 2 plane_distance of the support
+  /// plane whose outside pixel is on it: an object standing on a table meets it there.
+  bool support_contact = true;
+  double plane_distance = 0.008;  ///< m, inlier distance of the support plane
   double plane_min_fraction = 0.2;
   int plane_iterations = 150;
   double normal_radius = 0.012;  ///< m, neighbourhood of the scene normals
