@@ -287,8 +287,10 @@ struct PpfLocalizerConfig {
   int reference_stride = 5;          ///< every n-th scene point is a reference point (Drost: 1/5)
   double scene_sampling_step = 0;    ///< m; 0 = the smallest model distance step
   bool remove_support_plane = true;  ///< RANSAC plane covering >= plane_min_fraction of the points
-  /// The silhouette check says nothing at contour points within 2 plane_distance of the support
-  /// plane whose outside pixel is on it: an object standing on a table meets it there.
+  /// The support plane in the verification (with remove_support_plane): the silhouette check says
+  /// nothing at contour points within 2 plane_distance of the plane whose outside pixel is on it
+  /// (an object standing on a table meets it there), and a surface point on the plane is no
+  /// support (the measurement there is the table's: a box sunk flush into it is not found).
   bool support_contact = true;
   double plane_distance = 0.008;  ///< m, inlier distance of the support plane
   double plane_min_fraction = 0.2;
@@ -406,7 +408,8 @@ class PpfLocalizer {
   /// The OLT interface (LocalizerLike): detect() on the input frame.
   std::vector<Detection> localize(const LocalizerInput& input);
 
-  /// Scores a pose of object `obj_id` (added before) against the frame.
+  /// Scores a pose of object `obj_id` (added before) against the frame as detect scores its
+  /// candidates (it finds the frame's support plane again).
   PoseVerification verify(int obj_id, const SE3d& X_CO, const RgbdFrame& frame) const;
   const PpfTiming& timing() const;
   /// Every colour-checked candidate of the last detect call, per object in the order they are
