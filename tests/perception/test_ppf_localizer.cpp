@@ -722,16 +722,23 @@ TEST(PpfLocalizer, TheLastCandidatesAreTheScoredPosesWithTheDetectionFirst) {
   EXPECT_TRUE(localizer.lastCandidates().empty());
 }
 
+// The box's localizer with the default config, and one with `change` applied to it.
+std::pair<PpfLocalizer, PpfLocalizer> boxLocalizers(const TableScene& s,
+                                                    const std::function<void(PpfLocalizerConfig&)>& change) {
+  PpfLocalizerConfig config;
+  PpfLocalizer plain(s.camera, config);
+  change(config);
+  PpfLocalizer changed(s.camera, config);
+  for (PpfLocalizer* localizer : {&plain, &changed}) localizer->addObject(7, s.box_ppf, s.box_views);
+  return {std::move(plain), std::move(changed)};
+}
+
 // The colour gate: the box votes only with points its texture can show, so the can and the ball
 // beside it mostly drop out of its vote, and it is found as without the gate; without a colour
 // image the gate does not apply.
 TEST(PpfLocalizer, TheColourGateVotesWithTheObjectsColoursOnlyAndFindsTheSame) {
   TableScene s;
-  PpfLocalizerConfig config;
-  PpfLocalizer gated(s.camera, config);
-  config.color_gate = false;
-  PpfLocalizer open(s.camera, config);
-  for (PpfLocalizer* localizer : {&gated, &open}) localizer->addObject(7, s.box_ppf, s.box_views);
+  auto [gated, open] = boxLocalizers(s, [](PpfLocalizerConfig& c) { c.color_gate = false; });
   for (double azimuth : {0.3, 2.6}) {
     SE3d X_CO;
     RgbdFrame frame = s.render(BoxScene::cameraPose(azimuth, 0.7), &X_CO);
@@ -793,11 +800,7 @@ TEST(PpfLocalizer, TheNearFlipsTurnUpsideDownPlacementsRight) {
 // A pose lifted 3 cm off the table gets no such allowance.
 TEST(PpfLocalizer, TheSilhouetteCheckExpectsTheTableWhereAnObjectStandsOnIt) {
   TableScene s;
-  PpfLocalizerConfig config;
-  PpfLocalizer localizer(s.camera, config);
-  config.support_contact = false;
-  PpfLocalizer without(s.camera, config);
-  for (PpfLocalizer* l : {&localizer, &without}) l->addObject(7, s.box_ppf, s.box_views);
+  auto [localizer, without] = boxLocalizers(s, [](PpfLocalizerConfig& c) { c.support_contact = false; });
   for (double azimuth : {0.3, 2.6}) {
     const SE3d X_WC = BoxScene::cameraPose(azimuth, 1.0);
     SE3d X_CO;
