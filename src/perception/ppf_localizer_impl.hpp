@@ -170,8 +170,8 @@ struct PpfLocalizer::Impl {
   std::vector<Object> objects;
   Tracker tracker;
   PpfTiming timing;
-  // The last preprocessed frame's support plane (n, d), if it had one: where an object meets it,
-  // the silhouette check expects the plane to continue past the contour.
+  // The last preprocessed frame's support plane (n, d), if it had one, for the verification:
+  // where an object meets it the plane continues past the contour, and points on it are the table's.
   std::optional<Eigen::Vector4f> support_plane;
   std::vector<PpfCandidate> last_candidates;
   std::vector<ScenePoint> scene;

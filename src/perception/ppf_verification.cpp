@@ -3,7 +3,6 @@
 // among a symmetric shape's poses by colour.
 #include <algorithm>
 #include <cmath>
-#include <functional>
 
 #include <opencv2/imgproc.hpp>
 
@@ -146,23 +145,23 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
   const auto total = int(view.surface.size());
   // With the support plane known, a surface point on it says nothing: the measurement there is the
   // table's (a box sunk flush into the table would otherwise be fully supported).
-  std::function<bool(const Eigen::Vector3d&)> on_plane;
-  if (plane && config.support_contact)
-    on_plane = [&](const Eigen::Vector3d& p_C) {
-      return std::abs(plane->head<3>().dot(p_C.cast<float>()) - (*plane)[3]) < float(config.plane_distance);
-    };
-  forEachProjectedSurfacePoint(view, X_CO, depth,
-                               [&](const Eigen::Vector3d& p_C, const Eigen::Vector2d&, float z) {
-                                 if (z <= 0)
-                                   ++missing;
-                                 else if (double(z) < p_C.z() - tau)
-                                   return;  // occluded
-                                 else if (double(z) <= p_C.z() + tau) {
-                                   if (on_plane && on_plane(p_C)) return;  // the table, not the object
-                                   ++support;
-                                 } else
-                                   ++violation;  // the sensor sees through where the object would be
-                               });
+  const bool use_plane = plane && config.support_contact;
+  const Eigen::Vector3d plane_normal =
+      use_plane ? Eigen::Vector3d(plane->head<3>().cast<double>()) : Eigen::Vector3d::Zero();
+  const double plane_offset = use_plane ? double((*plane)[3]) : 0.0;
+  forEachProjectedSurfacePoint(
+      view, X_CO, depth, [&](const Eigen::Vector3d& p_C, const Eigen::Vector2d&, float z) {
+        if (z <= 0)
+          ++missing;
+        else if (double(z) < p_C.z() - tau)
+          return;  // occluded
+        else if (double(z) <= p_C.z() + tau) {
+          if (use_plane && std::abs(plane_normal.dot(p_C) - plane_offset) < config.plane_distance)
+            return;  // the table, not the object
+          ++support;
+        } else
+          ++violation;  // the sensor sees through where the object would be
+      });
   // Silhouette: just outside the projected contour the surface must not continue at the object's depth.
   int edge_good = 0, edge_bad = 0;
   for (const auto& c : view.contour) {
@@ -177,7 +176,7 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
     if (!inImage(out) || !inImage(pixel)) continue;
     const float z = depthAt(depth, pixelIndex(out.x()), pixelIndex(out.y()));
     if (z > 0 && double(z) < p_C.z() - tau) continue;  // an occluder: says nothing
-    if (z > 0 && plane && config.support_contact && onSupportPlaneAtContact(*plane, p_C, out, z))
+    if (z > 0 && use_plane && onSupportPlaneAtContact(*plane, p_C, out, z))
       continue;  // the table it stands on
     if (z > 0 && std::abs(double(z) - p_C.z()) <= 0.5 * tau)
       ++edge_bad;
