@@ -228,7 +228,9 @@ int main(int argc, char** argv) try {
     std::printf("  object %d: AR %.3f over %d targets\n", obj_id, s.ar, s.targets);
     summary["ar_per_object"][std::to_string(obj_id)] = s.ar;
   }
-  const std::vector<std::pair<double, double>> bins{{0.95, 1.0}, {0.75, 0.95}, {0.5, 0.75}, {0.1, 0.5}};
+  // 0.1-0.5, the bin of the earlier figures, and its two halves.
+  const std::vector<std::pair<double, double>> bins{{0.95, 1.0}, {0.75, 0.95}, {0.5, 0.75},
+                                                    {0.1, 0.5},  {0.3, 0.5},   {0.1, 0.3}};
   nlohmann::json by_visibility = nlohmann::json::array();
   for (const auto& [lo, hi] : bins) {
     const auto [s, n] = score(lo, hi);
