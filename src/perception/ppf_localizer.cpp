@@ -279,8 +279,11 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
   const auto each = [&](std::vector<Candidate>& list, auto&& body) {
     forEachIndex(int(list.size()), [&](int i) { body(list[std::size_t(i)]); });
   };
+  const auto over_budget = [&] {
+    return config.time_budget_ms > 0 && msSince(start) > config.time_budget_ms;
+  };
   each(candidates, [&](Candidate& c) {
-    if (config.time_budget_ms > 0 && msSince(start) > config.time_budget_ms) {
+    if (over_budget()) {
       c.check = {};
       return;
     }
@@ -316,7 +319,7 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
     return a.check.confidence > b.check.confidence;
   };
   std::sort(distinct.begin(), distinct.end(), by_confidence);
-  if (config.time_budget_ms <= 0 || msSince(start) <= config.time_budget_ms) {
+  if (!over_budget()) {
     applyNearFlips(object, distinct, frame);
     std::sort(distinct.begin(), distinct.end(), by_confidence);
   }

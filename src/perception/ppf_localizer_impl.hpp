@@ -297,10 +297,6 @@ struct PpfLocalizer::Impl {
                          bool with_color = true) const {
     return check(object, X_CO, frame, with_color, support_plane);
   }
-  // Whether the measurement at `pixel` (depth z), just outside the contour point p_C, lies on the
-  // support plane while p_C is within two plane_distance of it: the object meets its support.
-  bool onSupportPlaneAtContact(const Eigen::Vector4f& plane, const Eigen::Vector3d& p_C,
-                               const Eigen::Vector2d& pixel, float z) const;
   // The support plane of a depth image (as preprocess finds it), for verify.
   std::optional<Eigen::Vector4f> supportPlaneOf(const cv::Mat& depth, double step) const;
 

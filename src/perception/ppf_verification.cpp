@@ -125,14 +125,6 @@ std::vector<cv::Point2f> PpfLocalizer::Impl::supportedPixels(const Object& objec
   return pixels;
 }
 
-bool PpfLocalizer::Impl::onSupportPlaneAtContact(const Eigen::Vector4f& plane, const Eigen::Vector3d& p_C,
-                                                 const Eigen::Vector2d& pixel, float z) const {
-  const Eigen::Vector3f n = plane.head<3>();
-  const float d = plane[3], band = float(config.plane_distance);
-  const Eigen::Vector3f q = camera.unproject(pixel, double(z)).cast<float>();
-  return std::abs(n.dot(q) - d) < band && n.dot(p_C.cast<float>()) - d < 2 * band;
-}
-
 PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_CO, const RgbdFrame& frame,
                                            bool with_color,
                                            const std::optional<Eigen::Vector4f>& plane) const {
@@ -148,20 +140,21 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
   const bool use_plane = plane && config.support_contact;
   const Eigen::Vector3d plane_normal =
       use_plane ? Eigen::Vector3d(plane->head<3>().cast<double>()) : Eigen::Vector3d::Zero();
-  const double plane_offset = use_plane ? double((*plane)[3]) : 0.0;
-  forEachProjectedSurfacePoint(
-      view, X_CO, depth, [&](const Eigen::Vector3d& p_C, const Eigen::Vector2d&, float z) {
-        if (z <= 0)
-          ++missing;
-        else if (double(z) < p_C.z() - tau)
-          return;  // occluded
-        else if (double(z) <= p_C.z() + tau) {
-          if (use_plane && std::abs(plane_normal.dot(p_C) - plane_offset) < config.plane_distance)
-            return;  // the table, not the object
-          ++support;
-        } else
-          ++violation;  // the sensor sees through where the object would be
-      });
+  const double plane_offset = use_plane ? double((*plane)[3]) : 0.0, band = config.plane_distance;
+  const auto height = [&](const Eigen::Vector3d& p) { return plane_normal.dot(p) - plane_offset; };
+  forEachProjectedSurfacePoint(view, X_CO, depth,
+                               [&](const Eigen::Vector3d& p_C, const Eigen::Vector2d&, float z) {
+                                 if (z <= 0)
+                                   ++missing;
+                                 else if (double(z) < p_C.z() - tau)
+                                   return;  // occluded
+                                 else if (double(z) <= p_C.z() + tau) {
+                                   if (use_plane && std::abs(height(p_C)) < band)
+                                     return;  // the table, not the object
+                                   ++support;
+                                 } else
+                                   ++violation;  // the sensor sees through where the object would be
+                               });
   // Silhouette: just outside the projected contour the surface must not continue at the object's depth.
   int edge_good = 0, edge_bad = 0;
   for (const auto& c : view.contour) {
@@ -176,7 +169,9 @@ PoseVerification PpfLocalizer::Impl::check(const Object& object, const SE3d& X_C
     if (!inImage(out) || !inImage(pixel)) continue;
     const float z = depthAt(depth, pixelIndex(out.x()), pixelIndex(out.y()));
     if (z > 0 && double(z) < p_C.z() - tau) continue;  // an occluder: says nothing
-    if (z > 0 && use_plane && onSupportPlaneAtContact(*plane, p_C, out, z))
+    // Where the object meets its support (within 2 bands of it), the support continues outside.
+    if (z > 0 && use_plane && height(p_C) < 2 * band &&
+        std::abs(height(camera.unproject(out, double(z)))) < band)
       continue;  // the table it stands on
     if (z > 0 && std::abs(double(z) - p_C.z()) <= 0.5 * tau)
       ++edge_bad;
