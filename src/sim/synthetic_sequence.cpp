@@ -218,8 +218,59 @@ std::unique_ptr<MujocoRenderer> makeMujocoRenderer(const RenderScene& scene,
                                           scene.backgroundPlane() ? &*scene.backgroundPlane() : nullptr);
 }
 
+// The rectangle of the table an object resting on it covers: its mesh bounds in x and y, turned
+// by its yaw about the table's normal.
+struct Footprint {
+  Eigen::Vector2d centre, half;
+  Eigen::Matrix2d axes;  // columns: the turned x and y axes
+};
+
+Footprint footprintOf(const TriangleMesh& mesh, const Eigen::Vector2d& position, double yaw) {
+  const Aabb box = meshBounds(mesh);
+  Footprint f;
+  f.axes = Eigen::Rotation2Dd(yaw).toRotationMatrix();
+  const Eigen::Vector2d min(box.min.x(), box.min.y()), max(box.max.x(), box.max.y());
+  f.centre = position + f.axes * (0.5 * (min + max));
+  f.half = 0.5 * (max - min);
+  return f;
+}
+
+// Separating axes of two rectangles: they overlap (closer than `clearance`) unless one of their
+// four edge directions separates them.
+bool footprintsOverlap(const Footprint& a, const Footprint& b, double clearance) {
+  const Eigen::Vector2d d = b.centre - a.centre;
+  const auto radius = [](const Footprint& f, const Eigen::Vector2d& u) {
+    return f.half.x() * std::abs(u.dot(f.axes.col(0))) + f.half.y() * std::abs(u.dot(f.axes.col(1)));
+  };
+  const Eigen::Vector2d edges[] = {a.axes.col(0), a.axes.col(1), b.axes.col(0), b.axes.col(1)};
+  for (const Eigen::Vector2d& u : edges)
+    if (std::abs(u.dot(d)) > radius(a, u) + radius(b, u) + clearance) return false;
+  return true;
+}
+
+// Where an object goes on the table: at `position` unless its footprint overlaps one of `placed`
+// (objects must not pass through each other), else moved away from the table's centre 5 mm at
+// a time until it is clear. No random draw is made, so a scene without overlaps is unchanged.
+Eigen::Vector2d clearPosition(const TriangleMesh& mesh, Eigen::Vector2d position, double yaw,
+                              std::vector<Footprint>& placed) {
+  constexpr double kClearance = 0.003, kStep = 0.005;
+  const Eigen::Vector2d outwards =
+      position.norm() > 1e-9 ? Eigen::Vector2d(position.normalized()) : Eigen::Vector2d::UnitX();
+  for (int step = 0;; ++step) {
+    const Footprint f = footprintOf(mesh, position, yaw);
+    if (std::none_of(placed.begin(), placed.end(),
+                     [&](const Footprint& other) { return footprintsOverlap(f, other, kClearance); })) {
+      placed.push_back(f);
+      return position;
+    }
+    require(step < 400, "synthetic sequence: no room on the table for object ", placed.size() + 1);
+    position += kStep * outwards;
+  }
+}
+
 // A textured table, the objects in a ring (their models written to <root>/models in mm),
-// distractors around them, and the bar of the occluder motion.
+// distractors around them (none overlapping another: clearPosition), and the bar of the
+// occluder motion.
 SequenceScene buildSequenceScene(const std::string& root, const SyntheticSequenceConfig& c,
                                  const SequenceMotion& motion) {
   MeshLoadOptions mesh_options;
@@ -243,9 +294,11 @@ SequenceScene buildSequenceScene(const std::string& root, const SyntheticSequenc
   auto uniform = [&](double lo, double hi) {
     return lo + (hi - lo) * double(place() >> 8) * (1.0 / 16777216.0);
   };
-  auto restOnTable = [](const TriangleMesh& mesh, double x, double y, double yaw) {
+  std::vector<Footprint> placed;
+  auto restOnTable = [&](const TriangleMesh& mesh, double x, double y, double yaw) {
     const Aabb box = meshBounds(mesh);
-    return SE3d(SO3d::rotZ(yaw), Vec3d(x, y, -double(box.min.z())));
+    const Eigen::Vector2d p = clearPosition(mesh, {x, y}, yaw, placed);
+    return SE3d(SO3d::rotZ(yaw), Vec3d(p.x(), p.y(), -double(box.min.z())));
   };
   bop::ModelsInfo models_info;
   const int n = int(c.objects.size());

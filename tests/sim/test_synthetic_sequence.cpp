@@ -87,6 +87,49 @@ TEST(SyntheticSequence, FilesAreConsistentBopData) {
   for (const auto& t : targets) EXPECT_EQ(t.scene_id, 1);
 }
 
+// Ten objects on the table (the ring is crowded: boxes 16 x 22 cm on 15 cm of arc each) stand
+// apart: no point of one object's footprint lies inside another's, checked on a 2 mm grid in the
+// table frame from the written ground truth (X_WO = X_WC X_CO) and the models' bounds.
+TEST(SyntheticSequence, ObjectsOnACrowdedTableDoNotPassThroughEachOther) {
+  const auto root = test::scratchDir();
+  SyntheticSequenceConfig config = smallConfig();
+  config.objects.clear();
+  for (int k = 0; k < 10; ++k)
+    config.objects.push_back(k % 3 == 0 ? "textured_box" : k % 3 == 1 ? "labelled_can" : "bottle");
+  config.distractors = {"checker_block", "ball"};
+  config.frames = 1;
+  config.seed = 22;
+  writeSyntheticSequence(root.string(), config);
+  const auto paths = bop::scenePaths(root.string(), "test", 1);
+  const auto cameras = bop::readSceneCamera(paths.sceneCamera());
+  const auto gt = bop::readSceneGt(paths.sceneGt());
+  const auto models = bop::readModelsInfo((root / "models" / "models_info.json").string());
+  ASSERT_EQ(gt.at(0).size(), 10u);
+  struct Placed {
+    SE3d X_WO;
+    Eigen::Vector3d min, max;  // model bounds, m
+  };
+  std::vector<Placed> placed;
+  for (const auto& e : gt.at(0)) {
+    const bop::ModelInfo& m = models.at(e.obj_id);
+    placed.push_back({cameras.at(0).X_CW()->inverse() * e.X_CO(), m.min / 1000, (m.min + m.size) / 1000});
+    EXPECT_GT(placed.back().X_WO.rotationMatrix()(2, 2), 1 - 1e-9);  // upright on the table
+  }
+  int inside = 0;
+  for (std::size_t a = 0; a < placed.size(); ++a)
+    for (std::size_t b = 0; b < placed.size(); ++b) {
+      if (a == b) continue;
+      const SE3d X_BA = placed[b].X_WO.inverse() * placed[a].X_WO;
+      for (double x = placed[a].min.x(); x <= placed[a].max.x(); x += 0.002)
+        for (double y = placed[a].min.y(); y <= placed[a].max.y(); y += 0.002) {
+          const Eigen::Vector3d p_B = X_BA * Eigen::Vector3d(x, y, 0);
+          inside += int(p_B.x() > placed[b].min.x() && p_B.x() < placed[b].max.x() &&
+                        p_B.y() > placed[b].min.y() && p_B.y() < placed[b].max.y());
+        }
+    }
+  EXPECT_EQ(inside, 0);
+}
+
 TEST(SyntheticSequence, SameSeedSameFiles) {
   const auto a = test::scratchDir() / "a", b = a.parent_path() / "b", c = a.parent_path() / "c";
   SyntheticSequenceConfig config = smallConfig();

@@ -1,5 +1,6 @@
 #pragma once
-/// Synthetic RGB-D video sequences in the BOP format: objects on a table, distractors, an
+/// Synthetic RGB-D video sequences in the BOP format: objects on a table (none passing through
+/// another: a placement whose footprint overlaps one made before moves outwards), distractors, an
 /// occluder, a moving eye-in-hand-like camera with one of several motion profiles, rendered with
 /// the project's renderer (or MuJoCo's, `renderer: mujoco`) and sensor models. Deterministic from
 /// the seed.
