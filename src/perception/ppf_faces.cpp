@@ -3,6 +3,7 @@
 // scene's planar patches.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "poseservo/perception/ppf_localizer.hpp"
@@ -65,8 +66,13 @@ void PpfLocalizer::Impl::addFaceCandidates(const Object& object, const std::vect
                                            std::vector<Candidate>& candidates) const {
   if (object.faces.empty()) return;
   const double step_o = object.model->distanceStep();
-  // The three largest patches for whole faces; a partly hidden face is smaller, so eight.
-  const auto patches = planarPatches(cloud, 0.5 * step_o, object.model->diameter(), 8, 8);
+  // The three largest patches for whole faces. A partly hidden face is smaller: the largest
+  // config.partial_face_patches patches that can be one of the object's faces partly hidden
+  // (addPartialFaceCandidates lays a face onto them); larger planes (another box's face, a lid,
+  // cut into pieces of the object's diameter) come first by size and would crowd it out.
+  const auto patches = planarPatches(cloud, 0.5 * step_o, object.model->diameter(), 8,
+                                     std::numeric_limits<std::size_t>::max());
+  int partial_patches = 0;
   for (std::size_t k = 0; k < patches.size(); ++k) {
     const PlanarPatch& patch = patches[k];
     bool whole = false;
@@ -83,7 +89,9 @@ void PpfLocalizer::Impl::addFaceCandidates(const Object& object, const std::vect
         candidates.push_back(faceOnto(face, s1, patch.normal, patch.centroid));
       }
     }
-    if (!whole && config.partial_face_candidates) addPartialFaceCandidates(object, patch, candidates);
+    if (!whole && config.partial_face_candidates && partial_patches < config.partial_face_patches)
+      partial_patches += int(addPartialFaceCandidates(object, patch, candidates));
+    if (k >= 2 && (partial_patches >= config.partial_face_patches || !config.partial_face_candidates)) break;
   }
 }
 
@@ -102,11 +110,13 @@ Candidate PpfLocalizer::Impl::faceOnto(const PlanarPatch& face, const Eigen::Vec
 // the occluder or the image border). Each model face that can hold the patch is laid along each
 // of the outline's three longest sides, inside it, with a corner at either end of the side and
 // either of the face's sides along it; ICP and the verification then tell which of these fits.
-void PpfLocalizer::Impl::addPartialFaceCandidates(const Object& object, const PlanarPatch& patch,
+// Returns whether any face was laid (the patch can be one of the object's faces partly hidden).
+bool PpfLocalizer::Impl::addPartialFaceCandidates(const Object& object, const PlanarPatch& patch,
                                                   std::vector<Candidate>& candidates) const {
   const auto& outline = patch.outline;
   const std::size_t n = outline.size();
-  if (n < 3) return;
+  if (n < 3) return false;
+  const std::size_t before = candidates.size();
   const double step_o = object.model->distanceStep();
   std::vector<std::pair<double, std::size_t>> sides;  // (length, first corner), longest first
   for (std::size_t i = 0; i < n; ++i) sides.push_back({(outline[(i + 1) % n] - outline[i]).norm(), i});
@@ -146,6 +156,7 @@ void PpfLocalizer::Impl::addPartialFaceCandidates(const Object& object, const Pl
       }
     }
   }
+  return candidates.size() > before;
 }
 
 }  // namespace poseservo

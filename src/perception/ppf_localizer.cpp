@@ -39,6 +39,9 @@ void visitRangedFields(Config& c, Visit&& visit) {
   visit("verified_clusters", c.verified_clusters, Range::closed(1, 1e5));
   visit("color_candidates", c.color_candidates, Range::closed(1, 1e5));
   visit("orientations_per_placement", c.orientations_per_placement, Range::closed(1, 1000));
+  visit("partial_face_orientations_per_placement", c.partial_face_orientations_per_placement,
+        Range::closed(1, 1000));
+  visit("partial_face_patches", c.partial_face_patches, Range::closed(0, 1000));
   visit("icp_iterations", c.icp_iterations, Range::closed(0, 1000));
   visit("icp_distance", c.icp_distance, Range::positive(1));
   visit("inlier_distance", c.inlier_distance, Range::positive(1));
@@ -308,7 +311,9 @@ std::vector<Candidate> PpfLocalizer::Impl::verifyCandidates(const Object& object
     const auto same_place = std::count_if(distinct.begin(), distinct.end(), [&](const Candidate& d) {
       return d.partial_face == c.partial_face && (d.X_CO.translation() - c.X_CO.translation()).norm() < nms;
     });
-    if (same_place < config.orientations_per_placement) distinct.push_back(c), ++taken;
+    const int per_place =
+        c.partial_face ? config.partial_face_orientations_per_placement : config.orientations_per_placement;
+    if (same_place < per_place) distinct.push_back(c), ++taken;
   }
   each(distinct, [&](Candidate& c) {
     c.X_CO = bestSymmetry(object, c.X_CO, frame);

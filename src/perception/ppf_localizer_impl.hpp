@@ -247,7 +247,7 @@ struct PpfLocalizer::Impl {
 
   // Votes of every reference point for (model point, alpha); returns the best poses.
   std::vector<Hypothesis> vote(const Object& object, const std::vector<ScenePoint>& cloud);
-  void addPartialFaceCandidates(const Object& object, const PlanarPatch& patch,
+  bool addPartialFaceCandidates(const Object& object, const PlanarPatch& patch,
                                 std::vector<Candidate>& candidates) const;
   static Candidate faceOnto(const PlanarPatch& face, const Eigen::Vector3d& axis1_C,
                             const Eigen::Vector3d& normal_C, const Eigen::Vector3d& centroid_C);

@@ -864,6 +864,44 @@ TEST(PpfLocalizer, PartialFaceCandidatesComeAfterAConfidentCluster) {
                            [](const auto& c) { return c.partial_face; }));
 }
 
+// A small face fits a larger plane in many places as well as its own, and only colour tells them
+// apart: the colour checks of the partial-face candidates go to distinct places, one each. (Here
+// the box's one partly seen face gives one place; the ten-object scenes of docs/LOCALIZER.md show
+// what the rule is for: a gelatin box's top beside a can's lid and a cracker box's face.)
+TEST(PpfLocalizer, ThePartialFaceColourChecksGoToDistinctPlaces) {
+  TableScene s;
+  s.scene.setPose(s.box, SE3d(SO3d::exp(Eigen::Vector3d(M_PI / 2, 0, 0)), Eigen::Vector3d(0, 0, 0.03)));
+  s.scene.commit();
+  PpfLocalizerConfig config;
+  PpfLocalizer one_per_place(s.camera, config);
+  config.partial_face_orientations_per_placement = 4;
+  PpfLocalizer four_per_place(s.camera, config);
+  for (PpfLocalizer* l : {&one_per_place, &four_per_place}) l->addObject(7, s.box_ppf, s.box_views);
+  const RgbdFrame frame =
+      s.render(SE3d::fromTranslation({0.25, 0, 0}) * BoxScene::cameraPose(0.3, 1.55), nullptr);
+  const double nms = config.nms_distance * s.box_ppf->diameter();
+  const auto places_shared = [&](const PpfLocalizer& localizer) {
+    std::vector<Eigen::Vector3d> placed;
+    int shared = 0;
+    for (const auto& c : localizer.lastCandidates()) {
+      if (!c.partial_face) continue;
+      shared += int(std::any_of(placed.begin(), placed.end(), [&](const Eigen::Vector3d& t) {
+        return (t - c.X_CO.translation()).norm() < nms;
+      }));
+      placed.push_back(c.X_CO.translation());
+    }
+    return std::pair{int(placed.size()), shared};
+  };
+  ASSERT_EQ(one_per_place.detect(frame).size(), 1u);
+  ASSERT_EQ(four_per_place.detect(frame).size(), 1u);
+  const auto [checked_one, shared_one] = places_shared(one_per_place);
+  const auto [checked_four, shared_four] = places_shared(four_per_place);
+  EXPECT_GE(checked_one, 1);
+  EXPECT_EQ(shared_one, 0);
+  EXPECT_GT(checked_four, checked_one);
+  EXPECT_GT(shared_four, 0);  // without the rule the checks crowd into few places
+}
+
 TEST(PpfLocalizer, AnAbsentObjectIsNotFound) {
   TableScene s;
   s.scene.setVisible(s.box, false);

@@ -307,6 +307,14 @@ struct PpfLocalizerConfig {
   /// A scene patch smaller than a model face (the face partly hidden) is laid along its outline's
   /// longest sides as well (a box two thirds under another object, its largest face up).
   bool partial_face_candidates = true;
+  /// Of the partial-face candidates given the colour check, at most this many within nms_distance
+  /// of each other: a small face fits many places on a larger plane (a lid, another box's face)
+  /// as well as its own, and only colour tells them apart, so the checks go to several places.
+  int partial_face_orientations_per_placement = 1;
+  /// The partial-face candidates come from the largest this many scene patches that can be one of
+  /// the object's faces partly hidden. Each costs about 3 ms per frame with the ten YCB objects
+  /// (5: tuning AR 0.914 instead of 0.930, 6 ms faster; docs/LOCALIZER.md).
+  int partial_face_patches = 8;
   int verified_clusters = 48;  ///< heaviest clusters per object refined by ICP and checked geometrically
   int color_candidates = 12;   ///< of those, the best checked for colour and shape symmetries
   int orientations_per_placement = 4;  ///< of those, at most this many within nms_distance of each other
