@@ -25,6 +25,15 @@ bool rectangularOutline(const std::vector<Eigen::Vector2d>& outline) {
   return sharp >= 3 && outline.size() <= 8;
 }
 
+bool rectangleHolds(const Eigen::Vector2d& centre, const Eigen::Vector2d& u, double half_u, double half_v,
+                    const std::vector<Eigen::Vector2d>& polygon, double tolerance) {
+  const Eigen::Vector2d v(-u.y(), u.x());
+  return std::all_of(polygon.begin(), polygon.end(), [&](const Eigen::Vector2d& q) {
+    return std::abs((q - centre).dot(u)) <= half_u + tolerance &&
+           std::abs((q - centre).dot(v)) <= half_v + tolerance;
+  });
+}
+
 std::vector<Eigen::Vector2d> simplifiedHull(std::vector<Eigen::Vector2d> points, double min_turn) {
   if (points.size() < 3) return points;
   std::sort(points.begin(), points.end(),
@@ -57,6 +66,7 @@ std::vector<Eigen::Vector2d> simplifiedHull(std::vector<Eigen::Vector2d> points,
 }  // namespace ppf_detail
 
 using ppf_detail::planarPatches;
+using ppf_detail::rectangleHolds;
 using ppf_detail::rectangularOutline;
 
 // A view that shows one flat face gives point pairs nothing to go on: also lay each of the
@@ -150,6 +160,9 @@ bool PpfLocalizer::Impl::addPartialFaceCandidates(const Object& object, const Pl
         for (const Eigen::Vector2d& corner :
              {Eigen::Vector2d(a + h_along * e), Eigen::Vector2d(b - h_along * e)}) {
           const Eigen::Vector2d centre = corner + h_across * inward;
+          // The seen part lies on the face: a placement that leaves some of it outside is wrong
+          // before ICP (to one distance step: the outline's corners are sample points).
+          if (!rectangleHolds(centre, e, h_along, h_across, outline, step_o)) continue;
           candidates.push_back(faceOnto(face, axis1_C, patch.normal, patch.centroid + in_camera(centre)));
           candidates.back().partial_face = true;
         }

@@ -185,6 +185,18 @@ TEST(PpfGeometry, TheSimplifiedOutlineOfARectangleIsItsCornersAndADiscIsNotOne) 
   EXPECT_EQ(ppf_detail::simplifiedHull({{1, 2}, {3, 4}}, 0.35).size(), 2u);
 }
 
+// By hand: a 4 x 2 rectangle turned by 90 degrees (u = y) holds a 1.8 x 3.8 polygon about its
+// centre, not once it is moved by 0.3 along x (0.9 + 0.3 > 1), unless the tolerance covers it.
+TEST(PpfGeometry, ARectangleHoldsAPolygonWithinItsHalfLengths) {
+  const std::vector<Eigen::Vector2d> polygon{{-0.9, -1.9}, {0.9, -1.9}, {0.9, 1.9}, {-0.9, 1.9}};
+  const Eigen::Vector2d centre(0, 0), u(0, 1);
+  EXPECT_TRUE(ppf_detail::rectangleHolds(centre, u, 2.0, 1.0, polygon, 0.0));
+  EXPECT_FALSE(ppf_detail::rectangleHolds(centre, Eigen::Vector2d(1, 0), 2.0, 1.0, polygon, 0.0));
+  EXPECT_FALSE(ppf_detail::rectangleHolds(Eigen::Vector2d(0.3, 0), u, 2.0, 1.0, polygon, 0.0));
+  EXPECT_TRUE(ppf_detail::rectangleHolds(Eigen::Vector2d(0.3, 0), u, 2.0, 1.0, polygon, 0.25));
+  EXPECT_TRUE(ppf_detail::rectangleHolds(centre, u, 2.0, 1.0, {}, 0.0));
+}
+
 TEST(PpfGeometry, AlphaVotesPeaksEqualThePlainDefinitionWithWrappingBins) {
   const int bins = 30;
   const std::size_t points = 37;  // rows that do not fill the last 64-slot block
@@ -836,20 +848,25 @@ TEST(PpfLocalizer, ABoxSeenFromStraightAboveIsPlacedByItsTopFace) {
 }
 
 // The box lying on its largest face, seen from straight above with the image border cutting that
-// face: the face is laid along the visible part's sides as well, but where a cluster places the
-// box confidently, those candidates come after it and the detection is the one found without them.
+// face.
+struct BoxOnItsFaceScene : TableScene {
+  BoxOnItsFaceScene() {
+    scene.setPose(box, SE3d(SO3d::exp(Eigen::Vector3d(M_PI / 2, 0, 0)), Eigen::Vector3d(0, 0, 0.03)));
+    scene.commit();
+  }
+  RgbdFrame cutView(SE3d* X_CO) {
+    return render(SE3d::fromTranslation({0.25, 0, 0}) * BoxScene::cameraPose(0.3, 1.55), X_CO);
+  }
+};
+
+// The face is laid along the visible part's sides as well, but where a cluster places the box
+// confidently, those candidates come after it and the detection is the one found without them.
 TEST(PpfLocalizer, PartialFaceCandidatesComeAfterAConfidentCluster) {
-  TableScene s;
-  s.scene.setPose(s.box, SE3d(SO3d::exp(Eigen::Vector3d(M_PI / 2, 0, 0)), Eigen::Vector3d(0, 0, 0.03)));
-  s.scene.commit();
-  PpfLocalizerConfig config;
-  PpfLocalizer localizer(s.camera, config);
-  config.partial_face_candidates = false;
-  PpfLocalizer whole_faces_only(s.camera, config);
-  for (PpfLocalizer* l : {&localizer, &whole_faces_only}) l->addObject(7, s.box_ppf, s.box_views);
+  BoxOnItsFaceScene s;
+  auto [localizer, whole_faces_only] =
+      boxLocalizers(s, [](PpfLocalizerConfig& c) { c.partial_face_candidates = false; });
   SE3d X_CO;
-  const RgbdFrame frame =
-      s.render(SE3d::fromTranslation({0.25, 0, 0}) * BoxScene::cameraPose(0.3, 1.55), &X_CO);
+  const RgbdFrame frame = s.cutView(&X_CO);
   EXPECT_LT(localizer.verify(7, X_CO, frame).visible_fraction, 0.8);  // the border cuts the face
   const auto detections = localizer.detect(frame), without = whole_faces_only.detect(frame);
   ASSERT_EQ(detections.size(), 1u);
@@ -869,17 +886,11 @@ TEST(PpfLocalizer, PartialFaceCandidatesComeAfterAConfidentCluster) {
 // the box's one partly seen face gives one place; the ten-object scenes of docs/LOCALIZER.md show
 // what the rule is for: a gelatin box's top beside a can's lid and a cracker box's face.)
 TEST(PpfLocalizer, ThePartialFaceColourChecksGoToDistinctPlaces) {
-  TableScene s;
-  s.scene.setPose(s.box, SE3d(SO3d::exp(Eigen::Vector3d(M_PI / 2, 0, 0)), Eigen::Vector3d(0, 0, 0.03)));
-  s.scene.commit();
-  PpfLocalizerConfig config;
-  PpfLocalizer one_per_place(s.camera, config);
-  config.partial_face_orientations_per_placement = 4;
-  PpfLocalizer four_per_place(s.camera, config);
-  for (PpfLocalizer* l : {&one_per_place, &four_per_place}) l->addObject(7, s.box_ppf, s.box_views);
-  const RgbdFrame frame =
-      s.render(SE3d::fromTranslation({0.25, 0, 0}) * BoxScene::cameraPose(0.3, 1.55), nullptr);
-  const double nms = config.nms_distance * s.box_ppf->diameter();
+  BoxOnItsFaceScene s;
+  auto [one_per_place, four_per_place] =
+      boxLocalizers(s, [](PpfLocalizerConfig& c) { c.partial_face_orientations_per_placement = 4; });
+  const RgbdFrame frame = s.cutView(nullptr);
+  const double nms = one_per_place.config().nms_distance * s.box_ppf->diameter();
   const auto places_shared = [&](const PpfLocalizer& localizer) {
     std::vector<Eigen::Vector3d> placed;
     int shared = 0;

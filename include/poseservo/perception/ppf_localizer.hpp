@@ -213,6 +213,12 @@ double outlineTurn(const std::vector<Eigen::Vector2d>& polygon, std::size_t i);
 /// turning by more than 60 degrees (a disc's turns by ~20 degrees at each).
 bool rectangularOutline(const std::vector<Eigen::Vector2d>& outline);
 
+/// Whether the rectangle centred at `centre` with half-lengths `half_u` along the unit vector `u`
+/// and `half_v` across it holds every point of `polygon` (2-D), to within `tolerance`: a face
+/// laid onto a partly hidden patch must hold all of the patch that is seen.
+bool rectangleHolds(const Eigen::Vector2d& centre, const Eigen::Vector2d& u, double half_u, double half_v,
+                    const std::vector<Eigen::Vector2d>& polygon, double tolerance);
+
 /// Sorts values of the form (key << 32) | index, given in increasing index order, by key, then
 /// index, where every key is below 2^key_bits (<= 32): a stable least-significant-digit radix sort
 /// of the key's bits only, 11 bits a pass, so O(n) per pass where std::sort is O(n log n).
@@ -312,8 +318,8 @@ struct PpfLocalizerConfig {
   /// as well as its own, and only colour tells them apart, so the checks go to several places.
   int partial_face_orientations_per_placement = 1;
   /// The partial-face candidates come from the largest this many scene patches that can be one of
-  /// the object's faces partly hidden. Each costs about 3 ms per frame with the ten YCB objects
-  /// (5: tuning AR 0.914 instead of 0.930, 6 ms faster; docs/LOCALIZER.md).
+  /// the object's faces partly hidden (fewer: less time, fewer boxes found under others;
+  /// docs/LOCALIZER.md).
   int partial_face_patches = 8;
   int verified_clusters = 48;  ///< heaviest clusters per object refined by ICP and checked geometrically
   int color_candidates = 12;   ///< of those, the best checked for colour and shape symmetries
