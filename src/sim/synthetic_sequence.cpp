@@ -225,11 +225,10 @@ struct Footprint {
   Eigen::Matrix2d axes;  // columns: the turned x and y axes
 };
 
-Footprint footprintOf(const TriangleMesh& mesh, const Eigen::Vector2d& position, double yaw) {
-  const Aabb box = meshBounds(mesh);
+Footprint footprintOf(const Aabb& bounds, const Eigen::Vector2d& position, double yaw) {
   Footprint f;
   f.axes = Eigen::Rotation2Dd(yaw).toRotationMatrix();
-  const Eigen::Vector2d min(box.min.x(), box.min.y()), max(box.max.x(), box.max.y());
+  const Eigen::Vector2d min = bounds.min.head<2>().cast<double>(), max = bounds.max.head<2>().cast<double>();
   f.centre = position + f.axes * (0.5 * (min + max));
   f.half = 0.5 * (max - min);
   return f;
@@ -248,16 +247,17 @@ bool footprintsOverlap(const Footprint& a, const Footprint& b, double clearance)
   return true;
 }
 
-// Where an object goes on the table: at `position` unless its footprint overlaps one of `placed`
-// (objects must not pass through each other), else moved away from the table's centre 5 mm at
-// a time until it is clear. No random draw is made, so a scene without overlaps is unchanged.
-Eigen::Vector2d clearPosition(const TriangleMesh& mesh, Eigen::Vector2d position, double yaw,
+// Where an object (its mesh bounds) goes on the table: at `position` unless its footprint
+// overlaps one of `placed` (objects must not pass through each other), else moved away from the
+// table's centre 5 mm at a time until it is clear. No random draw is made, so a scene without
+// overlaps is unchanged.
+Eigen::Vector2d clearPosition(const Aabb& bounds, Eigen::Vector2d position, double yaw,
                               std::vector<Footprint>& placed) {
   constexpr double kClearance = 0.003, kStep = 0.005;
   const Eigen::Vector2d outwards =
       position.norm() > 1e-9 ? Eigen::Vector2d(position.normalized()) : Eigen::Vector2d::UnitX();
   for (int step = 0;; ++step) {
-    const Footprint f = footprintOf(mesh, position, yaw);
+    const Footprint f = footprintOf(bounds, position, yaw);
     if (std::none_of(placed.begin(), placed.end(),
                      [&](const Footprint& other) { return footprintsOverlap(f, other, kClearance); })) {
       placed.push_back(f);
@@ -297,7 +297,7 @@ SequenceScene buildSequenceScene(const std::string& root, const SyntheticSequenc
   std::vector<Footprint> placed;
   auto restOnTable = [&](const TriangleMesh& mesh, double x, double y, double yaw) {
     const Aabb box = meshBounds(mesh);
-    const Eigen::Vector2d p = clearPosition(mesh, {x, y}, yaw, placed);
+    const Eigen::Vector2d p = clearPosition(box, {x, y}, yaw, placed);
     return SE3d(SO3d::rotZ(yaw), Vec3d(p.x(), p.y(), -double(box.min.z())));
   };
   bop::ModelsInfo models_info;
