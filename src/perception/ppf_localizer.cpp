@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -239,34 +240,36 @@ double PpfLocalizer::Impl::sceneStep() const {
   return step;
 }
 
-// Votes on the object's cloud (restricted to its hints), clusters, then adds the planar-face and
-// hinted candidates.
-std::vector<Candidate> PpfLocalizer::Impl::candidatesFor(const Object& object, double step,
-                                                         const std::vector<LocalizerHint>& hints, int share) {
-  auto t0 = Clock::now();
+// The object's cloud (restricted to its hints) and its vote.
+PpfLocalizer::Impl::Voted PpfLocalizer::Impl::voteFor(const Object& object, double step,
+                                                      const std::vector<LocalizerHint>& hints) {
   const double object_step =
       std::max(step, config.scene_sampling_step > 0 ? 0.0 : object.model->distanceStep());
   const bool hinted = std::any_of(hints.begin(), hints.end(), [&](const LocalizerHint& h) {
     return h.obj_id == object.obj_id && ((h.X_CO && h.X_CO->allFinite()) || h.box);
   });
-  std::vector<ScenePoint> cloud =
-      colorGated(object, object_step > step * 1.2 ? resample(object_step) : scene);
-  if (hinted) cloud = withinHints(object, cloud, hints);
-  timing.voting_points += int(cloud.size());
-  auto hypotheses = vote(object, cloud);
-  timing.vote_ms += msSince(t0);
-  t0 = Clock::now();
-  canonicalize(hypotheses, object.model->shapeSymmetries());
-  auto candidates = cluster(hypotheses, object.model->diameter());
+  Voted voted;
+  voted.cloud = colorGated(object, object_step > step * 1.2 ? resample(object_step) : scene);
+  if (hinted) voted.cloud = withinHints(object, voted.cloud, hints);
+  timing.voting_points += int(voted.cloud.size());
+  voted.hypotheses = vote(object, voted.cloud);
+  return voted;
+}
+
+// Clusters the vote, then adds the planar-face and hinted candidates.
+std::vector<Candidate> PpfLocalizer::Impl::candidatesFrom(const Object& object, Voted& voted,
+                                                          const std::vector<LocalizerHint>& hints,
+                                                          int share) const {
+  canonicalize(voted.hypotheses, object.model->shapeSymmetries());
+  auto candidates = cluster(voted.hypotheses, object.model->diameter());
   // Each instance looked for gets its own share of clusters and colour checks.
   if (candidates.size() > std::size_t(std::max(1, config.verified_clusters * share)))
     candidates.resize(std::size_t(std::max(1, config.verified_clusters * share)));
-  addFaceCandidates(object, cloud, candidates);
+  addFaceCandidates(object, voted.cloud, candidates);
   // A hinted pose is a candidate too (verified like the clusters).
   for (const auto& h : hints)
     if (h.obj_id == object.obj_id && h.X_CO && h.X_CO->allFinite() && h.X_CO->translation().z() > 0.05)
       candidates.insert(candidates.begin(), Candidate{*h.X_CO, 0.0, {}});
-  timing.cluster_ms += msSince(t0);
   return candidates;
 }
 
@@ -465,15 +468,41 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
   timing.preprocess_ms = msSince(start);
   if (scene.size() < 10) return (timing.total_ms = msSince(start)), detections;
   const int share = std::clamp(config.max_instances, 1, 4);
+  std::vector<std::size_t> chosen;
+  for (std::size_t i = 0; i < objects.size(); ++i)
+    if (!only || std::find(only->begin(), only->end(), objects[i].obj_id) != only->end()) chosen.push_back(i);
+  // Each object's vote spreads its reference points over the threads, but the clustering that
+  // follows is serial per object: all objects are voted one after the other, then clustered side
+  // by side (each thread taking the next object left), then verified one after the other. Under a
+  // time budget they go one by one, so that it cuts the verification of the last objects only.
   std::vector<std::pair<std::size_t, std::vector<Candidate>>> per_object;
-  for (std::size_t i = 0; i < objects.size(); ++i) {
-    const Object& object = objects[i];
-    if (only && std::find(only->begin(), only->end(), object.obj_id) == only->end()) continue;
-    std::vector<Candidate> candidates = candidatesFor(object, step, hints, share);
-    candidates = verifyCandidates(object, std::move(candidates), frame, start, share);
-    for (const auto& c : candidates)
-      last_candidates.push_back({object.obj_id, c.X_CO, c.check, c.partial_face});
-    per_object.push_back({i, std::move(candidates)});
+  const std::size_t group = config.time_budget_ms > 0 ? 1 : std::max<std::size_t>(1, chosen.size());
+  for (std::size_t first = 0; first < chosen.size(); first += group) {
+    const std::size_t count = std::min(group, chosen.size() - first);
+    auto t0 = Clock::now();
+    std::vector<Voted> voted;
+    for (std::size_t k = 0; k < count; ++k) voted.push_back(voteFor(objects[chosen[first + k]], step, hints));
+    timing.vote_ms += msSince(t0);
+    t0 = Clock::now();
+    std::vector<std::vector<Candidate>> candidates(count);
+    std::atomic<std::size_t> next{0};
+    const auto clusterObjects = [&](int) {
+      for (std::size_t k; (k = next++) < count;)
+        candidates[k] = candidatesFrom(objects[chosen[first + k]], voted[k], hints, share);
+    };
+    if (vote_pool && count > 1)
+      vote_pool->run(threadCount(), clusterObjects);
+    else
+      clusterObjects(0);
+    timing.cluster_ms += msSince(t0);
+    for (std::size_t k = 0; k < count; ++k) {
+      const Object& object = objects[chosen[first + k]];
+      std::vector<Candidate> verified =
+          verifyCandidates(object, std::move(candidates[k]), frame, start, share);
+      for (const auto& c : verified)
+        last_candidates.push_back({object.obj_id, c.X_CO, c.check, c.partial_face});
+      per_object.push_back({chosen[first + k], std::move(verified)});
+    }
   }
   const auto t0 = Clock::now();
   for (auto& [index, a] : interpretScene(per_object, frame.depth)) {

@@ -280,6 +280,29 @@ struct PpfLocalizer::Impl {
   // The first config.flip_candidates of the colour-checked list (best first) each replaced by its
   // most confident near flip where that is more confident than itself.
   void applyNearFlips(const Object& object, std::vector<Candidate>& list, const RgbdFrame& frame) const;
+  // part(w, first, last) on contiguous shares of [0, count), one per voting thread (w = 0 is the
+  // caller; one share when there are no threads or count < min_count). Returns the number of shares.
+  template <class Part>
+  int inShares(std::size_t count, std::size_t min_count, Part&& part) const {
+    const int threads = vote_pool && count >= min_count ? vote_pool->threads() : 1;
+    if (threads == 1) {
+      part(0, std::size_t(0), count);
+      return 1;
+    }
+    const auto share = [&](int w) { return std::size_t(w) * count / std::size_t(threads); };
+    vote_pool->run(threads, [&](int w) { part(w, share(w), share(w + 1)); });
+    return threads;
+  }
+  // The elements of `parts`' first `shares` vectors, in order.
+  template <class T>
+  static std::vector<T> joined(std::vector<std::vector<T>>& parts, int shares) {
+    std::vector<T> all = std::move(parts[0]);
+    for (int w = 1; w < shares; ++w)
+      all.insert(all.end(), parts[std::size_t(w)].begin(), parts[std::size_t(w)].end());
+    return all;
+  }
+  int threadCount() const { return vote_pool ? vote_pool->threads() : 1; }
+
   // body(i) for i in [0, count), spread over the voting threads where there are any.
   template <class Body>
   void forEachIndex(int count, Body&& body) const {
@@ -308,8 +331,15 @@ struct PpfLocalizer::Impl {
   std::vector<ScenePoint> colorGated(const Object& object, std::vector<ScenePoint> cloud) const;
 
   double sceneStep() const;
-  std::vector<Candidate> candidatesFor(const Object& object, double step,
-                                       const std::vector<LocalizerHint>& hints, int share);
+  // One object's scene cloud (at its step, colour-gated, within its hints) and the vote on it.
+  struct Voted {
+    std::vector<ScenePoint> cloud;
+    std::vector<Hypothesis> hypotheses;
+  };
+  Voted voteFor(const Object& object, double step, const std::vector<LocalizerHint>& hints);
+  // The vote's clusters, the planar-face and the hinted candidates (const: objects in parallel).
+  std::vector<Candidate> candidatesFrom(const Object& object, Voted& voted,
+                                        const std::vector<LocalizerHint>& hints, int share) const;
   void addFaceCandidates(const Object& object, const std::vector<ScenePoint>& cloud,
                          std::vector<Candidate>& candidates) const;
   std::vector<Candidate> verifyCandidates(const Object& object, std::vector<Candidate> candidates,

@@ -106,19 +106,29 @@ std::vector<PpfLocalizer::Impl::VoxelMean> PpfLocalizer::Impl::voxelMeans(const 
     int u, v;
     Eigen::Vector3f p;
   };
-  std::vector<Pixel> pixels;
-  std::vector<Eigen::Vector3i> cells;
-  const std::size_t expected = std::size_t(depth.rows / stride + 1) * std::size_t(depth.cols / stride + 1);
-  pixels.reserve(expected), cells.reserve(expected);
+  // Rows are split between the voting threads, their pixels joined in scan order.
+  const std::size_t rows = std::size_t((depth.rows + stride - 1) / stride);
+  std::vector<std::vector<Pixel>> pixel_parts{std::size_t(threadCount())};
+  std::vector<std::vector<Eigen::Vector3i>> cell_parts(pixel_parts.size());
   const float inv_step = float(1.0 / step);
-  for (int v = 0; v < depth.rows; v += stride)
-    for (int u = 0; u < depth.cols; u += stride) {
-      const float z = depthAt(depth, u, v);
-      if (z <= 0 || z >= max_depth) continue;
-      const Eigen::Vector3f p = camera.unproject(Eigen::Vector2d(u, v), z).cast<float>();
-      pixels.push_back({u, v, p});
-      cells.push_back(cellOf(p, inv_step));
-    }
+  const int shares = inShares(rows, 64, [&](int w, std::size_t first, std::size_t last) {
+    // Filled locally: the threads' vectors side by side would share a cache line.
+    std::vector<Pixel> pixels;
+    std::vector<Eigen::Vector3i> cells;
+    const std::size_t expected = (last - first) * std::size_t(depth.cols / stride + 1);
+    pixels.reserve(expected), cells.reserve(expected);
+    for (int v = int(first) * stride; v < int(last) * stride && v < depth.rows; v += stride)
+      for (int u = 0; u < depth.cols; u += stride) {
+        const float z = depthAt(depth, u, v);
+        if (z <= 0 || z >= max_depth) continue;
+        const Eigen::Vector3f p = camera.unproject(Eigen::Vector2d(u, v), z).cast<float>();
+        pixels.push_back({u, v, p});
+        cells.push_back(cellOf(p, inv_step));
+      }
+    pixel_parts[std::size_t(w)] = std::move(pixels), cell_parts[std::size_t(w)] = std::move(cells);
+  });
+  const std::vector<Pixel> pixels = joined(pixel_parts, shares);
+  const std::vector<Eigen::Vector3i> cells = joined(cell_parts, shares);
   // Within a voxel, scan order.
   const std::vector<std::uint64_t> keyed = voxelOrder(cells);
   const auto index = [&](std::size_t i) { return std::size_t(keyed[i] & 0xFFFFFFFFu); };
@@ -194,21 +204,15 @@ void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, const cv::Mat& color, 
   // rest are estimated: on a table top it is most of the view.
   support_plane = config.remove_support_plane ? removeSupportPlane(means, pointOf) : std::nullopt;
   // The voxels are split between the voting threads, their points joined in order.
-  const auto pointsOfVoxels = [&](std::size_t first, std::size_t last, std::vector<ScenePoint>& out) {
+  std::vector<std::vector<ScenePoint>> parts{std::size_t(threadCount())};
+  const int shares = inShares(means.size(), 256, [&](int w, std::size_t first, std::size_t last) {
     Eigen::Matrix3Xf neighbours(3, 49);
+    std::vector<ScenePoint> points;
     for (std::size_t k = first; k < last; ++k)
-      if (ScenePoint point; pointOf(means[k], neighbours, point)) out.push_back(point);
-  };
-  const int threads = vote_pool ? vote_pool->threads() : 1;
-  const std::size_t kept = means.size();
-  if (threads == 1 || kept < 256) {
-    pointsOfVoxels(0, kept, scene);
-  } else {
-    std::vector<std::vector<ScenePoint>> parts(static_cast<std::size_t>(threads));
-    const auto share = [&](int w) { return std::size_t(w) * kept / std::size_t(threads); };
-    vote_pool->run(threads, [&](int w) { pointsOfVoxels(share(w), share(w + 1), parts[std::size_t(w)]); });
-    for (const auto& part : parts) scene.insert(scene.end(), part.begin(), part.end());
-  }
+      if (ScenePoint point; pointOf(means[k], neighbours, point)) points.push_back(point);
+    parts[std::size_t(w)] = std::move(points);
+  });
+  scene = joined(parts, shares);
 }
 
 // RANSAC on the points (with normals) of an even sample of at most kPlaneSample voxels: the plane
@@ -218,11 +222,17 @@ std::optional<Eigen::Vector4f> PpfLocalizer::Impl::removeSupportPlane(
     std::vector<VoxelMean>& means,
     const std::function<bool(const VoxelMean&, Eigen::Matrix3Xf&, ScenePoint&)>& pointOf) const {
   constexpr std::size_t kPlaneSample = 4000;
-  std::vector<ScenePoint> sample;
-  Eigen::Matrix3Xf neighbours(3, 49);
   const std::size_t every = std::max<std::size_t>(1, (means.size() + kPlaneSample - 1) / kPlaneSample);
-  for (std::size_t k = 0; k < means.size(); k += every)
-    if (ScenePoint point; pointOf(means[k], neighbours, point)) sample.push_back(point);
+  std::vector<std::vector<ScenePoint>> parts{std::size_t(threadCount())};
+  const int shares =
+      inShares((means.size() + every - 1) / every, 256, [&](int w, std::size_t first, std::size_t last) {
+        Eigen::Matrix3Xf neighbours(3, 49);
+        std::vector<ScenePoint> points;
+        for (std::size_t k = first * every; k < last * every; k += every)
+          if (ScenePoint point; pointOf(means[k], neighbours, point)) points.push_back(point);
+        parts[std::size_t(w)] = std::move(points);
+      });
+  const std::vector<ScenePoint> sample = joined(parts, shares);
   const std::size_t n = sample.size();
   if (n < 50) return std::nullopt;
   std::mt19937 rng(7);

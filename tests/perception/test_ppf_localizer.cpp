@@ -575,25 +575,35 @@ TEST(PpfLocalizer, FindsTheBoxOnAClutteredTableFromSeveralViews) {
 // The voting split across threads (the reference points dealt out in turn, the hypotheses joined
 // in reference order; candidates verified in parallel) finds exactly what one thread finds: the box and the
 // can looked for on three views; and detectOnly looks for the objects asked for only.
+// Two threads split the scene's pixels and normals, each object's reference points, and the
+// objects' clustering; under a time budget the objects go one by one instead of all voted first.
+// Neither changes a detection by a bit.
 TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
   TableSceneWithCanModel s;
   PpfLocalizerConfig config;
   PpfLocalizer one(s.camera, config);
   config.threads = 2;
   PpfLocalizer two(s.camera, config);
-  for (PpfLocalizer* localizer : {&one, &two}) {
+  config.time_budget_ms = 1e6;  // never reached
+  PpfLocalizer one_by_one(s.camera, config);
+  for (PpfLocalizer* localizer : {&one, &two, &one_by_one}) {
     localizer->addObject(7, s.box_ppf, s.box_views);
     localizer->addObject(8, s.can_ppf, s.can_views);
   }
   int detections = 0;
   for (double azimuth : {0.3, 2.6, 4.0}) {
     const RgbdFrame frame = s.render(BoxScene::cameraPose(azimuth, 0.7), nullptr);
-    const auto a = one.detect(frame), b = two.detect(frame);
-    ASSERT_EQ(a.size(), b.size()) << azimuth;
-    for (std::size_t i = 0; i < a.size(); ++i) {
-      EXPECT_EQ(a[i].obj_id, b[i].obj_id);
-      EXPECT_EQ(a[i].X_CO.matrix(), b[i].X_CO.matrix()) << azimuth;
-      EXPECT_EQ(a[i].score, b[i].score);
+    const auto a = one.detect(frame);
+    for (PpfLocalizer* other : {&two, &one_by_one}) {
+      const auto b = other->detect(frame);
+      ASSERT_EQ(a.size(), b.size()) << azimuth;
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        EXPECT_EQ(a[i].obj_id, b[i].obj_id);
+        EXPECT_EQ(a[i].X_CO.matrix(), b[i].X_CO.matrix()) << azimuth;
+        EXPECT_EQ(a[i].score, b[i].score);
+      }
+      EXPECT_EQ(one.timing().scene_points, other->timing().scene_points);
+      EXPECT_EQ(one.timing().votes, other->timing().votes);
     }
     detections += int(a.size());
   }
