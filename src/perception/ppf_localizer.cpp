@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -485,15 +484,10 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
     timing.vote_ms += msSince(t0);
     t0 = Clock::now();
     std::vector<std::vector<Candidate>> candidates(count);
-    std::atomic<std::size_t> next{0};
-    const auto clusterObjects = [&](int) {
-      for (std::size_t k; (k = next++) < count;)
-        candidates[k] = candidatesFrom(objects[chosen[first + k]], voted[k], hints, share);
-    };
-    if (vote_pool && count > 1)
-      vote_pool->run(threadCount(), clusterObjects);
-    else
-      clusterObjects(0);
+    forEachIndex(int(count), [&](int i) {
+      const auto k = std::size_t(i);
+      candidates[k] = candidatesFrom(objects[chosen[first + k]], voted[k], hints, share);
+    });
     timing.cluster_ms += msSince(t0);
     for (std::size_t k = 0; k < count; ++k) {
       const Object& object = objects[chosen[first + k]];
@@ -505,18 +499,24 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
     }
   }
   const auto t0 = Clock::now();
-  for (auto& [index, a] : interpretScene(per_object, frame.depth)) {
-    if (config.tracker_refinement) refineWithTracker(objects[index], frame, a);
+  auto taken = interpretScene(per_object, frame.depth);
+  // The detections are refined side by side, each thread with its own tracker (initialised
+  // afresh for each detection, so that which thread takes which changes nothing).
+  if (config.tracker_refinement)
+    forEachIndexOnThread(int(taken.size()), [&](int i, int w) {
+      auto& [index, candidate] = taken[std::size_t(i)];
+      refineWithTracker(objects[index], frame, candidate, trackers[std::size_t(w)]);
+    });
+  for (const auto& [index, a] : taken)
     detections.push_back({objects[index].obj_id, a.X_CO, a.check.confidence});
-  }
   timing.refine_ms += msSince(t0);
   timing.total_ms = msSince(start);
   return detections;
 }
 
 // A few tracker iterations on the same frame; kept only if the verification does not get worse.
-void PpfLocalizer::Impl::refineWithTracker(const Object& object, const RgbdFrame& frame,
-                                           Candidate& candidate) {
+void PpfLocalizer::Impl::refineWithTracker(const Object& object, const RgbdFrame& frame, Candidate& candidate,
+                                           Tracker& tracker) const {
   const bool color = !frame.color.empty();
   if (!color && !config.tracker.depth.enabled) return;
   for (int i = 0; i < tracker.objectCount(); ++i) tracker.setActive(i, i == object.tracker_index);
@@ -572,7 +572,8 @@ void PpfLocalizer::addObject(int obj_id, std::shared_ptr<const PpfModel> model,
   object.faces = planarPatches(points, 0.5 * object.model->distanceStep(), object.model->diameter(), 12, 8);
   object.plausible_colors =
       ppf_detail::plausibleColorClasses(object.model->colorPoints(), impl_->config.color_gate_fraction);
-  object.tracker_index = impl_->tracker.addObject(std::to_string(obj_id), std::move(view_model));
+  for (Tracker& tracker : impl_->trackers)
+    object.tracker_index = tracker.addObject(std::to_string(obj_id), view_model);
   impl_->objects.push_back(std::move(object));
 }
 

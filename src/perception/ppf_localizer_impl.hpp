@@ -3,6 +3,7 @@
 // ppf_localizer.cpp): the scene-side types and the localizer's workspace (Impl).
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -168,7 +169,7 @@ struct PpfLocalizer::Impl {
   PinholeCamerad camera;
   PpfLocalizerConfig config;
   std::vector<Object> objects;
-  Tracker tracker;
+  std::vector<Tracker> trackers;  // one per thread, each with every object: the refinement
   PpfTiming timing;
   // The last preprocessed frame's support plane (n, d), if it had one, for the verification:
   // where an object meets it the plane continues past the contour, and points on it are the table's.
@@ -180,10 +181,8 @@ struct PpfLocalizer::Impl {
   std::unique_ptr<ForkJoinPool> vote_pool;     // config.threads > 1
 
   Impl(const PinholeCamerad& cam, const PpfLocalizerConfig& c)
-      : camera(cam),
-        config(c),
-        tracker(cam, c.tracker),
-        vote_workspaces(std::size_t(std::max(1, c.threads))) {
+      : camera(cam), config(c), vote_workspaces(std::size_t(std::max(1, c.threads))) {
+    for (int w = 0; w < std::max(1, c.threads); ++w) trackers.emplace_back(cam, c.tracker);
     // No spinning after a loop: the localizer's thread shares the cores with the tracker's.
     if (c.threads > 1) vote_pool = std::make_unique<ForkJoinPool>(c.threads, std::chrono::microseconds(0));
   }
@@ -303,13 +302,23 @@ struct PpfLocalizer::Impl {
   }
   int threadCount() const { return vote_pool ? vote_pool->threads() : 1; }
 
-  // body(i) for i in [0, count), spread over the voting threads where there are any.
+  // body(i) for i in [0, count), spread over the voting threads where there are any: each thread
+  // takes the next index left (the items differ in cost: a fixed split leaves a thread waiting).
   template <class Body>
   void forEachIndex(int count, Body&& body) const {
-    if (vote_pool)
-      vote_pool->run(count, body);
-    else
-      for (int i = 0; i < count; ++i) body(i);
+    forEachIndexOnThread(count, [&](int i, int) { body(i); });
+  }
+  // body(i, w): the same, w the thread's index in [0, threadCount()) (for its own workspace).
+  template <class Body>
+  void forEachIndexOnThread(int count, Body&& body) const {
+    if (!vote_pool || count < 2) {
+      for (int i = 0; i < count; ++i) body(i, 0);
+      return;
+    }
+    std::atomic<int> next{0};
+    vote_pool->run(threadCount(), [&](int w) {
+      for (int i; (i = next++) < count;) body(i, w);
+    });
   }
 
   // The verification terms of X_CO against the frame whose support plane (if any) is `plane`.
@@ -357,7 +366,8 @@ struct PpfLocalizer::Impl {
                                 const std::vector<int>* only = nullptr);
 
   // A few tracker iterations on the same frame; kept only if the verification does not get worse.
-  void refineWithTracker(const Object& object, const RgbdFrame& frame, Candidate& candidate);
+  void refineWithTracker(const Object& object, const RgbdFrame& frame, Candidate& candidate,
+                         Tracker& tracker) const;
 };
 
 }  // namespace poseservo
