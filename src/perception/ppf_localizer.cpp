@@ -38,6 +38,8 @@ void visitRangedFields(Config& c, Visit&& visit) {
   visit("cluster_rotation", c.cluster_rotation, Range::positive(3.2));
   visit("verified_clusters", c.verified_clusters, Range::closed(1, 1e5));
   visit("color_candidates", c.color_candidates, Range::closed(1, 1e5));
+  visit("screened_clusters", c.screened_clusters, Range::closed(0, 1e5));
+  visit("screened_verified", c.screened_verified, Range::closed(0, 1e5));
   visit("orientations_per_placement", c.orientations_per_placement, Range::closed(1, 1000));
   visit("partial_face_orientations_per_placement", c.partial_face_orientations_per_placement,
         Range::closed(1, 1000));
@@ -257,13 +259,25 @@ PpfLocalizer::Impl::Voted PpfLocalizer::Impl::voteFor(const Object& object, doub
 
 // Clusters the vote, then adds the planar-face and hinted candidates.
 std::vector<Candidate> PpfLocalizer::Impl::candidatesFrom(const Object& object, Voted& voted,
-                                                          const std::vector<LocalizerHint>& hints,
-                                                          int share) const {
+                                                          const std::vector<LocalizerHint>& hints, int share,
+                                                          const RgbdFrame& frame) const {
   canonicalize(voted.hypotheses, object.model->shapeSymmetries());
   auto candidates = cluster(voted.hypotheses, object.model->diameter());
   // Each instance looked for gets its own share of clusters and colour checks.
-  if (candidates.size() > std::size_t(std::max(1, config.verified_clusters * share)))
-    candidates.resize(std::size_t(std::max(1, config.verified_clusters * share)));
+  const std::size_t verified = std::size_t(std::max(1, config.verified_clusters * share)),
+                    screened = std::size_t(std::max(0, config.screened_clusters * share)),
+                    screened_verified = std::size_t(std::max(0, config.screened_verified * share));
+  if (screened > verified && screened_verified > 0 && candidates.size() > verified) {
+    // The rest, up to rank `screened`, best fitting first (ties by votes).
+    if (candidates.size() > screened) candidates.resize(screened);
+    const auto rest = candidates.begin() + std::ptrdiff_t(verified);
+    for (auto c = rest; c != candidates.end(); ++c) c->check = check(object, c->X_CO, frame, false);
+    std::stable_sort(rest, candidates.end(),
+                     [](const Candidate& a, const Candidate& b) { return a.check.score > b.check.score; });
+    if (candidates.size() > verified + screened_verified) candidates.resize(verified + screened_verified);
+  } else if (candidates.size() > verified) {
+    candidates.resize(verified);
+  }
   addFaceCandidates(object, voted.cloud, candidates);
   // A hinted pose is a candidate too (verified like the clusters).
   for (const auto& h : hints)
@@ -486,7 +500,7 @@ std::vector<Detection> PpfLocalizer::Impl::detect(const RgbdFrame& frame,
     std::vector<std::vector<Candidate>> candidates(count);
     forEachIndex(int(count), [&](int i) {
       const auto k = std::size_t(i);
-      candidates[k] = candidatesFrom(objects[chosen[first + k]], voted[k], hints, share);
+      candidates[k] = candidatesFrom(objects[chosen[first + k]], voted[k], hints, share, frame);
     });
     timing.cluster_ms += msSince(t0);
     for (std::size_t k = 0; k < count; ++k) {

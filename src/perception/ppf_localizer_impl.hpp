@@ -348,7 +348,8 @@ struct PpfLocalizer::Impl {
   Voted voteFor(const Object& object, double step, const std::vector<LocalizerHint>& hints);
   // The vote's clusters, the planar-face and the hinted candidates (const: objects in parallel).
   std::vector<Candidate> candidatesFrom(const Object& object, Voted& voted,
-                                        const std::vector<LocalizerHint>& hints, int share) const;
+                                        const std::vector<LocalizerHint>& hints, int share,
+                                        const RgbdFrame& frame) const;
   void addFaceCandidates(const Object& object, const std::vector<ScenePoint>& cloud,
                          std::vector<Candidate>& candidates) const;
   std::vector<Candidate> verifyCandidates(const Object& object, std::vector<Candidate> candidates,

@@ -572,12 +572,11 @@ TEST(PpfLocalizer, FindsTheBoxOnAClutteredTableFromSeveralViews) {
   EXPECT_GT(localizer.timing().scene_points, 100);
 }
 
-// The voting split across threads (the reference points dealt out in turn, the hypotheses joined
-// in reference order; candidates verified in parallel) finds exactly what one thread finds: the box and the
-// can looked for on three views; and detectOnly looks for the objects asked for only.
-// Two threads split the scene's pixels and normals, each object's reference points, and the
-// objects' clustering; under a time budget the objects go one by one instead of all voted first.
-// Neither changes a detection by a bit.
+// Two threads (the scene's pixels and normals split in order, the reference points dealt out in
+// turn, the objects clustered side by side, candidates verified and detections refined in
+// parallel) find exactly what one thread finds: the box and the can looked for on three views; so
+// do the objects one by one (under a time budget) rather than all voted first. And detectOnly
+// looks for the objects asked for only.
 TEST(PpfLocalizer, TwoVotingThreadsFindExactlyWhatOneFinds) {
   TableSceneWithCanModel s;
   PpfLocalizerConfig config;
@@ -684,6 +683,41 @@ TEST(PpfLocalizer, VotingOncePerBinCastsFewerVotesAndFindsTheSameBox) {
 }
 
 // The detection score is the logistic of the verification's terms (by hand), near 1 for the true
+// The can seen from around the box, partly or wholly behind it. With the clusters screened (the
+// 24 heaviest refined, and the 12 best fitting of the next 136 as they are) it is found where at
+// least 30 % of it is in view, as with the heaviest clusters alone. Screening that keeps none of
+// the screened clusters changes nothing.
+TEST(PpfLocalizer, ScreenedClustersFindThePartlyHiddenCanAsTheHeaviestDo) {
+  TableSceneWithCanModel s;
+  PpfLocalizerConfig config;
+  config.min_score = 0;
+  PpfLocalizer screened(s.camera, config);
+  ASSERT_GT(config.screened_clusters, config.verified_clusters);
+  config.screened_verified = 0;
+  PpfLocalizer keeping_none(s.camera, config);
+  config.screened_clusters = 0;
+  PpfLocalizer heaviest(s.camera, config);
+  for (PpfLocalizer* localizer : {&screened, &keeping_none, &heaviest})
+    localizer->addObject(8, s.can_ppf, s.can_views);
+  int views = 0, found_screened = 0, found_heaviest = 0;
+  for (double azimuth = 3.0; azimuth < 5.0; azimuth += 0.1) {
+    const SE3d X_WC = BoxScene::cameraPose(azimuth, 0.35);
+    const RgbdFrame frame = s.render(X_WC, nullptr);
+    const SE3d X_CO = X_WC.inverse() * s.scene.pose(s.can);
+    const auto near = [&](const std::vector<Detection>& d) {
+      return !d.empty() && translationError(d[0].X_CO, X_CO) < 0.01;
+    };
+    const auto a = screened.detect(frame), b = keeping_none.detect(frame), c = heaviest.detect(frame);
+    ASSERT_EQ(b.size(), c.size()) << azimuth;
+    for (std::size_t i = 0; i < b.size(); ++i) EXPECT_EQ(b[i].X_CO.matrix(), c[i].X_CO.matrix()) << azimuth;
+    if (screened.verify(8, X_CO, frame).visible_fraction < 0.3) continue;
+    ++views, found_screened += near(a), found_heaviest += near(c);
+  }
+  EXPECT_GE(views, 10);
+  EXPECT_GE(found_screened, views - 1);
+  EXPECT_GE(found_screened, found_heaviest - 1);
+}
+
 // pose and near 0 a few centimetres off; zero weights give exactly one half.
 TEST(PpfLocalizer, TheScoreIsTheProbabilityFromTheVerificationTerms) {
   TableScene s;
@@ -1064,6 +1098,8 @@ TEST(PpfLocalizer, ConfigValuesOutOfRangeAreRefusedByName) {
       {[](PpfLocalizerConfig& c) { c.scene_sampling_step = 1e-9; }, "scene_sampling_step"},
       {[](PpfLocalizerConfig& c) { c.min_score = 5; }, "min_score must be in [0, 1], got 5"},
       {[](PpfLocalizerConfig& c) { c.verified_clusters = -3; }, "verified_clusters"},
+      {[](PpfLocalizerConfig& c) { c.screened_clusters = -1; }, "screened_clusters"},
+      {[](PpfLocalizerConfig& c) { c.screened_verified = -2; }, "screened_verified"},
       {[](PpfLocalizerConfig& c) { c.max_depth = std::nan(""); }, "max_depth"},
       {[](PpfLocalizerConfig& c) { c.reference_stride = 0; }, "reference_stride"},
       {[](PpfLocalizerConfig& c) { c.peak_fraction = 0; }, "peak_fraction"},

@@ -321,7 +321,12 @@ struct PpfLocalizerConfig {
   /// the object's faces partly hidden (fewer: less time, fewer boxes found under others;
   /// docs/LOCALIZER.md).
   int partial_face_patches = 8;
-  int verified_clusters = 48;  ///< heaviest clusters per object refined by ICP and checked geometrically
+  int verified_clusters = 24;  ///< heaviest clusters per object refined by ICP and checked geometrically
+  /// The clusters after those, up to this rank by votes, are checked geometrically as they are
+  /// (no ICP: depth, silhouette, visibility), and the screened_verified that fit best are refined
+  /// and checked too: a partly hidden object's cluster can rank low by votes but fit well.
+  int screened_clusters = 160;
+  int screened_verified = 12;
   int color_candidates = 12;   ///< of those, the best checked for colour and shape symmetries
   int orientations_per_placement = 4;  ///< of those, at most this many within nms_distance of each other
   int icp_iterations = 8;
