@@ -55,7 +55,7 @@ poseservo_add_layer(control SOURCES control/instantiate.cpp control/kkt.cpp cont
   BELOW robot core)
 poseservo_add_layer(perception
   SOURCES perception/localizer.cpp perception/olt.cpp perception/ppf_localizer.cpp perception/ppf_scene.cpp perception/ppf_voting.cpp
-          perception/ppf_faces.cpp perception/ppf_model.cpp
+          perception/ppf_faces.cpp perception/ppf_interpretation.cpp perception/ppf_model.cpp
           perception/ppf_verification.cpp
           perception/rgb_localizer.cpp perception/socket_localizer.cpp perception/tracker.cpp
           perception/tracker_modalities.cpp
