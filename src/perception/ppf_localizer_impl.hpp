@@ -235,6 +235,10 @@ struct PpfLocalizer::Impl {
   // normal_radius, and the colour class there; false where the normal is undefined.
   bool voxelPoint(const cv::Mat& depth, const cv::Mat& color, const VoxelMean& m,
                   Eigen::Matrix3Xf& neighbours, ScenePoint& out) const;
+  // The points (pointOf: with normals) of the voxels means[0], means[every], means[2 every], ...
+  template <class PointOf>
+  std::vector<ScenePoint> pointsOfVoxels(const std::vector<VoxelMean>& means, std::size_t every,
+                                         const PointOf& pointOf) const;
   // Removes the support plane's voxels and those behind it; returns the plane (n, d) with n.p = d
   // and n towards the camera, or nothing when no plane holds plane_min_fraction of the voxels.
   std::optional<Eigen::Vector4f> removeSupportPlane(

@@ -183,6 +183,23 @@ bool PpfLocalizer::Impl::voxelPoint(const cv::Mat& depth, const cv::Mat& color, 
   return true;
 }
 
+// Split between the threads, joined in order.
+template <class PointOf>
+std::vector<ScenePoint> PpfLocalizer::Impl::pointsOfVoxels(const std::vector<VoxelMean>& means,
+                                                           std::size_t every, const PointOf& pointOf) const {
+  std::vector<std::vector<ScenePoint>> parts{std::size_t(threadCount())};
+  const int shares =
+      inShares((means.size() + every - 1) / every, 256, [&](int w, std::size_t first, std::size_t last) {
+        Eigen::Matrix3Xf neighbours(3, 49);
+        // Filled locally: the threads' vectors side by side would share a cache line.
+        std::vector<ScenePoint> points;
+        for (std::size_t k = first * every; k < last * every; k += every)
+          if (ScenePoint point; pointOf(means[k], neighbours, point)) points.push_back(point);
+        parts[std::size_t(w)] = std::move(points);
+      });
+  return joined(parts, shares);
+}
+
 std::optional<Eigen::Vector4f> PpfLocalizer::Impl::supportPlaneOf(const cv::Mat& depth, double step) const {
   if (!config.remove_support_plane) return std::nullopt;
   std::vector<VoxelMean> means = sceneVoxels(depth, step);
@@ -203,16 +220,7 @@ void PpfLocalizer::Impl::preprocess(const cv::Mat& depth, const cv::Mat& color, 
   // The support plane is found on a sample of the voxels and removed before the normals of the
   // rest are estimated: on a table top it is most of the view.
   support_plane = config.remove_support_plane ? removeSupportPlane(means, pointOf) : std::nullopt;
-  // The voxels are split between the voting threads, their points joined in order.
-  std::vector<std::vector<ScenePoint>> parts{std::size_t(threadCount())};
-  const int shares = inShares(means.size(), 256, [&](int w, std::size_t first, std::size_t last) {
-    Eigen::Matrix3Xf neighbours(3, 49);
-    std::vector<ScenePoint> points;
-    for (std::size_t k = first; k < last; ++k)
-      if (ScenePoint point; pointOf(means[k], neighbours, point)) points.push_back(point);
-    parts[std::size_t(w)] = std::move(points);
-  });
-  scene = joined(parts, shares);
+  scene = pointsOfVoxels(means, 1, pointOf);
 }
 
 // RANSAC on the points (with normals) of an even sample of at most kPlaneSample voxels: the plane
@@ -223,16 +231,7 @@ std::optional<Eigen::Vector4f> PpfLocalizer::Impl::removeSupportPlane(
     const std::function<bool(const VoxelMean&, Eigen::Matrix3Xf&, ScenePoint&)>& pointOf) const {
   constexpr std::size_t kPlaneSample = 4000;
   const std::size_t every = std::max<std::size_t>(1, (means.size() + kPlaneSample - 1) / kPlaneSample);
-  std::vector<std::vector<ScenePoint>> parts{std::size_t(threadCount())};
-  const int shares =
-      inShares((means.size() + every - 1) / every, 256, [&](int w, std::size_t first, std::size_t last) {
-        Eigen::Matrix3Xf neighbours(3, 49);
-        std::vector<ScenePoint> points;
-        for (std::size_t k = first * every; k < last * every; k += every)
-          if (ScenePoint point; pointOf(means[k], neighbours, point)) points.push_back(point);
-        parts[std::size_t(w)] = std::move(points);
-      });
-  const std::vector<ScenePoint> sample = joined(parts, shares);
+  const std::vector<ScenePoint> sample = pointsOfVoxels(means, every, pointOf);
   const std::size_t n = sample.size();
   if (n < 50) return std::nullopt;
   std::mt19937 rng(7);
