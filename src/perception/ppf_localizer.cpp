@@ -267,17 +267,17 @@ std::vector<Candidate> PpfLocalizer::Impl::candidatesFrom(const Object& object, 
   const std::size_t verified = std::size_t(std::max(1, config.verified_clusters * share)),
                     screened = std::size_t(std::max(0, config.screened_clusters * share)),
                     screened_verified = std::size_t(std::max(0, config.screened_verified * share));
-  if (screened > verified && screened_verified > 0 && candidates.size() > verified) {
+  const bool screening = screened > verified && screened_verified > 0;
+  if (screening && candidates.size() > verified) {
     // The rest, up to rank `screened`, best fitting first (ties by votes).
     if (candidates.size() > screened) candidates.resize(screened);
     const auto rest = candidates.begin() + std::ptrdiff_t(verified);
     for (auto c = rest; c != candidates.end(); ++c) c->check = check(object, c->X_CO, frame, false);
     std::stable_sort(rest, candidates.end(),
                      [](const Candidate& a, const Candidate& b) { return a.check.score > b.check.score; });
-    if (candidates.size() > verified + screened_verified) candidates.resize(verified + screened_verified);
-  } else if (candidates.size() > verified) {
-    candidates.resize(verified);
   }
+  const std::size_t kept = verified + (screening ? screened_verified : 0);
+  if (candidates.size() > kept) candidates.resize(kept);
   addFaceCandidates(object, voted.cloud, candidates);
   // A hinted pose is a candidate too (verified like the clusters).
   for (const auto& h : hints)
