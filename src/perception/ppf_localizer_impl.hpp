@@ -161,7 +161,8 @@ struct PpfLocalizer::Impl {
     // voted with (bit b = bin b), and the keys to clear before the next one.
     std::vector<std::uint64_t> voted_bins;
     std::vector<int> voted_keys;
-    std::int64_t votes_cast = 0;  // for its share of the reference points
+    std::vector<std::pair<int, std::uint32_t>> keyed;  // the current reference's partners: (key, index)
+    std::int64_t votes_cast = 0;                       // for its share of the reference points
     std::vector<std::pair<float, std::uint32_t>> peaks;
     std::vector<Hypothesis> hypotheses;
   };

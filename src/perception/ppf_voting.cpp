@@ -167,15 +167,29 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
     for (const int key : w.voted_keys) w.voted_bins[std::size_t(key)] = 0;
     w.voted_keys.clear();
     // Only the slab of the cloud that can hold the reference's partners (the same pairs, in the same
-    // order, as a scan of the whole cloud).
+    // order, as a scan of the whole cloud). First the partners' feature keys (arithmetic only), then
+    // their table entries with the keys a few pairs ahead prefetched: the lookups are random reads
+    // of megabytes that would otherwise stall one after another.
     const auto [begin, end] = slabs.range(ref.p.x(), max_distance);
+    w.keyed.clear();
     for (std::size_t j = begin; j < end; ++j) {
       if (j == r || (cloud[j].p - ref.p).squaredNorm() > max_distance2) continue;
       const int key = model.featureKey(ref.p, ref.n, cloud[j].p, cloud[j].n);
-      if (key < 0) continue;
+      if (key >= 0) w.keyed.push_back({key, std::uint32_t(j)});
+    }
+    constexpr std::size_t kAhead = 8;  // pairs: the entries' distance; the offsets' is twice that
+    for (std::size_t i = 0; i < w.keyed.size(); ++i) {
+      if (i + 2 * kAhead < w.keyed.size()) model.prefetchOffset(w.keyed[i + 2 * kAhead].first);
+      if (i + kAhead < w.keyed.size()) {
+        const int ahead = w.keyed[i + kAhead].first;
+        model.prefetchEntries(ahead);
+        if (once) __builtin_prefetch(w.voted_bins.data() + ahead);
+      }
+      const int key = w.keyed[i].first;
       const auto *entry = model.entriesBegin(key), *entries_end = model.entriesEnd(key);
       if (entry == entries_end) continue;  // no model pair: nothing to vote or to remember
-      const std::uint16_t alpha_s = ppf_detail::angleTurns(ppf_detail::pairAngle(ref.p, R_s, cloud[j].p));
+      const std::uint16_t alpha_s =
+          ppf_detail::angleTurns(ppf_detail::pairAngle(ref.p, R_s, cloud[w.keyed[i].second].p));
       if (once) {
         std::uint64_t& voted = w.voted_bins[std::size_t(key)];
         const std::uint64_t bit = std::uint64_t(1) << ppf_detail::turnBin(alpha_s, alpha_bins);
@@ -184,10 +198,10 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
         voted |= bit;
       }
       w.votes_cast += entries_end - entry;
-      if (below_max)
-        for (; entry != entries_end; ++entry)
-          w.votes.addBelowMax(entry->point,
-                              ppf_detail::turnBin(std::uint16_t(alpha_s - entry->alpha), alpha_bins));
+      if (below_max && alpha_bins == 30)
+        w.votes.addEntriesBelowMax<30>(entry, entries_end, alpha_s);
+      else if (below_max)
+        w.votes.addEntriesBelowMax(entry, entries_end, alpha_s);
       else
         for (; entry != entries_end; ++entry)
           w.votes.add(entry->point, ppf_detail::turnBin(std::uint16_t(alpha_s - entry->alpha), alpha_bins));

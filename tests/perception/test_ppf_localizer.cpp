@@ -246,6 +246,36 @@ TEST(PpfGeometry, AlphaVotesPeaksEqualThePlainDefinitionWithWrappingBins) {
   EXPECT_EQ(peaks[0].first, float(ppf_detail::AlphaVotes::kMaxVotes));
 }
 
+// The vote's batched, fixed-bin-count loop casts the same votes as addBelowMax one entry at a time,
+// with the default 30 bins (the compile-time path) and with another count (the general one).
+TEST(PpfGeometry, EntryVotesCastTheSameCountsAsOneByOne) {
+  std::mt19937 rng(5);
+  for (const int bins : {30, 24}) {
+    const std::size_t points = 53;
+    std::uniform_int_distribution<int> point(0, int(points) - 1), turn(0, 65535);
+    std::vector<PpfModel::Entry> entries(400);
+    for (auto& e : entries) e = {std::uint16_t(point(rng)), std::uint16_t(turn(rng))};
+    ppf_detail::AlphaVotes batched, single;
+    batched.prepare(points, bins), single.prepare(points, bins);
+    for (int pass = 0; pass < 3; ++pass) {
+      const auto alpha_s = std::uint16_t(turn(rng));
+      if (bins == 30)
+        batched.addEntriesBelowMax<30>(entries.data(), entries.data() + entries.size(), alpha_s);
+      else
+        batched.addEntriesBelowMax(entries.data(), entries.data() + entries.size(), alpha_s);
+      for (const auto& e : entries)
+        single.addBelowMax(e.point, ppf_detail::turnBin(std::uint16_t(alpha_s - e.alpha), bins));
+    }
+    int total = 0;
+    for (std::size_t m = 0; m < points; ++m)
+      for (int b = 0; b < bins; ++b) {
+        ASSERT_EQ(batched.count(m, b), single.count(m, b)) << bins << " " << m << " " << b;
+        total += batched.count(m, b);
+      }
+    EXPECT_EQ(total, 3 * 400) << bins;
+  }
+}
+
 // The radix sort orders (key << 32 | index) values as std::sort does, for any key width up to 32
 // bits, with many equal keys; and it refuses wider keys.
 TEST(PpfGeometry, TheRadixSortOrdersKeysThenIndicesLikeStdSort) {

@@ -117,6 +117,12 @@ class PpfModel {
   };
   const Entry* entriesBegin(int key) const { return table_.data() + table_offsets_[std::size_t(key)]; }
   const Entry* entriesEnd(int key) const { return table_.data() + table_offsets_[std::size_t(key) + 1]; }
+  /// Hints to the cache that key's offset into the table, then its entries, will be read soon (no
+  /// effect on results; prefetchEntries reads the offset, so prefetchOffset some time before).
+  void prefetchOffset(int key) const { __builtin_prefetch(table_offsets_.data() + key); }
+  void prefetchEntries(int key) const {
+    __builtin_prefetch(table_.data() + table_offsets_[std::size_t(key)]);
+  }
 
  private:
   PpfModelConfig config_;
@@ -272,6 +278,18 @@ class AlphaVotes {
   }
   /// add() without the saturation, for a caller that has shown no count can reach kMaxVotes.
   void addBelowMax(std::size_t point, int bin) { ++slots_[1 + point * row_slots_ + std::size_t(bin) + 1]; }
+  /// addBelowMax for each entry of [entry, end) in the bin of its turn alpha_s - alpha. Bins > 0
+  /// must equal alpha_bins: the row arithmetic is then shifts and adds with constants, not
+  /// multiplications (the vote's innermost loop; PpfModelConfig's default is 30).
+  template <int Bins = 0>
+  void addEntriesBelowMax(const PpfModel::Entry* entry, const PpfModel::Entry* end, std::uint16_t alpha_s) {
+    const std::size_t row = Bins > 0 ? std::size_t(Bins) + 2 : row_slots_;
+    const int bins = Bins > 0 ? Bins : alpha_bins_;
+    std::int16_t* const first_bin = slots_.data() + 2;
+    for (; entry != end; ++entry)
+      ++first_bin[std::size_t(entry->point) * row +
+                  std::size_t(turnBin(std::uint16_t(alpha_s - entry->alpha), bins))];
+  }
   std::int16_t count(std::size_t point, int bin) const {
     return slots_[1 + point * row_slots_ + std::size_t(bin) + 1];
   }
@@ -327,7 +345,7 @@ struct PpfLocalizerConfig {
   /// and checked too: a partly hidden object's cluster can rank low by votes but fit well.
   int screened_clusters = 160;
   int screened_verified = 12;
-  int color_candidates = 12;   ///< of those, the best checked for colour and shape symmetries
+  int color_candidates = 12;           ///< of those, the best checked for colour and shape symmetries
   int orientations_per_placement = 4;  ///< of those, at most this many within nms_distance of each other
   int icp_iterations = 8;
   double icp_distance = 0.02;     ///< m, initial association window of ICP (shrinks to a third)
