@@ -198,9 +198,7 @@ void PpfLocalizer::Impl::voteReferences(const Object& object, const std::vector<
         voted |= bit;
       }
       w.votes_cast += entries_end - entry;
-      if (below_max && alpha_bins == 30)
-        w.votes.addEntriesBelowMax<30>(entry, entries_end, alpha_s);
-      else if (below_max)
+      if (below_max)
         w.votes.addEntriesBelowMax(entry, entries_end, alpha_s);
       else
         for (; entry != entries_end; ++entry)

@@ -246,8 +246,8 @@ TEST(PpfGeometry, AlphaVotesPeaksEqualThePlainDefinitionWithWrappingBins) {
   EXPECT_EQ(peaks[0].first, float(ppf_detail::AlphaVotes::kMaxVotes));
 }
 
-// The vote's batched, fixed-bin-count loop casts the same votes as addBelowMax one entry at a time,
-// with the default 30 bins (the compile-time path) and with another count (the general one).
+// The vote's batched loop casts the same votes as addBelowMax one entry at a time, with the default
+// 30 bins (its compile-time path) and with another count (the general one).
 TEST(PpfGeometry, EntryVotesCastTheSameCountsAsOneByOne) {
   std::mt19937 rng(5);
   for (const int bins : {30, 24}) {
@@ -259,10 +259,7 @@ TEST(PpfGeometry, EntryVotesCastTheSameCountsAsOneByOne) {
     batched.prepare(points, bins), single.prepare(points, bins);
     for (int pass = 0; pass < 3; ++pass) {
       const auto alpha_s = std::uint16_t(turn(rng));
-      if (bins == 30)
-        batched.addEntriesBelowMax<30>(entries.data(), entries.data() + entries.size(), alpha_s);
-      else
-        batched.addEntriesBelowMax(entries.data(), entries.data() + entries.size(), alpha_s);
+      batched.addEntriesBelowMax(entries.data(), entries.data() + entries.size(), alpha_s);
       for (const auto& e : entries)
         single.addBelowMax(e.point, ppf_detail::turnBin(std::uint16_t(alpha_s - e.alpha), bins));
     }

@@ -278,17 +278,14 @@ class AlphaVotes {
   }
   /// add() without the saturation, for a caller that has shown no count can reach kMaxVotes.
   void addBelowMax(std::size_t point, int bin) { ++slots_[1 + point * row_slots_ + std::size_t(bin) + 1]; }
-  /// addBelowMax for each entry of [entry, end) in the bin of its turn alpha_s - alpha. Bins > 0
-  /// must equal alpha_bins: the row arithmetic is then shifts and adds with constants, not
-  /// multiplications (the vote's innermost loop; PpfModelConfig's default is 30).
-  template <int Bins = 0>
+  /// addBelowMax for each entry of [entry, end) in the bin of its turn alpha_s - alpha (the vote's
+  /// innermost loop). With PpfModelConfig's default of 30 bins the row arithmetic is shifts and
+  /// adds with constants, not multiplications.
   void addEntriesBelowMax(const PpfModel::Entry* entry, const PpfModel::Entry* end, std::uint16_t alpha_s) {
-    const std::size_t row = Bins > 0 ? std::size_t(Bins) + 2 : row_slots_;
-    const int bins = Bins > 0 ? Bins : alpha_bins_;
-    std::int16_t* const first_bin = slots_.data() + 2;
-    for (; entry != end; ++entry)
-      ++first_bin[std::size_t(entry->point) * row +
-                  std::size_t(turnBin(std::uint16_t(alpha_s - entry->alpha), bins))];
+    if (alpha_bins_ == 30)
+      addEntriesBelowMaxWith<30>(entry, end, alpha_s);
+    else
+      addEntriesBelowMaxWith<0>(entry, end, alpha_s);
   }
   std::int16_t count(std::size_t point, int bin) const {
     return slots_[1 + point * row_slots_ + std::size_t(bin) + 1];
@@ -299,6 +296,18 @@ class AlphaVotes {
   void peaks(float fraction, std::vector<std::pair<float, std::uint32_t>>& out);
 
  private:
+  // Bins > 0: alpha_bins_ == Bins, known at compile time; 0: the general case.
+  template <int Bins>
+  void addEntriesBelowMaxWith(const PpfModel::Entry* entry, const PpfModel::Entry* end,
+                              std::uint16_t alpha_s) {
+    const std::size_t row = Bins > 0 ? std::size_t(Bins) + 2 : row_slots_;
+    const int bins = Bins > 0 ? Bins : alpha_bins_;
+    std::int16_t* const first_bin = slots_.data() + 2;
+    for (; entry != end; ++entry)
+      ++first_bin[std::size_t(entry->point) * row +
+                  std::size_t(turnBin(std::uint16_t(alpha_s - entry->alpha), bins))];
+  }
+
   std::size_t model_points_ = 0, row_slots_ = 2;
   int alpha_bins_ = 0;
   std::vector<std::int16_t> slots_, real_slot_, block_best_;  // real_slot_: -1 for a bin, 0 for padding
