@@ -37,11 +37,30 @@ struct Line {
   double weight;           // 1 / px^2
 };
 
+// A region line placed on the image, before its pixels are read.
+struct LineStart {
+  int point;             // contour point of the view
+  Eigen::Vector2d c, n;  // px, projected contour point; unit image normal
+  float x0, y0, nx, ny;  // px, first pixel centre (+ 0.5 for rounding) and the step along the line
+};
+
 // A depth correspondence, fixed during the update iterations.
 struct DepthPair {
   int point;
   Eigen::Vector3d q_C;  // measured point
   double weight;        // 1 / m^2
+};
+
+// Where the depth modality searches for a model point's correspondence: the pixel grid
+// (v0 + offsets[j], u0 + offsets[i]), i, j in [0, 2 steps], around its projection.
+struct SearchWindow {
+  static constexpr int kMaxSteps = (tracker_detail::kMaxWindowSamples - 1) / 2;
+  int point;                                   // surface point of the view
+  int u0, v0;                                  // px, the projection rounded
+  int steps;                                   // grid samples on each side of the centre
+  std::array<int, 2 * kMaxSteps + 1> offsets;  // px, ascending
+  float x, y, z;  // m, the model point in the camera frame (the search's precision)
+  double z_m;     // m, its depth (the residual weight's)
 };
 
 struct ObjectState {
@@ -77,13 +96,15 @@ struct Tracker::Impl {
   int bin_shift = 4, bins = 16;
   // Workspaces, reused across frames (this instance's thread only).
   std::vector<Line> lines;
+  std::vector<LineStart> line_starts;
   std::vector<DepthPair> pairs;
+  std::vector<SearchWindow> windows;
   std::vector<double> segments, distribution, step_f;
   std::vector<float> new_f, new_b;
   // Normalised ray coordinates per pixel column / row (undistorted cameras; an approximation for the
   // search only when there is distortion: the correspondence itself is unprojected exactly).
   std::vector<float> ray_x_, ray_y_;
-  static constexpr int kMaxSearchSteps = 32;
+  static constexpr int kMaxSearchSteps = SearchWindow::kMaxSteps;
 
   Impl(const PinholeCamerad& cam, const TrackerConfig& c);
 
@@ -125,12 +146,21 @@ struct Tracker::Impl {
   int makeLines(const ObjectState& o, const SparseView& view, const RgbdFrame& frame, int scale,
                 double sigma);
 
+  // makeLines' steps: placing every line (into `line_starts`), then one line's segment
+  // posteriors (into `segments`).
+  int placeLines(const ObjectState& o, const SparseView& view, const RgbdFrame& frame, int scale);
+  void segmentPosteriors(const ObjectState& o, const LineStart& start, const RgbdFrame& frame, int scale,
+                         int skip);
+
   void addLineTerms(const ObjectState& o, const SparseView& view, Matrix6& H, Vector6& g) const;
 
   // Depth correspondences for the current pose; returns the number of front-facing points inside
   // the image with unoccluded measurements.
   int makePairs(const ObjectState& o, const SparseView& view, const RgbdFrame& frame, double radius,
                 double sigma);
+
+  // makePairs' first step: every point's search window (into `windows`); returns their number.
+  int sizeSearchWindows(const ObjectState& o, const SparseView& view, const RgbdFrame& frame, double radius);
 
   void addDepthTerms(const ObjectState& o, const SparseView& view, Matrix6& H, Vector6& g) const;
 

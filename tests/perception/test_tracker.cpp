@@ -1,6 +1,8 @@
 // Region + depth tracker: the linearised residuals against finite differences on SE(3),
 // convergence from offsets on rendered frames (RGB-D, RGB-only, depth-only), a tracked rendered
-// sequence, the quality score on right and wrong poses, two trackers on two threads, bad input.
+// sequence, the quality score on right and wrong poses, two trackers on two threads, bad input;
+// the depth search against a full scan of its window.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -73,6 +75,100 @@ struct ConvergenceCase {
   const char* mode;
   bool region, depth;
 };
+
+// The full scan nearestDepthPixel must agree with: every pixel of the grid in row-major order,
+// strictly nearer than the best so far and than the radius.
+std::pair<int, int> nearestByFullScan(const cv::Mat& depth, const std::vector<float>& ray_x,
+                                      const std::vector<float>& ray_y, int u0, int v0,
+                                      const std::vector<int>& offsets, const Eigen::Vector3f& p,
+                                      double radius) {
+  float best = float(radius * radius);
+  std::pair<int, int> found{-1, -1};
+  for (const int dv : offsets) {
+    const int v = v0 + dv;
+    if (v < 0 || v >= depth.rows) continue;
+    for (const int du : offsets) {
+      const int u = u0 + du;
+      if (u < 0 || u >= depth.cols) continue;
+      const float d = depth.at<float>(v, u);
+      if (!(d > 0.f && d < 1e6f)) continue;
+      const float ex = ray_x[std::size_t(u)] * d - p.x(), ey = ray_y[std::size_t(v)] * d - p.y(),
+                  ez = d - p.z();
+      const float dist2 = ex * ex + ey * ey + ez * ez;
+      if (dist2 < best) best = dist2, found = {u, v};
+    }
+  }
+  return found;
+}
+
+TEST(TrackerDepthSearch, NearestDepthPixelFindsWhatTheFullScanFinds) {
+  // A tilted plane with noise, holes (0 and NaN) and a step, on a 64 x 48 image; windows of every
+  // size, stride and position (partly outside the image), points near and far from the surface.
+  const int cols = 64, rows = 48;
+  const float f = 50.f;
+  std::vector<float> ray_x(cols), ray_y(rows);
+  for (int u = 0; u < cols; ++u) ray_x[std::size_t(u)] = (float(u) - 31.5f) / f;
+  for (int v = 0; v < rows; ++v) ray_y[std::size_t(v)] = (float(v) - 23.5f) / f;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> unit(0.f, 1.f);
+  std::normal_distribution<float> noise(0.f, 0.002f);
+  cv::Mat depth(rows, cols, CV_32FC1);
+  for (int v = 0; v < rows; ++v)
+    for (int u = 0; u < cols; ++u) {
+      float d = 0.8f + 0.004f * float(u) - 0.002f * float(v) + noise(rng) + (u > 40 ? 0.05f : 0.f);
+      const float hole = unit(rng);
+      if (hole < 0.05f)
+        d = 0.f;
+      else if (hole < 0.08f)
+        d = std::numeric_limits<float>::quiet_NaN();
+      depth.at<float>(v, u) = d;
+    }
+  int found = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const int steps = int(unit(rng) * 8.f), stride = 1 + int(unit(rng) * 4.f);
+    std::vector<int> offsets;
+    for (int i = -steps; i <= steps; ++i) offsets.push_back(i * stride);
+    const int u0 = int(unit(rng) * 80.f) - 8, v0 = int(unit(rng) * 64.f) - 8;
+    // Near the plane below the window's centre (up to 3 cm off), or anywhere in 0.7-1.1 m.
+    const float plane =
+        0.8f + 0.004f * float(std::clamp(u0, 0, cols - 1)) - 0.002f * float(std::clamp(v0, 0, rows - 1));
+    const float z = trial % 4 == 0 ? 0.7f + 0.4f * unit(rng) : plane + 0.06f * (unit(rng) - 0.5f);
+    const Eigen::Vector3f p((float(u0) - 31.5f + 3.f * (unit(rng) - 0.5f)) / f * z,
+                            (float(v0) - 23.5f + 3.f * (unit(rng) - 0.5f)) / f * z, z);
+    const double radius = 0.005 + 0.1 * double(unit(rng));
+    const auto expected = nearestByFullScan(depth, ray_x, ray_y, u0, v0, offsets, p, radius);
+    const auto got = tracker_detail::nearestDepthPixel(depth, ray_x.data(), ray_y.data(), u0, v0,
+                                                       offsets.data(), int(offsets.size()), p, radius);
+    ASSERT_EQ(got, expected) << "trial " << trial << ": window " << offsets.size() << " at (" << u0 << ", "
+                             << v0 << "), stride " << stride << ", radius " << radius;
+    found += got.first >= 0;
+  }
+  EXPECT_GT(found, 1000);  // ~40 % of the trials have a nearest pixel: the comparison is not vacuous
+}
+
+TEST(TrackerDepthSearch, EqualDistancesGoToTheFirstPixelInRowMajorOrder) {
+  // Rays at multiples of 1/64 on a flat depth of 1: a point half-way between four pixel rays is
+  // exactly as far from all four; the full scan picks the top-left one.
+  const int n = 9;
+  std::vector<float> ray(n);
+  for (int k = 0; k < n; ++k) ray[std::size_t(k)] = float(k - 4) / 64.f;
+  const cv::Mat depth(n, n, CV_32FC1, cv::Scalar(1.0));
+  const std::vector<int> offsets{-4, -3, -2, -1, 0, 1, 2, 3, 4};
+  const Eigen::Vector3f p(0.5f / 64.f, 0.5f / 64.f, 1.f);
+  const auto got =
+      tracker_detail::nearestDepthPixel(depth, ray.data(), ray.data(), 4, 4, offsets.data(), 9, p, 0.1);
+  EXPECT_EQ(got, std::make_pair(4, 4));
+  EXPECT_EQ(got, nearestByFullScan(depth, ray, ray, 4, 4, offsets, p, 0.1));
+  // Nothing within the radius.
+  EXPECT_EQ(tracker_detail::nearestDepthPixel(depth, ray.data(), ray.data(), 4, 4, offsets.data(), 9,
+                                              Eigen::Vector3f(0.f, 0.f, 1.5f), 0.1),
+            std::make_pair(-1, -1));
+  // A window larger than kMaxWindowSamples is refused before anything is read.
+  const std::vector<int> too_many(tracker_detail::kMaxWindowSamples + 1, 0);
+  EXPECT_THROW(tracker_detail::nearestDepthPixel(depth, ray.data(), ray.data(), 4, 4, too_many.data(),
+                                                 int(too_many.size()), p, 0.1),
+               InvalidArgument);
+}
 
 class TrackerConvergence : public ::testing::TestWithParam<ConvergenceCase> {};
 

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -159,6 +160,20 @@ double contourDisplacement(const PinholeCamerad& camera, const SE3d& X_CO, const
 /// Signed distance (m) of the measured point q_C from the model plane through p_O with normal n_O.
 double pointToPlaneResidual(const SE3d& X_CO, const Eigen::Vector3d& p_O, const Eigen::Vector3d& n_O,
                             const Eigen::Vector3d& q_C, Eigen::Matrix<double, 6, 1>* jacobian);
+/// Most grid samples per axis of a depth search window.
+constexpr int kMaxWindowSamples = 65;
+/// The depth modality's correspondence search: of the pixels (u0 + offsets[i], v0 + offsets[j]),
+/// i, j < count (offsets ascending, count <= kMaxWindowSamples; pixels outside the image and
+/// invalid depths are skipped), the one whose point (ray_x[u] d, ray_y[v] d, d) is nearest to p_C
+/// (m, camera frame) and closer than `radius` (m); the first in row-major (j, i) order among equal
+/// distances. ray_x / ray_y: normalised image coordinates per column / row. Returns {u, v}, or
+/// {-1, -1} when no pixel qualifies. Reads only the pixels that can win: a point on the ray
+/// through (u, v) is at least p's distance from the plane of row v's rays,
+/// (ry z - y)^2 / (1 + ry^2), and likewise from column u's; rows and columns whose bound exceeds
+/// the best distance so far are skipped.
+std::pair<int, int> nearestDepthPixel(const cv::Mat& depth, const float* ray_x, const float* ray_y, int u0,
+                                      int v0, const int* offsets, int count, const Eigen::Vector3f& p_C,
+                                      double radius);
 }  // namespace tracker_detail
 
 }  // namespace poseservo
