@@ -242,7 +242,7 @@ double Tracker::Impl::startScore(ObjectState& o, const RgbdFrame& frame, bool us
   const SparseView& view = viewOf(o);
   const double depth =
       use_depth ? depthPass(o, view, frame, 3.0 * config.quality.depth_inlier_distance)[0] : 1.0;
-  const double region = use_region ? regionPass(o, view, frame)[0] : 1.0;
+  const double region = use_region ? regionPass(o, view, frame, /*collect_colours=*/false)[0] : 1.0;
   return region * depth;
 }
 

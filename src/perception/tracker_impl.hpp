@@ -167,7 +167,9 @@ struct Tracker::Impl {
   // At the final pose: collects the colours inside and outside the contour (for learnHistograms)
   // and measures region support, the fraction of usable lines whose inside is mostly foreground
   // and outside mostly background. Returns {support, usable lines, lines in all}.
-  std::array<double, 3> regionPass(const ObjectState& o, const SparseView& view, const RgbdFrame& frame);
+  // collect_colours = false: the support only (a start pose's score; new_f / new_b untouched).
+  std::array<double, 3> regionPass(const ObjectState& o, const SparseView& view, const RgbdFrame& frame,
+                                   bool collect_colours = true);
 
   // Blends the histograms regionPass() collected into the object's (all of them at rate 1).
   void learnHistograms(ObjectState& o, double rate);

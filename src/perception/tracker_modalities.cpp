@@ -253,12 +253,12 @@ void Tracker::Impl::addDepthTerms(const ObjectState& o, const SparseView& view, 
 // and measures region support, the fraction of usable lines whose inside is mostly foreground
 // and outside mostly background. Returns {support, usable lines, lines in all}.
 std::array<double, 3> Tracker::Impl::regionPass(const ObjectState& o, const SparseView& view,
-                                                const RgbdFrame& frame) {
+                                                const RgbdFrame& frame, bool collect_colours) {
   const auto& r = config.region;
   const Eigen::Matrix3d R = o.X_CO.rotationMatrix();
   const Eigen::Vector3d& t = o.X_CO.translation();
   const std::size_t n_bins = std::size_t(bins) * bins * bins;
-  new_f.assign(n_bins, 0.f), new_b.assign(n_bins, 0.f);
+  if (collect_colours) new_f.assign(n_bins, 0.f), new_b.assign(n_bins, 0.f);
   int usable = 0, agree = 0;
   for (const ContourPoint& cp : view.contour) {
     const Eigen::Vector3d p_C = R * cp.p_O.cast<double>() + t;
@@ -284,14 +284,14 @@ std::array<double, 3> Tracker::Impl::regionPass(const ObjectState& o, const Spar
           frame.color.ptr<cv::Vec3b>(int(c.y() - s * n.y() + 0.5))[int(c.x() - s * n.x() + 0.5)];
       const int b = bin(bgr);
       if (o.has_histograms) sum_in += double(o.posterior[std::size_t(b)]);
-      new_f[std::size_t(b)] += 1.f;
+      if (collect_colours) new_f[std::size_t(b)] += 1.f;
     }
     for (int s = 1; s <= outside; ++s) {
       const cv::Vec3b& bgr =
           frame.color.ptr<cv::Vec3b>(int(c.y() + s * n.y() + 0.5))[int(c.x() + s * n.x() + 0.5)];
       const int b = bin(bgr);
       if (o.has_histograms) sum_out += double(o.posterior[std::size_t(b)]);
-      new_b[std::size_t(b)] += 1.f;
+      if (collect_colours) new_b[std::size_t(b)] += 1.f;
     }
     if (sum_in / inside > 0.5 && sum_out / outside < 0.5) ++agree;
   }
