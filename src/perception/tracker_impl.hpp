@@ -59,8 +59,7 @@ struct SearchWindow {
   int u0, v0;                                  // px, the projection rounded
   int steps;                                   // grid samples on each side of the centre
   std::array<int, 2 * kMaxSteps + 1> offsets;  // px, ascending
-  float x, y, z;  // m, the model point in the camera frame (the search's precision)
-  double z_m;     // m, its depth (the residual weight's)
+  Eigen::Vector3d p_C;  // m, the model point in the camera frame (searched for in float)
 };
 
 struct ObjectState {
@@ -104,7 +103,6 @@ struct Tracker::Impl {
   // Normalised ray coordinates per pixel column / row (undistorted cameras; an approximation for the
   // search only when there is distortion: the correspondence itself is unprojected exactly).
   std::vector<float> ray_x_, ray_y_;
-  static constexpr int kMaxSearchSteps = SearchWindow::kMaxSteps;
 
   Impl(const PinholeCamerad& cam, const TrackerConfig& c);
 

@@ -22,8 +22,7 @@ int Tracker::Impl::makeLines(const ObjectState& o, const SparseView& view, const
   // posterior counts `skip` times.
   const int skip = std::max(1, (scale + r.max_pixels_per_segment - 1) / r.max_pixels_per_segment);
   lines.clear();
-  for (std::size_t l = 0; l < line_starts.size(); ++l) {
-    const LineStart& start = line_starts[l];
+  for (const LineStart& start : line_starts) {
     segmentPosteriors(o, start, frame, scale, skip);
     // Distribution of the contour location over D candidates (products: 8 factors >= 0.07 each),
     // factor by factor over all candidates at once (the same products in the same order as
@@ -139,18 +138,17 @@ int Tracker::Impl::makePairs(const ObjectState& o, const SparseView& view, const
   const int usable = sizeSearchWindows(o, view, frame, radius);
   const cv::Mat& depth = frame.depth;
   pairs.clear();
-  for (std::size_t w = 0; w < windows.size(); ++w) {
-    const SearchWindow& win = windows[w];
+  for (const SearchWindow& win : windows) {
     const auto [best_u, best_v] = tracker_detail::nearestDepthPixel(
         depth, ray_x_.data(), ray_y_.data(), win.u0, win.v0, win.offsets.data(), 2 * win.steps + 1,
-        {win.x, win.y, win.z}, radius);
+        win.p_C.cast<float>(), radius);
     if (best_u < 0) continue;
     const double d = double(depth.ptr<float>(best_v)[best_u]);
     const Eigen::Vector3d best_q = camera.hasDistortion()
                                        ? camera.unproject(Eigen::Vector2d(best_u, best_v), d)
                                        : Eigen::Vector3d((best_u - camera.cx()) / camera.fx() * d,
                                                          (best_v - camera.cy()) / camera.fy() * d, d);
-    pairs.push_back({win.point, best_q, 1.0 / (sigma * sigma * win.z_m * win.z_m)});
+    pairs.push_back({win.point, best_q, 1.0 / (sigma * sigma * win.p_C.z() * win.p_C.z())});
   }
   return usable;
 }
@@ -179,10 +177,10 @@ int Tracker::Impl::sizeSearchWindows(const ObjectState& o, const SparseView& vie
         std::max({1.0, dc.stride * fx / p_C.z(), 2.0 * r_px / std::max(1, dc.max_search_samples - 1)});
     SearchWindow win;
     win.point = k, win.u0 = u0, win.v0 = v0;
-    win.steps = std::min(int(r_px / stride_px), kMaxSearchSteps);
+    win.steps = std::min(int(r_px / stride_px), SearchWindow::kMaxSteps);
     for (int i = -win.steps; i <= win.steps; ++i)
       win.offsets[std::size_t(i + win.steps)] = i < 0 ? -int(-i * stride_px + 0.5) : int(i * stride_px + 0.5);
-    win.x = float(p_C.x()), win.y = float(p_C.y()), win.z = float(p_C.z()), win.z_m = p_C.z();
+    win.p_C = p_C;
     windows.push_back(win);
   }
   return int(windows.size());
