@@ -1,14 +1,27 @@
 #include "poseservo/core/atomic_file.hpp"
 
+#include <unistd.h>
+
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 
 #include "poseservo/core/error.hpp"
 
 namespace poseservo {
+namespace {
+
+// "<pid>.<n>": a name no other writer uses at the same time, whether another thread of this
+// process or another process writing into the same folder.
+std::string writerTag() {
+  static std::atomic<unsigned long> count{0};
+  return std::to_string(long(::getpid())) + "." + std::to_string(count.fetch_add(1));
+}
+
+}  // namespace
 
 void writeFileAtomically(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".part";
+  const std::string tmp = path + ".part." + writerTag();
   {
     std::ofstream out(tmp, std::ios::binary);
     out << text;
@@ -36,7 +49,7 @@ void createFolder(const std::string& dir) {
 void requireWritableFolder(const std::string& dir) {
   createFolder(dir);
   std::error_code ec;
-  const std::string probe = (std::filesystem::path(dir) / ".poseservo_write_test").string();
+  const std::string probe = (std::filesystem::path(dir) / (".poseservo_write_test." + writerTag())).string();
   writeFileAtomically(probe, "probe\n");
   std::filesystem::remove(probe, ec);
 }

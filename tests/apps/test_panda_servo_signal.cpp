@@ -25,8 +25,8 @@ pid_t start(const std::string& out) {
   if (pid == 0) {
     const int null = ::open("/dev/null", O_WRONLY);
     dup2(null, 1);
-    execl(POSESERVO_PANDA_SERVO, POSESERVO_PANDA_SERVO, "--no-perception", "--no-frames", "--quiet", "--seconds",
-          "30", "--out", out.c_str(), static_cast<char*>(nullptr));
+    execl(POSESERVO_PANDA_SERVO, POSESERVO_PANDA_SERVO, "--no-perception", "--no-frames", "--quiet",
+          "--seconds", "30", "--out", out.c_str(), static_cast<char*>(nullptr));
     _exit(127);
   }
   return pid;
@@ -63,11 +63,13 @@ void expectStopsAndKeepsResults(int signal, int expected_exit) {
   EXPECT_EQ(waitFor(pid, 10.0), expected_exit);
   EXPECT_LT(std::chrono::duration<double>(Clock::now() - sent).count(), 5.0);
   const std::string summary = read(out / "summary.json");
-  EXPECT_NE(summary.find("\"interrupted_by_signal\": " + std::to_string(signal)), std::string::npos) << summary;
+  EXPECT_NE(summary.find("\"interrupted_by_signal\": " + std::to_string(signal)), std::string::npos)
+      << summary;
   EXPECT_NE(summary.find("\"stopped_early\": true"), std::string::npos) << summary;
   const std::string log = read(out / "log.csv");
   EXPECT_GT(std::count(log.begin(), log.end(), '\n'), 20) << "the control log of the part that ran";
-  EXPECT_FALSE(fs::exists(out / "log.csv.part"));
+  for (const auto& entry : fs::directory_iterator(out))  // no temporary file left
+    EXPECT_EQ(entry.path().filename().string().find(".part"), std::string::npos) << entry.path();
 }
 
 TEST(PandaServoApp, SigintStopsTheRunAndKeepsItsResults) { expectStopsAndKeepsResults(SIGINT, 130); }

@@ -3,6 +3,8 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <thread>
+#include <vector>
 
 #include "poseservo/core/atomic_file.hpp"
 #include "poseservo/core/error.hpp"
@@ -27,7 +29,7 @@ TEST(AtomicFile, WritesTheWholeTextAndReplacesAnOldFile) {
   const std::string big(3'000'000, 'x');
   writeFileAtomically(file.string(), big);
   EXPECT_EQ(read(file), big);
-  EXPECT_FALSE(fs::exists(dir / "out.json.part"));
+  for (const auto& entry : fs::directory_iterator(dir)) EXPECT_EQ(entry.path(), file);  // no .part left
 }
 
 TEST(AtomicFile, AnUnwritablePathIsAnErrorNamingItAndLeavesNothing) {
@@ -36,7 +38,7 @@ TEST(AtomicFile, AnUnwritablePathIsAnErrorNamingItAndLeavesNothing) {
   const std::string path = (dir / "plain_file" / "out.json").string();
   const std::string message = test::inputErrorOf([&] { writeFileAtomically(path, "text"); });
   EXPECT_NE(message.find(path), std::string::npos) << message;
-  EXPECT_FALSE(fs::exists(path + ".part"));
+  for (const auto& entry : fs::directory_iterator(dir)) EXPECT_EQ(entry.path(), dir / "plain_file");
   const std::string folder = (dir / "plain_file" / "results").string();
   EXPECT_NE(test::inputErrorOf([&] { requireWritableFolder(folder); }).find(folder), std::string::npos);
   EXPECT_NE(test::inputErrorOf([&] { requireWritableParent(folder + "/scores.json"); }).find(folder),
@@ -44,6 +46,35 @@ TEST(AtomicFile, AnUnwritablePathIsAnErrorNamingItAndLeavesNothing) {
   // A folder that can be written passes and is left as it was (created, empty).
   requireWritableFolder((dir / "new" / "results").string());
   EXPECT_TRUE(fs::is_empty(dir / "new" / "results"));
+}
+
+// Two runs writing into one results folder at once (two trackers started side by side) must not
+// trip over each other's probe or temporary file: each writer has its own, and a file written by
+// both at once is one of the two texts, whole.
+TEST(AtomicFile, WritersOfOneFolderAtOnceDoNotCollide) {
+  const fs::path dir = test::scratchDir(), file = dir / "shared.csv";
+  const std::string a(200'000, 'a'), b(300'000, 'b');
+  std::vector<std::string> errors(2);
+  auto writer = [&](int k) {
+    try {
+      for (int round = 0; round < 100; ++round) {
+        requireWritableFolder(dir.string());
+        writeFileAtomically(file.string(), k == 0 ? a : b);
+      }
+    } catch (const std::exception& e) {
+      errors[std::size_t(k)] = e.what();
+    }
+  };
+  std::thread first(writer, 0), second(writer, 1);
+  first.join(), second.join();
+  EXPECT_EQ(errors[0], "");
+  EXPECT_EQ(errors[1], "");
+  const std::string text = read(file);
+  EXPECT_TRUE(text == a || text == b) << text.size() << " bytes";
+  std::vector<fs::path> entries;  // no probe or temporary file left behind
+  for (const auto& entry : fs::directory_iterator(dir)) entries.push_back(entry.path());
+  ASSERT_EQ(entries.size(), 1u);
+  EXPECT_EQ(entries[0], file);
 }
 
 }  // namespace

@@ -1,7 +1,9 @@
 #pragma once
-/// Files that are complete or absent: written to `<path>.part`, flushed, checked and renamed, so a
-/// full disk, a read-only folder or a run stopped midway never leaves a truncated file that looks
-/// finished.
+/// Files that are complete or absent: written to `<path>.part.<pid>.<n>`, flushed, checked and
+/// renamed, so a full disk, a read-only folder or a run stopped midway never leaves a truncated
+/// file that looks finished. Each writer (thread or process) has its own temporary and probe
+/// names, so runs writing into one folder at once do not collide; of two writers of one path, the
+/// last rename wins and the file is whole either way.
 #include <string>
 
 namespace poseservo {
