@@ -35,7 +35,8 @@ void writeFileAtomically(const std::string& path, const std::string& text) {
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
   if (ec) {
-    std::filesystem::remove(tmp, ec);
+    std::error_code ignored;  // the cleanup's own result must not replace the reason
+    std::filesystem::remove(tmp, ignored);
     throw InputError({path, -1, {}}, "cannot be written: " + ec.message());
   }
 }

@@ -48,6 +48,21 @@ TEST(AtomicFile, AnUnwritablePathIsAnErrorNamingItAndLeavesNothing) {
   EXPECT_TRUE(fs::is_empty(dir / "new" / "results"));
 }
 
+// A path that can be written to but not renamed onto (a folder that holds files) gives the
+// system's reason, not the cleanup's "Success", and leaves no temporary file.
+TEST(AtomicFile, AFailedRenameSaysWhyAndLeavesNothing) {
+  const fs::path dir = test::scratchDir(), target = dir / "results";
+  fs::create_directories(target);
+  std::ofstream(target / "kept.csv") << "1\n";
+  const std::string message = test::inputErrorOf([&] { writeFileAtomically(target.string(), "text"); });
+  EXPECT_NE(message.find(target.string()), std::string::npos) << message;
+  EXPECT_EQ(message.find("Success"), std::string::npos) << message;
+  EXPECT_NE(message.find(std::make_error_code(std::errc::is_a_directory).message()), std::string::npos)
+      << message;
+  for (const auto& entry : fs::directory_iterator(dir)) EXPECT_EQ(entry.path(), target);
+  EXPECT_EQ(read(target / "kept.csv"), "1\n");
+}
+
 // Two runs writing into one results folder at once (two trackers started side by side) must not
 // trip over each other's probe or temporary file: each writer has its own, and a file written by
 // both at once is one of the two texts, whole.
