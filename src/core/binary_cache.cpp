@@ -1,8 +1,8 @@
 #include "poseservo/core/binary_cache.hpp"
 
-#include <filesystem>
 #include <fstream>
 
+#include "poseservo/core/atomic_file.hpp"
 #include "poseservo/core/error.hpp"
 
 namespace poseservo::binary_cache {
@@ -16,14 +16,8 @@ void Writer::write(const std::string& path, const char (&magic)[4], std::uint32_
   Fnv1a checksum;
   checksum.add(framed.data(), framed.size());
   framed.append(reinterpret_cast<const char*>(&checksum.h), sizeof checksum.h);
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    if (!out) throw InputError({tmp, -1, {}}, "cannot write the cache file");
-    out.write(framed.data(), std::streamsize(framed.size()));
-    if (!out) throw InputError({tmp, -1, {}}, "write failed");
-  }
-  std::filesystem::rename(tmp, path);
+  // Two processes building the same cache at once each write a temporary file of their own.
+  writeFileAtomically(path, framed);
 }
 
 std::optional<Reader> Reader::open(const std::string& path, const char (&magic)[4], std::uint32_t version,

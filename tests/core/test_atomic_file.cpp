@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "poseservo/core/atomic_file.hpp"
+#include "poseservo/core/binary_cache.hpp"
 #include "poseservo/core/error.hpp"
 #include "support/data_fixtures.hpp"
 #include "support/expect_error.hpp"
@@ -90,6 +91,35 @@ TEST(AtomicFile, WritersOfOneFolderAtOnceDoNotCollide) {
   for (const auto& entry : fs::directory_iterator(dir)) entries.push_back(entry.path());
   ASSERT_EQ(entries.size(), 1u);
   EXPECT_EQ(entries[0], file);
+}
+
+// Two runs building the same model cache at once (two trackers sharing a cache folder): the
+// cache that is left is one writer's, whole, and reads back.
+TEST(AtomicFile, ACacheWrittenByTwoWritersAtOnceReadsBackWhole) {
+  const fs::path dir = test::scratchDir(), file = dir / "model.psvm";
+  const char magic[4] = {'T', 'E', 'S', 'T'};
+  auto writer = [&](std::uint64_t value) {
+    for (int round = 0; round < 50; ++round) {
+      binary_cache::Writer w;
+      for (int k = 0; k < 20'000; ++k) w.put(value);
+      w.write(file.string(), magic, 1, 7);
+    }
+  };
+  std::thread first(writer, 1u), second(writer, 2u);
+  first.join(), second.join();
+  std::string why;
+  auto reader = binary_cache::Reader::open(file.string(), magic, 1, 7, &why);
+  ASSERT_TRUE(reader.has_value()) << why;
+  std::uint64_t value = 0, first_value = 0;
+  ASSERT_TRUE(reader->get(first_value));
+  EXPECT_TRUE(first_value == 1u || first_value == 2u) << first_value;
+  int count = 1;
+  while (reader->get(value)) {
+    EXPECT_EQ(value, first_value);
+    ++count;
+  }
+  EXPECT_EQ(count, 20'000);
+  for (const auto& entry : fs::directory_iterator(dir)) EXPECT_EQ(entry.path(), file);
 }
 
 }  // namespace

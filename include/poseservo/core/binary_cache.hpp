@@ -1,8 +1,10 @@
 #pragma once
 /// On-disk caches of precomputed models (view models, PPF tables): a 4-byte magic, a format
 /// version, a key that identifies what the cache was built from, the payload, and a 64-bit FNV-1a
-/// checksum of everything before it. Written to a temporary file and renamed, so a crash never
-/// leaves half a cache behind; read back only when magic, version, key and checksum all agree.
+/// checksum of everything before it. Written by writeFileAtomically (a temporary file of the
+/// writer's own, then a rename), so a crash never leaves half a cache behind and two processes
+/// building one cache at once leave one whole copy; read back only when magic, version, key and
+/// checksum all agree.
 #include <cstdint>
 #include <cstring>
 #include <optional>
