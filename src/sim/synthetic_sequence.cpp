@@ -418,12 +418,14 @@ struct FrameWriter {
     cam.t_w2c = 1000.0 * X_CW.translation();
     scene_camera[job.index] = cam;
     for (std::size_t k = 0; k < annotated.size(); ++k) {
-      const cv::Mat visib = job.instances == (annotated[k] + 1);
+      const cv::Mat mask = job.masks_all[k](cv::Rect(margin, margin, c.camera.width, c.camera.height));
+      // The image and the enlarged silhouette canvas are two renders, which can differ by a pixel
+      // along an edge: a visible pixel must lie in the full silhouette (visib_fract <= 1).
+      const cv::Mat visib = (job.instances == (annotated[k] + 1)) & mask;
       const bop::GtInfoEntry info = bop::computeGtInfo(job.masks_all[k], margin, visib, depth);
       scene_gt[job.index].push_back(bop::GtEntry::fromPose(int(k) + 1, job.X_CO[k]));
       scene_gt_info[job.index].push_back(info);
       visib_sum += info.visib_fract;
-      const cv::Mat mask = job.masks_all[k](cv::Rect(margin, margin, c.camera.width, c.camera.height));
       if (!cv::imwrite(paths.mask(job.index, int(k)), mask, png_fast) ||
           !cv::imwrite(paths.maskVisib(job.index, int(k)), visib, png_fast))
         throw InputError({paths.mask(job.index, int(k)), -1, {}}, "cannot write mask");

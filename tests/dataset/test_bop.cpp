@@ -117,6 +117,16 @@ TEST(Bop, GtInfoGoldenValues) {
                                          cv::Mat(10, 20, CV_8U, cv::Scalar(0)), depth);
   EXPECT_EQ(none.bbox_visib, Eigen::Vector4i::Constant(-1));
   EXPECT_EQ(none.visib_fract, 0.0);
+  // A fully visible object whose visible mask has one pixel more than its silhouette (another
+  // render's edge): that pixel is not counted, and the fraction is 1, not 25 / 24.
+  cv::Mat all_inside(10 + 2 * margin, 20 + 2 * margin, CV_8U, cv::Scalar(0));
+  all_inside(cv::Rect(margin + 1, margin + 3, 6, 4)).setTo(255);
+  cv::Mat visib_all(10, 20, CV_8U, cv::Scalar(0));
+  visib_all(cv::Rect(1, 3, 6, 4)).setTo(255);
+  visib_all.at<uchar>(2, 1) = 255;  // just above the rectangle
+  const GtInfoEntry edge = computeGtInfo(all_inside, margin, visib_all, depth);
+  EXPECT_EQ(edge.px_count_visib, 24);
+  EXPECT_DOUBLE_EQ(edge.visib_fract, 1.0);
 }
 
 TEST(Bop, SymmetryTransformationsKeepTheAxisAndOffset) {

@@ -89,7 +89,8 @@ void writeSceneGtInfo(const std::string& path, const SceneGtInfo& info);
 
 /// The statistics of one instance from its full silhouette (`mask_all`, drawn on a canvas that
 /// extends `margin` pixels beyond the image on every side), its visible mask (image-sized, 8-bit)
-/// and the image's depth (0 = invalid).
+/// and the image's depth (0 = invalid). A visible pixel outside the full silhouette (two renders
+/// differing along an edge) is not counted, so visib_fract <= 1.
 GtInfoEntry computeGtInfo(const cv::Mat& mask_all, int margin, const cv::Mat& mask_visib,
                           const cv::Mat& depth);
 
