@@ -427,10 +427,11 @@ GtInfoEntry computeGtInfo(const cv::Mat& mask_all, int margin, const cv::Mat& ma
   for (int y = 0; y < inside.rows; ++y)
     for (int x = 0; x < inside.cols; ++x)
       if (inside.at<uchar>(y, x) && depth.at<float>(y, x) > 0.f) ++e.px_count_valid;
-  e.px_count_visib = cv::countNonZero(mask_visib & inside);  // outside the silhouette: not visible
+  const cv::Mat visible = mask_visib & inside;  // outside the silhouette: not visible
+  e.px_count_visib = cv::countNonZero(visible);
   e.visib_fract = e.px_count_all > 0 ? double(e.px_count_visib) / e.px_count_all : 0.0;
   e.bbox_obj = boundingBox(mask_all, margin);
-  e.bbox_visib = boundingBox(mask_visib, 0);
+  e.bbox_visib = boundingBox(visible, 0);
   return e;
 }
 

@@ -127,6 +127,7 @@ TEST(Bop, GtInfoGoldenValues) {
   const GtInfoEntry edge = computeGtInfo(all_inside, margin, visib_all, depth);
   EXPECT_EQ(edge.px_count_visib, 24);
   EXPECT_DOUBLE_EQ(edge.visib_fract, 1.0);
+  EXPECT_EQ(edge.bbox_visib, Eigen::Vector4i(1, 3, 6, 4));  // the count's pixels, not the stray one
 }
 
 TEST(Bop, SymmetryTransformationsKeepTheAxisAndOffset) {
