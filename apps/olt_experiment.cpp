@@ -7,6 +7,9 @@
 //                  a correction replaces a track only if it is lost or of lower quality
 //   olt-always     the paper's OLT: every correction re-initialises the track
 //   olt-notracker  OLT with an identity tracker: the last localization, held
+//   tracker-truth  a bound, not a method: on each frame, the tracker started at the true poses of
+//                  the stream's previous frame; no scheme whose poses are tracked from a past
+//                  localization does better (OLT's are tracked across at least one frame)
 // in deterministic virtual time (the localizer's latency and the corrector's cost are modelled),
 // and each is scored with BOP-19 AR on the frames every --target-period seconds, common to all f.
 // The localizer replays the errors CosyPose made on YCB-Video (../shared/data/ycbv_keyframe_poses)
@@ -47,6 +50,28 @@ namespace {
 // Per stream frame: the estimates (obj_id, pose, score).
 using Estimates = std::vector<std::vector<Detection>>;
 
+// tracker-truth: frame k tracked by a tracker initialised at the truth of frame k - 1 (histograms
+// learned there), so every frame is one step from a perfect pose; frame 0 gets the truth.
+Estimates trackFromPreviousTruth(const std::vector<std::shared_ptr<const RgbdFrame>>& stream,
+                                 const Estimates& truth, const ViewModelLookup& lookup,
+                                 const PinholeCamerad& camera) {
+  Estimates est(stream.size());
+  if (!stream.empty()) est[0] = truth[0];
+  for (std::size_t k = 1; k < stream.size(); ++k) {
+    Tracker tracker(camera);
+    std::vector<int> obj_ids;
+    for (const Detection& d : truth[k - 1]) {
+      if (!lookup(d.obj_id)) continue;
+      tracker.initialize(tracker.addObject("obj", lookup(d.obj_id)), d.X_CO, *stream[k - 1]);
+      obj_ids.push_back(d.obj_id);
+    }
+    const auto& poses = tracker.track(*stream[k]);
+    for (std::size_t o = 0; o < poses.size(); ++o)
+      est[k].push_back({obj_ids[o], poses[o].X_CO, std::max(1e-3, poses[o].quality)});
+  }
+  return est;
+}
+
 // AR vs f as a PNG: one line per method, f on a log axis.
 void plot(const std::string& path, const std::vector<double>& rates,
           const std::vector<std::pair<std::string, std::vector<double>>>& series, const std::string& title) {
@@ -76,7 +101,8 @@ int main(int argc, char** argv) try {
       .number("--scene", scene_id, "scene id (1)")
       .number("--fps", fps, "the sequence's frame rate, Hz (120)")
       .numbers("--rates", rates, "stream rates, Hz (5,10,15,20,30,60,90,120)")
-      .custom("--methods", "A,B", "localizer,tracker-init,olt,olt-always,olt-notracker (all)",
+      .custom("--methods", "A,B",
+              "localizer,tracker-init,olt,olt-always,olt-notracker (default: these), tracker-truth (a bound)",
               [&](const std::string& v) { methods = apps::splitList(v); })
       .text("--errors", errors_dir, "ycbv_keyframe_poses folder (default: from the shared data when there)",
             "DIR")
@@ -111,9 +137,9 @@ int main(int argc, char** argv) try {
   require(std::adjacent_find(rates.begin(), rates.end()) == rates.end(), "--rates: a rate is given twice");
   for (double f : rates) require(f > 0 && f <= fps, "--rates: each rate must be in (0, --fps], got ", f);
   for (const auto& m : methods)
-    require(
-        m == "localizer" || m == "tracker-init" || m == "olt" || m == "olt-always" || m == "olt-notracker",
-        "--methods: unknown '", m, "'");
+    require(m == "localizer" || m == "tracker-init" || m == "olt" || m == "olt-always" ||
+                m == "olt-notracker" || m == "tracker-truth",
+            "--methods: unknown '", m, "'");
 
   // The localizer's errors.
   PoseErrorSamples samples;
@@ -143,6 +169,7 @@ int main(int argc, char** argv) try {
   for (const auto& [im_id, entries] : gt) im_ids.push_back(im_id);
   if (seconds > 0) im_ids.resize(std::min(im_ids.size(), std::size_t(seconds * fps)));
   std::vector<std::shared_ptr<const RgbdFrame>> frames;
+  Estimates frame_truth;
   for (std::size_t i = 0; i < im_ids.size(); ++i) {
     auto f = std::make_shared<RgbdFrame>();
     f->time = double(i) / fps;
@@ -151,6 +178,7 @@ int main(int argc, char** argv) try {
     std::vector<Detection> truth;
     for (const auto& g : gt.at(im_ids[i])) truth.push_back({g.obj_id, g.X_CO(), 1.0});
     replay.setGroundTruth(i, truth);
+    frame_truth.push_back(std::move(truth));
     if (!quiet && i % 60 == 0) std::cout << "\rloading frame " << i << "/" << im_ids.size() << std::flush;
   }
   if (!quiet) std::cout << "\r" << std::string(40, ' ') << "\r";
@@ -282,19 +310,23 @@ int main(int argc, char** argv) try {
       index.push_back(i);
     }
     std::vector<std::shared_ptr<const RgbdFrame>> stream;
-    for (std::size_t i : index) stream.push_back(frames[i]);
+    Estimates stream_truth;
+    for (std::size_t i : index) stream.push_back(frames[i]), stream_truth.push_back(frame_truth[i]);
     auto localize = [&](std::uint64_t k) {
       return ppf ? ppfAnswer(index[std::size_t(k)]) : replay.answer(index[std::size_t(k)]);
     };
     const VirtualTimeCosts costs{latency, corrector_cost, 0.001};
     OltConfig gated, always;
     always.always_reinitialize = true;
+    if (ppf) gated.trust_localizer_score = 0.9;  // its score is calibrated (docs/LOCALIZER.md)
     for (const std::string& method : methods) {
       if (stopRequested()) break;
       Estimates est(stream.size());
       OltStats stats;
       if (method == "localizer") {
         for (std::size_t k = 0; k < stream.size(); ++k) est[k] = localize(k);
+      } else if (method == "tracker-truth") {
+        est = trackFromPreviousTruth(stream, stream_truth, lookup, camera);
       } else if (method == "tracker-init") {
         Tracker tracker(camera);
         for (const Detection& d : localize(0)) {

@@ -16,6 +16,7 @@ void readConfig(ConfigMap& map, OltConfig& c) {
       .field("replace_margin", c.replace_margin, Range::closed(0, 1))
       .field("max_replace_rotation", c.max_replace_rotation, Range::closed(0, 3.2))
       .field("turn_quality", c.turn_quality, Range::closed(0, 1))
+      .field("trust_localizer_score", c.trust_localizer_score, Range::atLeast(0))
       .field("refine_localization", c.refine_localization)
       .field("localizer_timeout", c.localizer_timeout, Range::positive(3600));
 }

@@ -96,6 +96,7 @@ std::vector<HostileCase> yamlConfigCases() {
                       {"replace_margin", {"2"}},
                       {"max_replace_rotation", {"4"}},
                       {"turn_quality", {"1.5", "-0.1"}},
+                      {"trust_localizer_score", {"-0.5", "high"}},
                       {"localizer_timeout", {"0", "yes"}}});
   addYaml<SocketLocalizerConfig>(cases, "SocketLocalizerConfig",
                                  {{"port", {"-1", "70000", "http"}},

@@ -1,5 +1,6 @@
 // OLT with the real tracker on rendered frames, in virtual time: identical output on every run,
 // poses that follow the moving object better than the held localizations of OLT-NoTracker.
+#include "poseservo/geometry/primitives.hpp"
 #include "poseservo/perception/olt.hpp"
 #include "support/box_scene.hpp"
 
@@ -76,15 +77,19 @@ TEST(OltVirtualTime, SameOutputEveryRunAndBetterThanHeldLocalizations) {
 // track that has drifted while still scoring above the lost threshold.
 struct Arbitration {
   std::shared_ptr<const ViewModel> model = test::boxModel(*BoxScene().mesh);
-  OltMain<Tracker> main{Tracker(PinholeCamerad(CameraIntrinsics{})), [this](int) { return model; },
-                        OltConfig{}};
+  OltMain<Tracker> main;
   const Orbit& o = orbit();
-  Arbitration() {
+  explicit Arbitration(const OltConfig& config = {})
+      : main(
+            Tracker(PinholeCamerad(CameraIntrinsics{})), [this](int) { return model; }, config) {
     main.applyCorrection({1, 0, 0, {{1, o.truth[0], 1.0}}}, *o.frames[0]);  // starts the track
     OltOutput out;
     main.track({1, o.frames[1]}, 0.0, out);
   }
-  void correct(const SE3d& X_CO) { main.applyCorrection({2, 1, 1, {{1, X_CO, 0.99}}}, *o.frames[1]); }
+  // A correction the corrector scored `quality` (its own tracking quality after catching up).
+  void correct(const SE3d& X_CO, double quality = 0.99) {
+    main.applyCorrection({2, 1, 1, {{1, X_CO, quality}}}, *o.frames[1]);
+  }
   // The main tracker's score of X_CO on the corrected frame.
   TrackedPose score(const SE3d& X_CO) { return main.tracker().evaluate(0, X_CO, *o.frames[1]); }
   // Puts the track at X_CO and scores it there.
@@ -161,6 +166,106 @@ TEST(OltArbitration, ADoubtfulTrackRightInRotationTakesOnlyAFlipsPosition) {
   EXPECT_EQ(a.main.replaced(), 2);
   EXPECT_LT(test::translationError(a.pose(), flip), 1e-12);
   EXPECT_LT(test::rotationErrorDeg(a.pose(), a.o.truth[1]), 1e-9);
+}
+
+// A correction lost by both measures, the main tracker's on the corrected frame and the
+// corrector's own quality (it lost the object while catching up), leaves a good track alone and
+// gives a lost one its pose but not new histograms (learnt at a wrong pose they would teach the
+// track the background): the score of any pose on the frame is the same before and after. One
+// the corrector still scores above the lost threshold re-learns them (the main tracker's
+// histograms may have learnt the lost track's surroundings).
+TEST(OltArbitration, ACorrectionLostByBothMeasuresMovesOnlyALostTrackAndKeepsItsHistograms) {
+  const SE3d lost_correction = SE3d::fromTranslation({0.06, 0.04, 0.0});
+  {
+    Arbitration a;
+    const SE3d tracked = a.pose();
+    ASSERT_TRUE(a.score(lost_correction * a.o.truth[1]).lost);
+    a.correct(lost_correction * a.o.truth[1], 0.1);
+    EXPECT_EQ(a.main.kept(), 1);
+    EXPECT_TRUE(a.pose().isApprox(tracked, 1e-15));
+  }
+  for (const double corrector_quality : {0.1, 0.6}) {
+    Arbitration a;
+    const SE3d lost_track = SE3d::fromTranslation({0.06, 0.0, 0.0}) * a.o.truth[1];
+    ASSERT_TRUE(a.placeTrack(lost_track).lost);
+    a.main.tracker().track(*a.o.frames[1]);  // the track's own result on the frame: lost
+    ASSERT_TRUE(a.main.tracker().poses()[0].lost);
+    const double truth_before = a.score(a.o.truth[1]).quality;
+    ASSERT_TRUE(a.score(lost_correction * a.o.truth[1]).lost);
+    a.correct(lost_correction * a.o.truth[1], corrector_quality);
+    EXPECT_EQ(a.main.replaced(), 2);
+    EXPECT_EQ(a.main.tracker().objectCount(), 1);  // matched to the track, not started beside it
+    EXPECT_TRUE(a.pose().isApprox(lost_correction * a.o.truth[1], 1e-12));
+    const double truth_after = a.score(a.o.truth[1]).quality;
+    if (corrector_quality < 0.35)
+      EXPECT_EQ(truth_after, truth_before);  // the same histograms
+    else
+      EXPECT_NE(truth_after, truth_before);  // learnt afresh at the correction
+  }
+}
+
+TEST(OltArbitration, ARightCorrectionReacquiresALostTrack) {
+  Arbitration a;
+  ASSERT_TRUE(a.placeTrack(SE3d::fromTranslation({0.06, 0.0, 0.0}) * a.o.truth[1]).lost);
+  a.main.tracker().track(*a.o.frames[1]);
+  ASSERT_TRUE(a.main.tracker().poses()[0].lost);
+  a.correct(a.o.truth[1]);
+  EXPECT_EQ(a.main.replaced(), 2);
+  EXPECT_LT(test::translationError(a.pose(), a.o.truth[1]), 1e-12);
+}
+
+// The label of a can turned round: the frame's colour and depth cannot tell it from the right
+// pose, a localizer with calibrated scores can. A correction turned from a good track replaces it
+// when the localizer scored it at least trust_localizer_score and the frame does not refute it;
+// with the default (never) or a lower localizer score, the good track stays.
+TEST(OltArbitration, ATrustedLocalizerTurnsAGoodTrackTheFrameCannotJudge) {
+  const SE3d flip_about_z(SO3d::exp(Eigen::Vector3d(0, 0, M_PI)), Eigen::Vector3d::Zero());
+  for (const double trust : {2.0, 0.9}) {
+    for (const double localizer_score : {0.95, 0.8}) {
+      OltConfig config;
+      config.trust_localizer_score = trust;
+      Arbitration a(config);
+      const SE3d flip = a.o.truth[1] * flip_about_z;
+      const TrackedPose good = a.score(a.pose());
+      ASSERT_GE(good.quality, config.turn_quality);
+      ASSERT_GE(a.score(flip).quality + config.replace_margin, good.quality);  // the frame does not refute it
+      const SE3d tracked = a.pose();
+      a.main.applyCorrection({2, 1, 1, {{1, flip, 0.99}}, {localizer_score}}, *a.o.frames[1]);
+      const bool turned = trust <= 1.0 && localizer_score >= trust;
+      EXPECT_EQ(a.main.replaced(), turned ? 2 : 1) << trust << " " << localizer_score;
+      EXPECT_TRUE(a.pose().isApprox(turned ? flip : tracked, 1e-12)) << trust << " " << localizer_score;
+    }
+  }
+}
+
+// Detections are matched to tracks by the middle of the model, not its origin: a box whose origin
+// lies 15 cm from its middle, flipped about the middle, moves its origin by 30 cm and corrects its
+// own track (it started a second track of the same object beside the first before); a detection
+// whose middle is 30 cm away is another instance.
+TEST(OltAssociation, AFlipAboutTheMiddleOfAnOffCentreModelCorrectsItsOwnTrack) {
+  TriangleMesh mesh = makeBox(Eigen::Vector3f(0.1f, 0.06f, 0.04f));
+  const Eigen::Vector3f middle(0.15f, 0.0f, 0.0f);
+  mesh.vertices.colwise() += middle;
+  ViewModelConfig vc;
+  vc.sphere_subdivisions = 1, vc.image_size = 96, vc.surface_points = 200;
+  const auto model = std::make_shared<const ViewModel>(ViewModel::build(mesh, vc));
+  EXPECT_LT((olt_detail::modelCenter(*model) - middle.cast<double>()).norm(), 0.01);
+
+  OltMain<IdentityTracker> main(
+      IdentityTracker(), [&](int) { return model; }, OltConfig{});
+  const RgbdFrame frame;  // the identity tracker does not look at it
+  const SE3d X_CO(SO3d::exp(Eigen::Vector3d(0.2, -0.3, 0.1)), Eigen::Vector3d(0.02, -0.01, 0.6));
+  const Eigen::Vector3d m = middle.cast<double>();
+  const SE3d flip = X_CO * SE3d::fromTranslation(m) *
+                    SE3d(SO3d::exp(Eigen::Vector3d(0, 0, M_PI)), Eigen::Vector3d::Zero()) *
+                    SE3d::fromTranslation(-m);
+  ASSERT_GT((flip.translation() - X_CO.translation()).norm(), 0.29);
+  main.applyCorrection({1, 0, 0, {{1, X_CO, 0.9}}}, frame);
+  main.applyCorrection({2, 1, 1, {{1, flip, 0.9}}}, frame);
+  EXPECT_EQ(main.tracker().objectCount(), 1);
+  EXPECT_TRUE(main.tracker().poses()[0].X_CO.isApprox(flip, 1e-12));  // the identity tracker's track is lost
+  main.applyCorrection({3, 2, 2, {{1, SE3d::fromTranslation({0.3, 0, 0}) * flip, 0.9}}}, frame);
+  EXPECT_EQ(main.tracker().objectCount(), 2);
 }
 
 }  // namespace

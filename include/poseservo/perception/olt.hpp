@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -34,11 +35,15 @@ struct OltConfig {
   int frame_history = 256;            ///< frames the worker keeps for catching up (oldest dropped)
   int max_catch_up_frames = 90;       ///< the corrector gives up (and the localizer restarts) beyond this
   double max_catch_up_seconds = 1.0;  ///< ... or after this long catching up
-  double association_distance = 0.1;  ///< m: a detection corrects the nearest track of its object within this
-  int max_misses = 3;                 ///< localizer answers without a lost track before it is dropped
+  /// m between the model middles (bounding-box centres) of a detection and a track of its object:
+  /// a detection corrects the nearest track within this
+  double association_distance = 0.1;
+  int max_misses = 3;  ///< localizer answers without a lost track before it is dropped
   double min_detection_score = 0.0;
   bool reset_histograms = true;  ///< re-learn colour histograms at the corrected pose (else keep them)
-  /// false: a correction replaces a track when the track is lost, or when, both scored on the
+  /// false: a correction lost by the main tracker's score on the corrected frame and by the
+  /// corrector's own leaves a good track alone and gives a lost one only its pose (no new
+  /// histograms); another replaces a track when the track is lost, or when, both scored on the
   /// corrected frame by the main tracker (Tracker::evaluate), the correction's quality or depth
   /// support beats the track's by `replace_margin`; a correction turned more than
   /// `max_replace_rotation` from the track must beat it by twice that, and replaces only a track
@@ -51,8 +56,13 @@ struct OltConfig {
   double replace_margin = 0.05;
   double max_replace_rotation = 0.35;  ///< rad
   double turn_quality = 0.8;           ///< a turned correction replaces only a track scored below this
-  bool refine_localization = true;     ///< the corrector first tracks the localized frame itself
-  double localizer_timeout = 5.0;      ///< s: a slower answer is discarded as stale
+  /// ... unless the localizer scored it at least this and the frame does not refute it (its
+  /// quality there within replace_margin of the track's): the frame's colour and depth cannot tell
+  /// a cylinder's label turned round from the right pose, a localizer with calibrated scores can
+  /// (PpfLocalizer: 0.9). Above 1 (the default): never, for a localizer whose score means little.
+  double trust_localizer_score = 2.0;
+  bool refine_localization = true;  ///< the corrector first tracks the localized frame itself
+  double localizer_timeout = 5.0;   ///< s: a slower answer is discarded as stale
 };
 void readConfig(ConfigMap& map, OltConfig& config);
 
@@ -88,6 +98,7 @@ struct OltStats {
 /// A tracker that does not move poses (for OLT-NoTracker): same interface as Tracker.
 class IdentityTracker {
  public:
+  static constexpr bool judges_poses = false;  ///< OLT's arbitration: its scores mean nothing
   int addObject(const std::string& name, std::shared_ptr<const ViewModel> model);
   int objectCount() const { return int(poses_.size()); }
   void initialize(int object, const SE3d& X_CO, const RgbdFrame&) { setPose(object, X_CO); }
@@ -112,7 +123,8 @@ struct IndexedFrame {
 struct Correction {
   std::uint64_t serial = 0;  ///< 0 = none yet
   std::uint64_t localized_index = 0, frame_index = 0;
-  std::vector<Detection> detections;  ///< score = the corrector's tracking quality
+  std::vector<Detection> detections;     ///< score = the corrector's tracking quality
+  std::vector<double> localizer_scores;  ///< the localizer's score of each detection (empty: unknown)
 };
 
 /// Models by object id (the view models of the objects a localizer may report).
@@ -133,8 +145,14 @@ class OltMain {
 
  private:
   /// The arbitration of applyCorrection: the pose the track at `object` takes from detection `d`
-  /// (the detection's, or its position with the track's rotation), or none to keep the track.
-  std::optional<SE3d> arbitrate(int object, const Detection& d, const RgbdFrame& corrected_frame);
+  /// (the detection's, or its position with the track's rotation), or none to keep the track;
+  /// sets keep_histograms_ when the track takes the pose only.
+  std::optional<SE3d> arbitrate(int object, const Detection& d, double localizer_score,
+                                const RgbdFrame& corrected_frame);
+  /// The track a detection corrects: the unmatched active track of its object whose middle is
+  /// nearest the detection's, within association_distance; else a dropped track of that object
+  /// (re-acquisition); -1: a new track.
+  int associate(const Detection& d, const std::vector<bool>& matched);
   struct Track {
     int obj_id = 0, misses = 0;
     bool active = true;
@@ -143,8 +161,10 @@ class OltMain {
   TrackerT tracker_;
   ViewModelLookup models_;
   OltConfig config_;
-  std::vector<Track> tracks_;  // by tracker object index
+  std::vector<Track> tracks_;               // by tracker object index
+  std::map<int, Eigen::Vector3d> centers_;  // by object id: the middle of its model, in O
   long replaced_ = 0, kept_ = 0;
+  bool keep_histograms_ = false;
 };
 
 /// Worker side: initialises a fresh tracker from detections at frame k0 and re-tracks later frames.
@@ -164,6 +184,7 @@ class OltCorrector {
   bool refine_ = true;
   std::optional<TrackerT> tracker_;
   std::vector<Detection> detections_;
+  std::vector<double> localizer_scores_;
   std::uint64_t localized_index_ = 0, frame_index_ = 0;
 };
 

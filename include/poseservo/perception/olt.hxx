@@ -4,8 +4,11 @@
 #include <chrono>
 #include <optional>
 
+#include <Eigen/Geometry>
+
 #include "poseservo/core/error.hpp"
 #include "poseservo/core/log.hpp"
+#include "poseservo/perception/view_model.hpp"
 
 namespace poseservo {
 
@@ -15,6 +18,24 @@ inline bool usable(const Detection& d, double min_score) {
 }
 inline double seconds(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+/// Middle of the bounding box of the surface points of every 8th view, in O: the point by which
+/// OLT matches detections to tracks (an object's origin may lie far from its middle, and a flip
+/// about the middle moves the origin by up to the object's size).
+inline Eigen::Vector3d modelCenter(const ViewModel& model) {
+  Eigen::AlignedBox3f box;
+  const auto& views = model.views();
+  for (std::size_t v = 0; v < views.size(); v += 8)
+    for (const SurfacePoint& s : views[v].surface) box.extend(s.p_O);
+  return box.isEmpty() ? Eigen::Vector3d::Zero() : Eigen::Vector3d(box.center().cast<double>());
+}
+/// Whether TrackerT's evaluate() tells good poses from bad (IdentityTracker's does not).
+template <class TrackerT>
+constexpr bool judgesPoses() {
+  if constexpr (requires { TrackerT::judges_poses; })
+    return TrackerT::judges_poses;
+  else
+    return true;
 }
 }  // namespace olt_detail
 
@@ -27,25 +48,19 @@ OltMain<TrackerT>::OltMain(TrackerT tracker, ViewModelLookup models, OltConfig c
 template <class TrackerT>
 void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& corrected_frame) {
   std::vector<bool> matched(tracks_.size(), false);
-  std::vector<Detection> detections = c.detections;
-  std::stable_sort(detections.begin(), detections.end(),
-                   [](const Detection& a, const Detection& b) { return a.score > b.score; });
+  require(c.localizer_scores.empty() || c.localizer_scores.size() == c.detections.size(),
+          "OltMain::applyCorrection: ", c.localizer_scores.size(), " localizer scores for ",
+          c.detections.size(), " detections");
+  std::vector<std::size_t> order(c.detections.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return c.detections[a].score > c.detections[b].score;
+  });
   const PoseSource source = c.frame_index > c.localized_index ? PoseSource::corrected : PoseSource::localized;
-  for (const Detection& d : detections) {
-    // The nearest unmatched active track of the same object within the association distance;
-    // else a dropped track of that object (re-acquisition); else a new track.
-    int best = -1, dropped = -1;
-    double best_distance = config_.association_distance;
-    for (std::size_t i = 0; i < tracks_.size(); ++i) {
-      if (matched[i] || tracks_[i].obj_id != d.obj_id) continue;
-      if (!tracks_[i].active) {
-        if (dropped < 0) dropped = int(i);
-        continue;
-      }
-      const double distance = (tracker_.poses()[i].X_CO.translation() - d.X_CO.translation()).norm();
-      if (distance < best_distance) best_distance = distance, best = int(i);
-    }
-    if (best < 0) best = dropped;
+  for (const std::size_t k : order) {
+    const Detection& d = c.detections[k];
+    const double localizer_score = c.localizer_scores.empty() ? 0.0 : c.localizer_scores[k];
+    int best = associate(d, matched);
     if (best < 0) {
       const auto model = models_(d.obj_id);
       if (!model) continue;  // an object this process cannot track
@@ -61,10 +76,10 @@ void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& co
     // that frame better, by replace_margin in quality or in depth support (the term its colour
     // histograms cannot bias when they have learnt a drifted track's surroundings); a correction
     // turned further than max_replace_rotation from a good track must beat it too.
-    const TrackedPose& current = tracker_.poses()[std::size_t(best)];
     SE3d X_CO_new = d.X_CO;
-    if (track.active && !config_.always_reinitialize && !current.lost) {
-      const std::optional<SE3d> chosen = arbitrate(best, d, corrected_frame);
+    if (track.active && !config_.always_reinitialize) {
+      keep_histograms_ = false;
+      const std::optional<SE3d> chosen = arbitrate(best, d, localizer_score, corrected_frame);
       if (!chosen) {
         ++kept_;
         continue;
@@ -72,7 +87,7 @@ void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& co
       X_CO_new = *chosen;
     }
     ++replaced_;
-    if (config_.reset_histograms || !track.active)
+    if ((config_.reset_histograms && !keep_histograms_) || !track.active)
       tracker_.initialize(best, X_CO_new, corrected_frame);
     else
       tracker_.setPose(best, X_CO_new);
@@ -91,14 +106,57 @@ void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& co
 }
 
 template <class TrackerT>
-std::optional<SE3d> OltMain<TrackerT>::arbitrate(int object, const Detection& d,
+int OltMain<TrackerT>::associate(const Detection& d, const std::vector<bool>& matched) {
+  auto center = centers_.find(d.obj_id);
+  if (center == centers_.end()) {
+    const auto model = models_(d.obj_id);
+    center =
+        centers_.emplace(d.obj_id, model ? olt_detail::modelCenter(*model) : Eigen::Vector3d::Zero()).first;
+  }
+  const Eigen::Vector3d c_detection = d.X_CO * center->second;
+  int best = -1, dropped = -1;
+  double best_distance = config_.association_distance;
+  for (std::size_t i = 0; i < tracks_.size(); ++i) {
+    if (matched[i] || tracks_[i].obj_id != d.obj_id) continue;
+    if (!tracks_[i].active) {
+      if (dropped < 0) dropped = int(i);
+      continue;
+    }
+    const double distance = (tracker_.poses()[i].X_CO * center->second - c_detection).norm();
+    if (distance < best_distance) best_distance = distance, best = int(i);
+  }
+  if (best < 0) best = dropped;
+  return best;
+}
+
+template <class TrackerT>
+std::optional<SE3d> OltMain<TrackerT>::arbitrate(int object, const Detection& d, double localizer_score,
                                                  const RgbdFrame& corrected_frame) {
-  const SE3d X_CO_track = tracker_.poses()[std::size_t(object)].X_CO;
+  const TrackedPose& current = tracker_.poses()[std::size_t(object)];
+  const SE3d X_CO_track = current.X_CO;
+  const TrackedPose theirs = tracker_.evaluate(object, d.X_CO, corrected_frame);
+  // A correction lost by both measures, the main tracker's on this frame and the corrector's own
+  // (it lost the object while catching up), does not replace a track that is not lost, and gives
+  // a lost one only its pose, not new histograms: learnt at a wrong pose they would teach the
+  // track the background, while the correction is still nearer than a pose lost frames ago.
+  // (The main tracker's measure alone may have learnt a lost track's surroundings and refuse a
+  // right correction.)
+  if constexpr (olt_detail::judgesPoses<TrackerT>())
+    if (theirs.lost && d.score < tracker_.config().quality.lost_threshold) {
+      if (!current.lost) return std::nullopt;
+      keep_histograms_ = true;
+      return d.X_CO;
+    }
+  if (current.lost) return d.X_CO;
   const TrackedPose mine = tracker_.evaluate(object, X_CO_track, corrected_frame);
   if (mine.lost) return d.X_CO;
-  const TrackedPose theirs = tracker_.evaluate(object, d.X_CO, corrected_frame);
   const double turn = (X_CO_track.rotation().inverse() * d.X_CO.rotation()).log().norm();
   const bool turned = turn > config_.max_replace_rotation;
+  // A localizer sure of the turn, on a frame that does not refute it: the frame cannot judge the
+  // turn (a label round a can), the localizer's calibrated score can.
+  if (turned && localizer_score >= config_.trust_localizer_score &&
+      theirs.quality + config_.replace_margin >= mine.quality)
+    return d.X_CO;
   const double margin = config_.replace_margin * (turned ? 2.0 : 1.0);
   const auto beats = [margin](const TrackedPose& a, const TrackedPose& b) {
     return a.quality > b.quality + margin || a.depth_support > b.depth_support + margin;
@@ -149,12 +207,14 @@ template <class TrackerT>
 void OltCorrector<TrackerT>::start(const std::vector<Detection>& detections, const IndexedFrame& localized) {
   tracker_.emplace(factory_());
   detections_.clear();
+  localizer_scores_.clear();
   for (const Detection& d : detections) {
     const auto model = models_(d.obj_id);
     if (!model) continue;
     const int id = tracker_->addObject("obj_" + std::to_string(d.obj_id), model);
     tracker_->initialize(id, d.X_CO, *localized.frame);
     detections_.push_back(d);
+    localizer_scores_.push_back(d.score);
   }
   localized_index_ = frame_index_ = localized.index;
   // Refine the localizations on their own frame; this also measures their quality.
@@ -182,6 +242,7 @@ Correction OltCorrector<TrackerT>::result() const {
   c.localized_index = localized_index_;
   c.frame_index = frame_index_;
   c.detections = detections_;
+  c.localizer_scores = localizer_scores_;
   return c;
 }
 
