@@ -7,9 +7,9 @@
 //                  a correction replaces a track only if it is lost or of lower quality
 //   olt-always     the paper's OLT: every correction re-initialises the track
 //   olt-notracker  OLT with an identity tracker: the last localization, held
-//   tracker-truth  a bound, not a method: on each frame, the tracker started at the true poses of
-//                  the stream's previous frame; no scheme whose poses are tracked from a past
-//                  localization does better (OLT's are tracked across at least one frame)
+//   tracker-truth  a reference, not a method: on each frame, the tracker started at the true
+//                  poses of the stream's previous frame, no motion history: how far the tracker
+//                  bridges one frame of the motion (OLT's poses are tracked across at least one)
 // in deterministic virtual time (the localizer's latency and the corrector's cost are modelled),
 // and each is scored with BOP-19 AR on the frames every --target-period seconds, common to all f.
 // The localizer replays the errors CosyPose made on YCB-Video (../shared/data/ycbv_keyframe_poses)
@@ -101,9 +101,10 @@ int main(int argc, char** argv) try {
       .number("--scene", scene_id, "scene id (1)")
       .number("--fps", fps, "the sequence's frame rate, Hz (120)")
       .numbers("--rates", rates, "stream rates, Hz (5,10,15,20,30,60,90,120)")
-      .custom("--methods", "A,B",
-              "localizer,tracker-init,olt,olt-always,olt-notracker (default: these), tracker-truth (a bound)",
-              [&](const std::string& v) { methods = apps::splitList(v); })
+      .custom(
+          "--methods", "A,B",
+          "localizer,tracker-init,olt,olt-always,olt-notracker (default: these), tracker-truth (a reference)",
+          [&](const std::string& v) { methods = apps::splitList(v); })
       .text("--errors", errors_dir, "ycbv_keyframe_poses folder (default: from the shared data when there)",
             "DIR")
       .flag("--gaussian", gaussian,
