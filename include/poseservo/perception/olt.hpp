@@ -144,11 +144,15 @@ class OltMain {
   long kept() const { return kept_; }
 
  private:
-  /// The arbitration of applyCorrection: the pose the track at `object` takes from detection `d`
-  /// (the detection's, or its position with the track's rotation), or none to keep the track;
-  /// sets keep_histograms_ when the track takes the pose only.
-  std::optional<SE3d> arbitrate(int object, const Detection& d, double localizer_score,
-                                const RgbdFrame& corrected_frame);
+  /// What a track takes from a correction: a pose, and whether it learns its histograms afresh there.
+  struct Replacement {
+    SE3d X_CO;
+    bool relearn = true;
+  };
+  /// The arbitration of applyCorrection: what the track at `object` takes from detection `d` (the
+  /// detection's pose, or its position with the track's rotation), or none to keep the track.
+  std::optional<Replacement> arbitrate(int object, const Detection& d, double localizer_score,
+                                       const RgbdFrame& corrected_frame);
   /// The track a detection corrects: the unmatched active track of its object whose middle is
   /// nearest the detection's, within association_distance; else a dropped track of that object
   /// (re-acquisition); -1: a new track.
@@ -164,7 +168,6 @@ class OltMain {
   std::vector<Track> tracks_;               // by tracker object index
   std::map<int, Eigen::Vector3d> centers_;  // by object id: the middle of its model, in O
   long replaced_ = 0, kept_ = 0;
-  bool keep_histograms_ = false;
 };
 
 /// Worker side: initialises a fresh tracker from detections at frame k0 and re-tracks later frames.

@@ -76,21 +76,20 @@ void OltMain<TrackerT>::applyCorrection(const Correction& c, const RgbdFrame& co
     // that frame better, by replace_margin in quality or in depth support (the term its colour
     // histograms cannot bias when they have learnt a drifted track's surroundings); a correction
     // turned further than max_replace_rotation from a good track must beat it too.
-    SE3d X_CO_new = d.X_CO;
+    Replacement replacement{d.X_CO};
     if (track.active && !config_.always_reinitialize) {
-      keep_histograms_ = false;
-      const std::optional<SE3d> chosen = arbitrate(best, d, localizer_score, corrected_frame);
+      const std::optional<Replacement> chosen = arbitrate(best, d, localizer_score, corrected_frame);
       if (!chosen) {
         ++kept_;
         continue;
       }
-      X_CO_new = *chosen;
+      replacement = *chosen;
     }
     ++replaced_;
-    if ((config_.reset_histograms && !keep_histograms_) || !track.active)
-      tracker_.initialize(best, X_CO_new, corrected_frame);
+    if ((config_.reset_histograms && replacement.relearn) || !track.active)
+      tracker_.initialize(best, replacement.X_CO, corrected_frame);
     else
-      tracker_.setPose(best, X_CO_new);
+      tracker_.setPose(best, replacement.X_CO);
     tracker_.setActive(best, true);
     track.active = true, track.misses = 0, track.next_source = source;
   }
@@ -130,8 +129,8 @@ int OltMain<TrackerT>::associate(const Detection& d, const std::vector<bool>& ma
 }
 
 template <class TrackerT>
-std::optional<SE3d> OltMain<TrackerT>::arbitrate(int object, const Detection& d, double localizer_score,
-                                                 const RgbdFrame& corrected_frame) {
+auto OltMain<TrackerT>::arbitrate(int object, const Detection& d, double localizer_score,
+                                  const RgbdFrame& corrected_frame) -> std::optional<Replacement> {
   const TrackedPose& current = tracker_.poses()[std::size_t(object)];
   const SE3d X_CO_track = current.X_CO;
   const TrackedPose theirs = tracker_.evaluate(object, d.X_CO, corrected_frame);
@@ -144,25 +143,24 @@ std::optional<SE3d> OltMain<TrackerT>::arbitrate(int object, const Detection& d,
   if constexpr (olt_detail::judgesPoses<TrackerT>())
     if (theirs.lost && d.score < tracker_.config().quality.lost_threshold) {
       if (!current.lost) return std::nullopt;
-      keep_histograms_ = true;
-      return d.X_CO;
+      return Replacement{d.X_CO, false};
     }
-  if (current.lost) return d.X_CO;
+  if (current.lost) return Replacement{d.X_CO};
   const TrackedPose mine = tracker_.evaluate(object, X_CO_track, corrected_frame);
-  if (mine.lost) return d.X_CO;
+  if (mine.lost) return Replacement{d.X_CO};
   const double turn = (X_CO_track.rotation().inverse() * d.X_CO.rotation()).log().norm();
   const bool turned = turn > config_.max_replace_rotation;
   // A localizer sure of the turn, on a frame that does not refute it: the frame cannot judge the
   // turn (a label round a can), the localizer's calibrated score can.
   if (turned && localizer_score >= config_.trust_localizer_score &&
       theirs.quality + config_.replace_margin >= mine.quality)
-    return d.X_CO;
+    return Replacement{d.X_CO};
   const double margin = config_.replace_margin * (turned ? 2.0 : 1.0);
   const auto beats = [margin](const TrackedPose& a, const TrackedPose& b) {
     return a.quality > b.quality + margin || a.depth_support > b.depth_support + margin;
   };
   if (!beats(theirs, mine)) return std::nullopt;
-  if (!turned) return d.X_CO;
+  if (!turned) return Replacement{d.X_CO};
   // A turned correction that scores better turns only a doubtful track round. The frame does not
   // tell a near-symmetric flip from the right pose: the flip, caught up by the corrector, beats a
   // good track that is a millimetre or a degree off, and turning the object round swings an arm
@@ -173,8 +171,8 @@ std::optional<SE3d> OltMain<TrackerT>::arbitrate(int object, const Detection& d,
   // frame cannot tell it from the correction, is the smaller change.
   const SE3d X_CO_moved(X_CO_track.rotation(), d.X_CO.translation());
   const TrackedPose moved = tracker_.evaluate(object, X_CO_moved, corrected_frame);
-  if (!moved.lost && !beats(theirs, moved)) return X_CO_moved;
-  return d.X_CO;
+  if (!moved.lost && !beats(theirs, moved)) return Replacement{X_CO_moved};
+  return Replacement{d.X_CO};
 }
 
 template <class TrackerT>
