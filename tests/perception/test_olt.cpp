@@ -82,13 +82,13 @@ struct Arbitration {
   explicit Arbitration(const OltConfig& config = {})
       : main(
             Tracker(PinholeCamerad(CameraIntrinsics{})), [this](int) { return model; }, config) {
-    main.applyCorrection({1, 0, 0, {{1, o.truth[0], 1.0}}}, *o.frames[0]);  // starts the track
+    main.applyCorrection({1, 0, 0, {{1, o.truth[0], 1.0}}, {}}, *o.frames[0]);  // starts the track
     OltOutput out;
     main.track({1, o.frames[1]}, 0.0, out);
   }
   // A correction the corrector scored `quality` (its own tracking quality after catching up).
   void correct(const SE3d& X_CO, double quality = 0.99) {
-    main.applyCorrection({2, 1, 1, {{1, X_CO, quality}}}, *o.frames[1]);
+    main.applyCorrection({2, 1, 1, {{1, X_CO, quality}}, {}}, *o.frames[1]);
   }
   // The main tracker's score of X_CO on the corrected frame.
   TrackedPose score(const SE3d& X_CO) { return main.tracker().evaluate(0, X_CO, *o.frames[1]); }
@@ -260,11 +260,11 @@ TEST(OltAssociation, AFlipAboutTheMiddleOfAnOffCentreModelCorrectsItsOwnTrack) {
                     SE3d(SO3d::exp(Eigen::Vector3d(0, 0, M_PI)), Eigen::Vector3d::Zero()) *
                     SE3d::fromTranslation(-m);
   ASSERT_GT((flip.translation() - X_CO.translation()).norm(), 0.29);
-  main.applyCorrection({1, 0, 0, {{1, X_CO, 0.9}}}, frame);
-  main.applyCorrection({2, 1, 1, {{1, flip, 0.9}}}, frame);
+  main.applyCorrection({1, 0, 0, {{1, X_CO, 0.9}}, {}}, frame);
+  main.applyCorrection({2, 1, 1, {{1, flip, 0.9}}, {}}, frame);
   EXPECT_EQ(main.tracker().objectCount(), 1);
   EXPECT_TRUE(main.tracker().poses()[0].X_CO.isApprox(flip, 1e-12));  // the identity tracker's track is lost
-  main.applyCorrection({3, 2, 2, {{1, SE3d::fromTranslation({0.3, 0, 0}) * flip, 0.9}}}, frame);
+  main.applyCorrection({3, 2, 2, {{1, SE3d::fromTranslation({0.3, 0, 0}) * flip, 0.9}}, {}}, frame);
   EXPECT_EQ(main.tracker().objectCount(), 2);
 }
 
