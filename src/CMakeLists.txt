@@ -43,7 +43,7 @@ target_compile_definitions(poseservo_core PRIVATE
   POSESERVO_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   POSESERVO_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/poseservo")
 
-poseservo_add_layer(geometry SOURCES geometry/mesh.cpp geometry/ply_header.cpp geometry/primitives.cpp
+poseservo_add_layer(geometry SOURCES geometry/mesh.cpp geometry/ply_check.cpp geometry/primitives.cpp
   BELOW core PUBLIC ${POSESERVO_OPENCV} PRIVATE assimp::assimp yaml-cpp)
 poseservo_add_layer(render SOURCES render/renderer.cpp render/sensor.cpp
   BELOW geometry core PRIVATE embree)

@@ -17,7 +17,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "ply_header.hpp"
+#include "ply_check.hpp"
 #include "poseservo/core/config.hpp"
 #include "poseservo/core/error.hpp"
 #include "poseservo/core/log.hpp"
@@ -146,7 +146,7 @@ void checkImportedFaces(const aiScene& scene, const std::string& path) {
 TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) fail(path, "mesh file not found");
-  geometry_detail::checkPlyHeader(path);  // before assimp allocates what the header claims
+  geometry_detail::checkPlyFile(path);  // before assimp allocates what the file claims
   std::string extension = fs::path(path).extension().string();
   for (char& c : extension) c = char(std::tolower(static_cast<unsigned char>(c)));
   if (extension == ".obj")

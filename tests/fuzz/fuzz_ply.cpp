@@ -1,4 +1,4 @@
-// libFuzzer target: meshes from PLY files (the project's header check, then assimp).
+// libFuzzer target: meshes from PLY files (the project's header and body check, then assimp).
 #include "fuzz_input.hpp"
 #include "poseservo/geometry/mesh.hpp"
 

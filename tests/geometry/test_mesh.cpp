@@ -384,5 +384,112 @@ TEST(MeshIo, PlyHeadersThatClaimMoreThanTheFileHoldsAreRefused) {
   EXPECT_EQ(loadMesh(good).faces.cols(), 1);
 }
 
+// A list's count in the body is checked before assimp reserves it: a face of 2^31 - 1 indices in
+// a 90-byte file asked for 16 GB (fuzz_ply's finding, 2026-12-25).
+TEST(MeshIo, PlyListCountsBeyondTheFileAreRefused) {
+  const auto dir = test::scratchDir();
+  const std::string ascii_header =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n";
+  // Three vertices at the origin and one face; its indices 0, 1, 2 as int32 in the file's byte order.
+  auto binary = [](const std::string& format, const std::string& count_type, const std::string& count) {
+    const bool big = format == "binary_big_endian";
+    std::string indices(12, '\0');
+    for (int k = 0; k < 3; ++k) indices[std::size_t(4 * k + (big ? 3 : 0))] = char(k);
+    std::string text = "ply\nformat " + format +
+                       " 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                       "element face 1\nproperty list " +
+                       count_type + " int vertex_indices\nend_header\n";
+    return text + std::string(36, '\0') + count + indices;
+  };
+  struct Case {
+    std::string text, expected;
+  };
+  const std::vector<Case> cases{
+      {ascii_header + "2147483647 0 1 2\n", "entry 0: list 'vertex_indices' claims 2147483647 items"},
+      {ascii_header + "-1 0 1 2\n", "count '-1' is not a whole number from 0 (uchar)"},
+      {ascii_header + "4 0 1 2\n", "claims 4 items; the line holds 3"},
+      {ascii_header + "3x 0 1 2\n", "count '3x' is not a whole number"},
+      {ascii_header + "  \n", "list_4.ply:13: PLY element 'face' (header line 7) entry 0: empty line"},
+      {ascii_header.substr(0, ascii_header.size() - 1) + "      \n",
+       "list_5.ply:13: PLY element 'face' (header line 7) entry 0: the file ends"},
+      // assimp reads one entry a line and a value up to what it cannot read: a line with more
+      // values, or a value read in part, would shift a coordinate into a list's count.
+      {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+       "end_header\n0 0 0 7\n",
+       "list_6.ply:8: PLY element 'vertex' (header line 3) entry 0: the line holds 4 values; the header's "
+       "properties take 3"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty uchar z\n"
+       "end_header\n0 0 0.5\n",
+       "value '0.5' of uchar property 'z' is not a number"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+       "end_header\n0 1. 0\n",
+       "value '1.' of float property 'y'"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+       "end_header\n0 0\r0\n",
+       "control character 13 in the line"},
+      {"ply\r\nformat binary_little_endian 1.0\r\nelement vertex 1\r\nproperty float x\r\nproperty float "
+       "y\r\n"
+       "property float z\r\nend_header\r\n" +
+           std::string(12, '\0'),
+       "end_header line ends in \\r\\n"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z nz\n"
+       "end_header\n0 0 0\n",
+       "PLY property line with words after its name: 'property float z nz'"},
+      {"ply\nformat ascii 1.0\nelement vertex 1 2\nproperty float x\nproperty float y\nproperty float z\n"
+       "end_header\n0 0 0\n",
+       "PLY element line with words after its count: '2'"},
+      {"ply\nformat ascii 1.0\nformat ascii 1.0\nend_header\n", ":3: PLY header with a second format line"},
+      {"ply\nformat ascii 1 4\nend_header\n", "PLY format line with words after its version: '4'"},
+      {"ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float "
+       "z\nend_header",
+       ":7: PLY end_header ends the file without a line end"},
+      {"ply\nformat ascii 1.0\nelement vertez 1\nproperty float x\nproperty float y\nproperty float "
+       "z\nend_header\n"
+       "0 0 0\n",
+       "PLY header declares no vertex element"},
+      {"ply\nformat ascii 1.0\nelement face 0\nproperty list uchar int vertex_indices\nelement vertex "
+       "1\nproperty "
+       "float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n",
+       ":3: PLY element 'face' comes before the vertex element"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float "
+       "z\nelement vertex "
+       "3\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n0 0 0\n0 0 0\n0 0 0\n",
+       ":7: PLY element 'vertex' declared twice (first on line 3)"},
+      // The entries' sizes depend on the format: it comes first.
+      {"ply\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nformat "
+       "binary_little_endian "
+       "1.0\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n" +
+           std::string(12, '\0') + "\x09" + std::string(12, '\0'),
+       ":6: PLY format line after an element line"},
+      {binary("binary_little_endian", "int", std::string("\xff\xff\xff\xff", 4)), "claims -1 items"},
+      {binary("binary_little_endian", "uint", std::string("\xff\xff\xff\x7f", 4)), "claims 2147483647 items"},
+      {binary("binary_big_endian", "uint", std::string("\x00\x00\x00\x04", 4)), "claims 4 items"},
+      {binary("binary_little_endian", "ushort", std::string("\x04\x00", 2)), "at most 3"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+       "element face 1\nproperty list float int vertex_indices\nend_header\n",
+       "is counted by a float"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+       "element extra 2147483647\nend_header\n0 0 0\n1 0 0\n0 1 0\n",
+       "declares 2147483647 'extra' entries"},
+  };
+  int row = 0;
+  for (const Case& c : cases) {
+    const std::string path = (dir / ("list_" + std::to_string(row++) + ".ply")).string();
+    std::ofstream(path, std::ios::binary) << c.text;
+    const std::string message = test::inputErrorOf([&] { loadMesh(path); });
+    EXPECT_NE(message.find(path), std::string::npos) << message;
+    EXPECT_NE(message.find(c.expected), std::string::npos) << "row " << row << ": " << message;
+  }
+  // The same files with honest counts load, in either byte order.
+  for (const std::string& text :
+       {ascii_header + "3 0 1 2\n", binary("binary_little_endian", "uint", std::string("\x03\0\0\0", 4)),
+        binary("binary_big_endian", "uchar", std::string("\x03", 1))}) {
+    const std::string path = (dir / ("list_good_" + std::to_string(row++) + ".ply")).string();
+    std::ofstream(path, std::ios::binary) << text;
+    EXPECT_EQ(loadMesh(path).faces.cols(), 1) << text.substr(0, 60);
+  }
+}
+
 }  // namespace
 }  // namespace poseservo
