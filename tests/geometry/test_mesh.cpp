@@ -2,7 +2,7 @@
 // missing textures and broken files, built-in objects, and the YCB models when present.
 #include <cmath>
 #include <cstring>
-
+#include <filesystem>
 #include <fstream>
 #include <numbers>
 #include <opencv2/core.hpp>
@@ -337,6 +337,24 @@ TEST(Textures, ThePyramidAveragesAndTheLevelMatchesTheFootprint) {
   EXPECT_EQ(level(1000.f), 6);  // the coarsest level
 }
 
+/// A PLY file's text and a part of the message loadMesh must refuse it with.
+struct RefusedPly {
+  std::string text, expected;
+};
+
+/// Writes each case to `dir`/<prefix>_<row>.ply and expects loadMesh to refuse it, naming the file.
+void expectEachRefused(const std::filesystem::path& dir, const std::string& prefix,
+                       const std::vector<RefusedPly>& cases) {
+  int row = 0;
+  for (const RefusedPly& c : cases) {
+    const std::string path = (dir / (prefix + "_" + std::to_string(row++) + ".ply")).string();
+    std::ofstream(path, std::ios::binary) << c.text;
+    const std::string message = test::inputErrorOf([&] { loadMesh(path); });
+    EXPECT_NE(message.find(path), std::string::npos) << message;
+    EXPECT_NE(message.find(c.expected), std::string::npos) << "row " << row << ": " << message;
+  }
+}
+
 // A PLY header that claims more than the file holds is refused before anything is allocated for
 // it (a 3-vertex file claiming 10^9 vertices once took 12 GB before failing).
 TEST(MeshIo, PlyHeadersThatClaimMoreThanTheFileHoldsAreRefused) {
@@ -347,10 +365,7 @@ TEST(MeshIo, PlyHeadersThatClaimMoreThanTheFileHoldsAreRefused) {
            "\nproperty float x\nproperty float y\nproperty float z\nelement face " + faces +
            "\nproperty list uchar int vertex_indices\nend_header\n" + body;
   };
-  struct Case {
-    std::string text, expected;
-  };
-  const std::vector<Case> cases{
+  const std::vector<RefusedPly> cases{
       {ascii("1000000000", "1"), "declares 1000000000 'vertex' entries"},
       {ascii("10000000", "1"), "declares 10000000 'vertex' entries"},
       {ascii("3", "5000000"), "declares 5000000 'face' entries"},
@@ -370,14 +385,7 @@ TEST(MeshIo, PlyHeadersThatClaimMoreThanTheFileHoldsAreRefused) {
            std::string(36, '\0'),
        "element name '6666666666666666666666vertex' does not start with a letter"},
   };
-  int row = 0;
-  for (const Case& c : cases) {
-    const std::string path = (dir / ("bad_" + std::to_string(row++) + ".ply")).string();
-    std::ofstream(path, std::ios::binary) << c.text;
-    const std::string message = test::inputErrorOf([&] { loadMesh(path); });
-    EXPECT_NE(message.find(path), std::string::npos) << message;
-    EXPECT_NE(message.find(c.expected), std::string::npos) << "row " << row << ": " << message;
-  }
+  expectEachRefused(dir, "bad", cases);
   // The honest file loads.
   const std::string good = (dir / "good.ply").string();
   std::ofstream(good) << ascii("3", "1");
@@ -402,10 +410,7 @@ TEST(MeshIo, PlyListCountsBeyondTheFileAreRefused) {
                        count_type + " int vertex_indices\nend_header\n";
     return text + std::string(36, '\0') + count + indices;
   };
-  struct Case {
-    std::string text, expected;
-  };
-  const std::vector<Case> cases{
+  const std::vector<RefusedPly> cases{
       {ascii_header + "2147483647 0 1 2\n", "entry 0: list 'vertex_indices' claims 2147483647 items"},
       {ascii_header + "-1 0 1 2\n", "count '-1' is not a whole number from 0 (uchar)"},
       {ascii_header + "4 0 1 2\n", "claims 4 items; the line holds 3"},
@@ -473,19 +478,13 @@ TEST(MeshIo, PlyListCountsBeyondTheFileAreRefused) {
        "element extra 2147483647\nend_header\n0 0 0\n1 0 0\n0 1 0\n",
        "declares 2147483647 'extra' entries"},
   };
-  int row = 0;
-  for (const Case& c : cases) {
-    const std::string path = (dir / ("list_" + std::to_string(row++) + ".ply")).string();
-    std::ofstream(path, std::ios::binary) << c.text;
-    const std::string message = test::inputErrorOf([&] { loadMesh(path); });
-    EXPECT_NE(message.find(path), std::string::npos) << message;
-    EXPECT_NE(message.find(c.expected), std::string::npos) << "row " << row << ": " << message;
-  }
+  expectEachRefused(dir, "list", cases);
   // The same files with honest counts load, in either byte order.
+  int good = 0;
   for (const std::string& text :
        {ascii_header + "3 0 1 2\n", binary("binary_little_endian", "uint", std::string("\x03\0\0\0", 4)),
         binary("binary_big_endian", "uchar", std::string("\x03", 1))}) {
-    const std::string path = (dir / ("list_good_" + std::to_string(row++) + ".ply")).string();
+    const std::string path = (dir / ("list_good_" + std::to_string(good++) + ".ply")).string();
     std::ofstream(path, std::ios::binary) << text;
     EXPECT_EQ(loadMesh(path).faces.cols(), 1) << text.substr(0, 60);
   }
