@@ -24,29 +24,25 @@ namespace {
   throw InputError(SourceLocation{path, line, {}}, message);
 }
 
-/// Bytes of one PLY scalar type in a binary file (0: unknown).
-int binarySize(const std::string& type) {
-  static const std::map<std::string, int> sizes{{"char", 1},  {"uchar", 1},   {"int8", 1},   {"uint8", 1},
-                                                {"short", 2}, {"ushort", 2},  {"int16", 2},  {"uint16", 2},
-                                                {"int", 4},   {"uint", 4},    {"int32", 4},  {"uint32", 4},
-                                                {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
-  const auto it = sizes.find(type);
-  return it == sizes.end() ? 0 : it->second;
-}
-
-bool isFloatType(const std::string& type) {
-  return type == "float" || type == "float32" || type == "double" || type == "float64";
-}
-
-bool isSignedType(const std::string& type) {
-  return type == "char" || type == "int8" || type == "short" || type == "int16" || type == "int" ||
-         type == "int32";
-}
-
 enum class Kind { unsigned_int, signed_int, floating };
 
-Kind kindOf(const std::string& type) {
-  return isFloatType(type) ? Kind::floating : isSignedType(type) ? Kind::signed_int : Kind::unsigned_int;
+/// A PLY scalar type: its bytes in a binary file and how its values read.
+struct ScalarType {
+  int size = 0;  ///< 0: not a PLY type
+  Kind kind = Kind::unsigned_int;
+};
+
+ScalarType scalarType(const std::string& name) {
+  using K = Kind;
+  static const std::map<std::string, ScalarType> types{
+      {"char", {1, K::signed_int}},    {"uchar", {1, K::unsigned_int}},  {"int8", {1, K::signed_int}},
+      {"uint8", {1, K::unsigned_int}}, {"short", {2, K::signed_int}},    {"ushort", {2, K::unsigned_int}},
+      {"int16", {2, K::signed_int}},   {"uint16", {2, K::unsigned_int}}, {"int", {4, K::signed_int}},
+      {"uint", {4, K::unsigned_int}},  {"int32", {4, K::signed_int}},    {"uint32", {4, K::unsigned_int}},
+      {"float", {4, K::floating}},     {"float32", {4, K::floating}},    {"double", {8, K::floating}},
+      {"float64", {8, K::floating}}};
+  const auto it = types.find(name);
+  return it == types.end() ? ScalarType{} : it->second;
 }
 
 struct Property {
@@ -61,7 +57,7 @@ struct Property {
 struct Element {
   std::string name;
   std::uint64_t count = 0;
-  std::uint64_t min_bytes = 0;  ///< the least one entry can take
+  std::uint64_t min_bytes = 0;  ///< the least one entry can take (binary, no lists: its size)
   int line = 0;
   std::vector<Property> properties;
   bool has(const std::string& property) const {
@@ -124,18 +120,18 @@ void parseProperty(const std::string& path, int line_no, const std::string& line
     fail(path, line_no, "PLY property line with words after its name: '" + line.substr(0, 60) + "'");
   // assimp reads an unknown type as nothing and leaves the coordinate 0: refused instead.
   for (const std::string* t : {&p.type, &p.count_type})
-    if (!t->empty() && binarySize(*t) == 0)
+    if (!t->empty() && scalarType(*t).size == 0)
       fail(path, line_no,
            "PLY property '" + p.name.substr(0, 40) + "' has an unknown type '" + t->substr(0, 40) + "'");
-  if (p.list && isFloatType(p.count_type))
-    fail(path, line_no, "PLY list property '" + p.name.substr(0, 40) + "' is counted by a " + p.count_type);
-  // At least the count itself (an empty list) or the scalar; in ASCII a digit and a separator.
-  p.size = binarySize(p.type);
-  p.kind = kindOf(p.type);
+  const ScalarType item = scalarType(p.type);
+  p.size = item.size, p.kind = item.kind;
   if (p.list) {
-    p.count_size = binarySize(p.count_type);
-    p.count_kind = kindOf(p.count_type);
+    const ScalarType count = scalarType(p.count_type);
+    if (count.kind == Kind::floating)
+      fail(path, line_no, "PLY list property '" + p.name.substr(0, 40) + "' is counted by a " + p.count_type);
+    p.count_size = count.size, p.count_kind = count.kind;
   }
+  // At least the count itself (an empty list) or the scalar; in ASCII a digit and a separator.
   element.min_bytes += binary ? std::uint64_t(p.list ? p.count_size : p.size) : 2;
   element.properties.push_back(p);
 }
@@ -281,9 +277,7 @@ class BodyWalker {
       const bool has_list =
           std::any_of(e.properties.begin(), e.properties.end(), [](const Property& p) { return p.list; });
       if (layout_.binary && !has_list) {  // fixed size, checked against the file already
-        std::uint64_t entry_bytes = 0;
-        for (const Property& p : e.properties) entry_bytes += std::uint64_t(p.size);
-        pos_ += e.count * entry_bytes;
+        pos_ += e.count * e.min_bytes;    // without lists, the least an entry takes is its size
         continue;
       }
       for (std::uint64_t entry = 0; entry < e.count; ++entry) {
