@@ -141,26 +141,16 @@ void checkImportedFaces(const aiScene& scene, const std::string& path) {
     }
   }
 }
-}  // namespace
 
-TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) fail(path, "mesh file not found");
-  geometry_detail::checkPlyFile(path);  // before assimp allocates what the file claims
-  std::string extension = fs::path(path).extension().string();
-  for (char& c : extension) c = char(std::tolower(static_cast<unsigned char>(c)));
-  if (extension == ".obj")
-    for (const std::string& library : missingMaterialLibraries(path))
-      log::warn(path, ": material library '", library, "' (mtllib) is missing; the mesh has no materials");
-
-  Assimp::Importer importer;
+/// Reads the file with assimp into `importer`: first without post-processing, to check what the
+/// file gave (assimp's steps assert, and abort the process, on faces without indices or indices
+/// beyond the vertices: found by fuzz_ply), then triangulated and merged.
+const aiScene& importScene(Assimp::Importer& importer, const std::string& path) {
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   // Robot meshes (URDF) are Z-up Collada: keep the file's axes instead of turning them Y-up.
   importer.SetPropertyBool(AI_CONFIG_IMPORT_COLLADA_IGNORE_UP_DIRECTION, true);
   const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_SortByPType |
                          aiProcess_PreTransformVertices | aiProcess_ValidateDataStructure;
-  // Read first without post-processing and check what the file gave: assimp's steps assert (and
-  // abort the process) on faces without indices or indices beyond the vertices (found by fuzz_ply).
   const aiScene* scene = importer.ReadFile(path, 0);
   if (scene == nullptr || scene->mRootNode == nullptr)
     fail(path, detail::concat("cannot read mesh: ", importer.GetErrorString()));
@@ -168,42 +158,61 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
   scene = importer.ApplyPostProcessing(flags);
   if (scene == nullptr || scene->mRootNode == nullptr)
     fail(path, detail::concat("cannot read mesh: ", importer.GetErrorString()));
+  return *scene;
+}
 
-  const float scale = float(metresPerUnit(options.unit));
-  const fs::path dir = fs::path(path).parent_path();
-  TriangleMesh mesh;
-  mesh.name = fs::path(path).stem().string();
+bool isTriangleMesh(const aiMesh& sub) { return (sub.mPrimitiveTypes & aiPrimitiveType_TRIANGLE) != 0; }
 
+/// What the triangle meshes of a scene hold together: their sizes, and which attributes all or
+/// any of them carry.
+struct SceneContents {
   std::size_t vertex_count = 0, face_count = 0;
-  for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
-    const aiMesh& sub = *scene->mMeshes[m];
-    if (!(sub.mPrimitiveTypes & aiPrimitiveType_TRIANGLE)) continue;
-    vertex_count += sub.mNumVertices;
-    face_count += sub.mNumFaces;
-  }
-  if (face_count == 0) fail(path, "mesh has no triangles");
-
-  // Pick the texture and decide which attributes the merged mesh carries.
-  int textured_material = -1;
+  int first_material = -1;     ///< of the first triangle mesh
+  int textured_material = -1;  ///< the first material with a diffuse texture on a mesh with UVs
   bool all_have_normals = true, all_have_uvs = true, any_colors = false, mixed_materials = false;
-  int first_material = -1;
-  for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
-    const aiMesh& sub = *scene->mMeshes[m];
-    if (!(sub.mPrimitiveTypes & aiPrimitiveType_TRIANGLE)) continue;
-    all_have_normals &= sub.HasNormals();
-    all_have_uvs &= sub.HasTextureCoords(0);
-    any_colors |= sub.HasVertexColors(0);
-    if (first_material < 0) first_material = int(sub.mMaterialIndex);
-    mixed_materials |= int(sub.mMaterialIndex) != first_material;
-    if (textured_material < 0 && sub.HasTextureCoords(0) && sub.mMaterialIndex < scene->mNumMaterials &&
-        scene->mMaterials[sub.mMaterialIndex]->GetTextureCount(aiTextureType_DIFFUSE) > 0)
-      textured_material = int(sub.mMaterialIndex);
+};
+
+SceneContents surveyScene(const aiScene& scene) {
+  SceneContents c;
+  for (unsigned m = 0; m < scene.mNumMeshes; ++m) {
+    const aiMesh& sub = *scene.mMeshes[m];
+    if (!isTriangleMesh(sub)) continue;
+    c.vertex_count += sub.mNumVertices;
+    c.face_count += sub.mNumFaces;
+    c.all_have_normals &= sub.HasNormals();
+    c.all_have_uvs &= sub.HasTextureCoords(0);
+    c.any_colors |= sub.HasVertexColors(0);
+    if (c.first_material < 0) c.first_material = int(sub.mMaterialIndex);
+    c.mixed_materials |= int(sub.mMaterialIndex) != c.first_material;
+    if (c.textured_material < 0 && sub.HasTextureCoords(0) && sub.mMaterialIndex < scene.mNumMaterials &&
+        scene.mMaterials[sub.mMaterialIndex]->GetTextureCount(aiTextureType_DIFFUSE) > 0)
+      c.textured_material = int(sub.mMaterialIndex);
   }
-  if (textured_material >= 0) {
-    mesh.material.texture = loadTexture(*scene, *scene->mMaterials[textured_material], dir, path);
-  } else if (all_have_uvs) {
+  return c;
+}
+
+/// The diffuse colour of a material, or `fallback` when it has none.
+Eigen::Vector3f diffuseOf(const aiScene& scene, unsigned material_index, const Eigen::Vector3f& fallback) {
+  Eigen::Vector3f color = fallback;
+  if (material_index < scene.mNumMaterials) {
+    aiColor3D c;
+    if (scene.mMaterials[material_index]->Get(AI_MATKEY_COLOR_DIFFUSE, c) == AI_SUCCESS)
+      color << c.r, c.g, c.b;
+  }
+  return color;
+}
+
+/// The mesh's texture (a material's, else a PLY "TextureFile" comment's) and flat colour; returns
+/// whether the mesh is textured (a texture, and UVs on every triangle mesh).
+bool loadMaterial(TriangleMesh& mesh, const aiScene& scene, const SceneContents& contents,
+                  const std::string& path, const MeshLoadOptions& options) {
+  const fs::path dir = fs::path(path).parent_path();
+  if (contents.textured_material >= 0) {
+    mesh.material.texture = loadTexture(scene, *scene.mMaterials[contents.textured_material], dir, path);
+  } else if (contents.all_have_uvs) {
     const std::string ply_texture = plyTextureComment(path);
     if (!ply_texture.empty()) {
+      std::error_code ec;
       if (fs::is_regular_file(dir / ply_texture, ec))
         mesh.material.texture = cv::imread((dir / ply_texture).string(), cv::IMREAD_COLOR);
       if (mesh.material.texture.empty())
@@ -212,32 +221,23 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
     }
   }
   mesh.material.texture = limitTextureSize(mesh.material.texture, options.max_texture_size);
-  const bool textured = !mesh.material.texture.empty() && all_have_uvs;
+  const bool textured = !mesh.material.texture.empty() && contents.all_have_uvs;
   if (!textured) mesh.material.texture.release();
-  const bool bake_colors = !textured && (any_colors || mixed_materials);
+  if (contents.first_material >= 0)
+    mesh.material.diffuse = diffuseOf(scene, unsigned(contents.first_material), mesh.material.diffuse);
+  return textured;
+}
 
-  auto diffuseOf = [&](unsigned material_index) {
-    Eigen::Vector3f color = mesh.material.diffuse;
-    if (material_index < scene->mNumMaterials) {
-      aiColor3D c;
-      if (scene->mMaterials[material_index]->Get(AI_MATKEY_COLOR_DIFFUSE, c) == AI_SUCCESS)
-        color << c.r, c.g, c.b;
-    }
-    return color;
-  };
-  if (first_material >= 0) mesh.material.diffuse = diffuseOf(unsigned(first_material));
-
-  mesh.vertices.resize(3, Eigen::Index(vertex_count));
-  if (all_have_normals && !options.recompute_normals) mesh.normals.resize(3, Eigen::Index(vertex_count));
-  if (textured) mesh.uvs.resize(2, Eigen::Index(vertex_count));
-  if (bake_colors) mesh.colors.resize(3, Eigen::Index(vertex_count));
-  mesh.faces.resize(3, Eigen::Index(face_count));
-
+/// Copies the triangle meshes' vertices (scaled to metres), normals, UVs, colours and faces into
+/// `mesh`, whose arrays are sized for them (an empty array: that attribute is not copied).
+void copyTriangleMeshes(TriangleMesh& mesh, const aiScene& scene, float scale, const Eigen::Vector3f& diffuse,
+                        const std::string& path) {
+  const bool textured = mesh.uvs.cols() > 0, bake_colors = mesh.colors.cols() > 0;
   Eigen::Index v0 = 0, f = 0;
-  for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
-    const aiMesh& sub = *scene->mMeshes[m];
-    if (!(sub.mPrimitiveTypes & aiPrimitiveType_TRIANGLE)) continue;
-    const Eigen::Vector3f flat = diffuseOf(sub.mMaterialIndex);
+  for (unsigned m = 0; m < scene.mNumMeshes; ++m) {
+    const aiMesh& sub = *scene.mMeshes[m];
+    if (!isTriangleMesh(sub)) continue;
+    const Eigen::Vector3f flat = diffuseOf(scene, sub.mMaterialIndex, diffuse);
     for (unsigned i = 0; i < sub.mNumVertices; ++i) {
       const Eigen::Index v = v0 + i;
       const aiVector3D& p = sub.mVertices[i];
@@ -268,21 +268,54 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
     v0 += sub.mNumVertices;
   }
   mesh.faces.conservativeResize(3, f);
-  if (mesh.faces.cols() == 0) fail(path, "mesh has no triangles");
+}
 
+/// Unit normals: the file's, normalised, or computed from the faces when it has none or any is
+/// zero or not finite (files carry unnormalised or zero normals surprisingly often).
+void normalizeOrComputeNormals(TriangleMesh& mesh) {
   if (mesh.normals.cols() == 0) {
     computeVertexNormals(mesh);
-  } else {
-    // Files carry unnormalised or zero normals surprisingly often.
-    for (Eigen::Index v = 0; v < mesh.normals.cols(); ++v) {
-      const float n = mesh.normals.col(v).norm();
-      if (!(n > 1e-12f) || !std::isfinite(n)) {
-        computeVertexNormals(mesh);
-        break;
-      }
-      mesh.normals.col(v) /= n;
-    }
+    return;
   }
+  for (Eigen::Index v = 0; v < mesh.normals.cols(); ++v) {
+    const float n = mesh.normals.col(v).norm();
+    if (!(n > 1e-12f) || !std::isfinite(n)) {
+      computeVertexNormals(mesh);
+      return;
+    }
+    mesh.normals.col(v) /= n;
+  }
+}
+}  // namespace
+
+TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) fail(path, "mesh file not found");
+  geometry_detail::checkPlyFile(path);  // before assimp allocates what the file claims
+  std::string extension = fs::path(path).extension().string();
+  for (char& c : extension) c = char(std::tolower(static_cast<unsigned char>(c)));
+  if (extension == ".obj")
+    for (const std::string& library : missingMaterialLibraries(path))
+      log::warn(path, ": material library '", library, "' (mtllib) is missing; the mesh has no materials");
+
+  Assimp::Importer importer;
+  const aiScene& scene = importScene(importer, path);
+  const SceneContents contents = surveyScene(scene);
+  if (contents.face_count == 0) fail(path, "mesh has no triangles");
+
+  TriangleMesh mesh;
+  mesh.name = fs::path(path).stem().string();
+  const bool textured = loadMaterial(mesh, scene, contents, path, options);
+  const bool bake_colors = !textured && (contents.any_colors || contents.mixed_materials);
+  const auto n_vertices = Eigen::Index(contents.vertex_count);
+  mesh.vertices.resize(3, n_vertices);
+  if (contents.all_have_normals && !options.recompute_normals) mesh.normals.resize(3, n_vertices);
+  if (textured) mesh.uvs.resize(2, n_vertices);
+  if (bake_colors) mesh.colors.resize(3, n_vertices);
+  mesh.faces.resize(3, Eigen::Index(contents.face_count));
+  copyTriangleMeshes(mesh, scene, float(metresPerUnit(options.unit)), mesh.material.diffuse, path);
+  if (mesh.faces.cols() == 0) fail(path, "mesh has no triangles");
+  normalizeOrComputeNormals(mesh);
   validateMesh(mesh, path);
   return mesh;
 }
