@@ -45,7 +45,7 @@ target_compile_definitions(poseservo_core PRIVATE
 
 poseservo_add_layer(geometry SOURCES geometry/mesh.cpp geometry/ply_check.cpp geometry/primitives.cpp
   BELOW core PUBLIC ${POSESERVO_OPENCV} PRIVATE assimp::assimp yaml-cpp)
-poseservo_add_layer(render SOURCES render/renderer.cpp render/sensor.cpp
+poseservo_add_layer(render SOURCES render/renderer.cpp render/render_scene.cpp render/render_visibility.cpp render/sensor.cpp
   BELOW geometry core PRIVATE embree)
 poseservo_add_layer(dataset SOURCES dataset/bop.cpp
   BELOW core PUBLIC ${POSESERVO_OPENCV} PRIVATE nlohmann_json::nlohmann_json)
