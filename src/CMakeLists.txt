@@ -47,7 +47,7 @@ poseservo_add_layer(geometry SOURCES geometry/mesh.cpp geometry/ply_check.cpp ge
   BELOW core PUBLIC ${POSESERVO_OPENCV} PRIVATE assimp::assimp yaml-cpp)
 poseservo_add_layer(render SOURCES render/renderer.cpp render/render_scene.cpp render/render_visibility.cpp render/sensor.cpp
   BELOW geometry core PRIVATE embree)
-poseservo_add_layer(dataset SOURCES dataset/bop.cpp
+poseservo_add_layer(dataset SOURCES dataset/bop.cpp dataset/bop_images.cpp
   BELOW core PUBLIC ${POSESERVO_OPENCV} PRIVATE nlohmann_json::nlohmann_json)
 poseservo_add_layer(robot SOURCES robot/algorithms.cpp robot/model.cpp robot/urdf.cpp
   BELOW core PRIVATE urdfdom::urdfdom_model)
