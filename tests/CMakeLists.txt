@@ -101,6 +101,7 @@ poseservo_add_test(test_tracker_motion SOURCES perception/test_tracker_motion.cp
 poseservo_add_test(test_olt_threads SOURCES perception/test_olt_threads.cpp LABELS concurrency)
 poseservo_add_test(test_olt SOURCES perception/test_olt.cpp LABELS perception)
 poseservo_add_test(test_localizer SOURCES perception/test_localizer.cpp LABELS perception)
+poseservo_add_test(test_ppf_model SOURCES perception/test_ppf_model.cpp LABELS perception)
 poseservo_add_test(test_ppf_localizer SOURCES perception/test_ppf_localizer.cpp LABELS perception)
 poseservo_add_test(test_socket_localizer SOURCES perception/test_socket_localizer.cpp LABELS concurrency LIBS nlohmann_json::nlohmann_json)
 

@@ -83,4 +83,23 @@ inline double translationError(const SE3d& a, const SE3d& b) {
   return (a.translation() - b.translation()).norm();
 }
 
+// The textured box with a slab on its top face: the slab keeps the half-turn about the vertical
+// axis a symmetry, and turns the two about the horizontal axes into near flips.
+inline TriangleMesh boxWithSlab() {
+  TriangleMesh mesh = loadObject("textured_box");  // 16 x 6 x 22 cm, z up
+  const TriangleMesh slab = makeBox({0.08f, 0.04f, 0.015f});
+  const Eigen::Index n = mesh.vertexCount(), m = slab.vertexCount();
+  mesh.vertices.conservativeResize(3, n + m);
+  mesh.vertices.rightCols(m) = slab.vertices.colwise() + Eigen::Vector3f(0, 0, 0.11f + 0.0075f);
+  mesh.normals.conservativeResize(3, n + m);
+  mesh.normals.rightCols(m) = slab.normals;
+  mesh.uvs.conservativeResize(2, n + m);
+  mesh.uvs.rightCols(m) = slab.uvs;
+  const Eigen::Index f = mesh.triangleCount();
+  mesh.faces.conservativeResize(3, f + slab.triangleCount());
+  mesh.faces.rightCols(slab.triangleCount()) = slab.faces.array() + std::uint32_t(n);
+  mesh.name = "box_with_slab";
+  return mesh;
+}
+
 }  // namespace poseservo::test
