@@ -58,6 +58,7 @@ void readConfig(ConfigMap& map, TrackQualityConfig& c) {
   map.field("depth_inlier_distance", c.depth_inlier_distance, Range::positive(1))
       .field("contour_inlier_distance", c.contour_inlier_distance, Range::positive(1000))
       .field("lost_threshold", c.lost_threshold, Range::unit())
+      .field("min_support", c.min_support, Range::unit())
       .field("learning_threshold", c.learning_threshold, Range::unit())
       .field("min_visible_fraction", c.min_visible_fraction, Range::unit());
 }
@@ -66,6 +67,7 @@ void readConfig(ConfigMap& map, MotionPriorConfig& c) {
   map.field("velocity_factor", c.velocity_factor, Range::closed(0, 1.5))
       .field("max_gap", c.max_gap, Range::positive(3600))
       .field("min_motion_px", c.min_motion_px, Range::atLeast(0))
+      .field("min_quality", c.min_quality, Range::unit())
       .field("wide_search_px", c.wide_search_px, Range::atLeast(0))
       .field("wide_scale", c.wide_scale, Range::closed(1, 32))
       .field("wide_standard_deviation", c.wide_standard_deviation, Range::positive(100))
@@ -286,8 +288,10 @@ void Tracker::Impl::trackObject(ObjectState& o, const RgbdFrame& frame, bool use
   // surroundings; learning only from confident frames keeps them from following it.
   if (use_region && quality >= config.quality.learning_threshold)
     learnHistograms(o, rc.histogram_learning_rate);
-  if (out.lost)
-    o.known_poses = 0;  // a lost track's motion predicts nothing
+  // A track that may be lost predicts nothing; the lost flag is stricter than this (a flagged
+  // track often still follows the object, and dropping its prediction would lose it).
+  if (quality < config.motion.min_quality)
+    o.known_poses = 0;
   else
     o.rememberPose(o.X_CO, frame.time);
   timing.quality_ms += msSince(start);
@@ -316,7 +320,9 @@ TrackedPose Tracker::Impl::score(const ObjectState& o, const RgbdFrame& frame, b
                                         : out.depth_support;
   out.visible_fraction = visible;
   if (visible < config.quality.min_visible_fraction) out.quality = 0.0;
-  out.lost = out.quality < config.quality.lost_threshold;
+  out.lost = out.quality < config.quality.lost_threshold ||
+             (use_region && use_depth &&
+              std::min(out.region_support, out.depth_support) < config.quality.min_support);
   return out;
 }
 

@@ -79,9 +79,10 @@ struct Arbitration {
   std::shared_ptr<const ViewModel> model = test::boxModel(*BoxScene().mesh);
   OltMain<Tracker> main;
   const Orbit& o = orbit();
-  explicit Arbitration(const OltConfig& config = {})
+  explicit Arbitration(const OltConfig& config = {}, const TrackerConfig& tracker_config = {})
       : main(
-            Tracker(PinholeCamerad(CameraIntrinsics{})), [this](int) { return model; }, config) {
+            Tracker(PinholeCamerad(CameraIntrinsics{}), tracker_config), [this](int) { return model; },
+            config) {
     main.applyCorrection({1, 0, 0, {{1, o.truth[0], 1.0}}, {}}, *o.frames[0]);  // starts the track
     OltOutput out;
     main.track({1, o.frames[1]}, 0.0, out);
@@ -112,7 +113,7 @@ TEST(OltArbitration, AWorseOrFlippedCorrectionLeavesAGoodTrack) {
 
 TEST(OltArbitration, ARightCorrectionReplacesADriftedButConfidentTrack) {
   Arbitration a;
-  const SE3d drifted = SE3d::fromTranslation({0.012, 0.0, 0.0}) * a.o.truth[1];
+  const SE3d drifted = SE3d::fromTranslation({0.010, 0.0, 0.0}) * a.o.truth[1];
   const TrackedPose drifted_score = a.placeTrack(drifted);
   ASSERT_FALSE(drifted_score.lost) << "quality " << drifted_score.quality;  // the case the old rule kept
   a.correct(a.o.truth[1]);
@@ -137,10 +138,14 @@ TEST(OltArbitration, AFlipOfAGoodTrackALittleOffKeepsTheTracksRotation) {
   EXPECT_LT(test::rotationErrorDeg(a.pose(), a.o.truth[1]), 1e-9);
 }
 
-// A track turned more than max_replace_rotation, still above the lost threshold but doubtful
-// (quality below turn_quality): the right correction turns it back.
+// A track turned more than max_replace_rotation, not flagged lost but doubtful (quality below
+// turn_quality): the right correction turns it back. The default flag calls this track lost (its
+// region support is below min_support); a laxer flag (the quality alone, at 0.35) reaches the
+// arbitration's path for doubtful tracks.
 TEST(OltArbitration, ARightCorrectionReplacesATrackTurnedVisiblyWrong) {
-  Arbitration a;
+  TrackerConfig lax_flag;
+  lax_flag.quality.lost_threshold = 0.35, lax_flag.quality.min_support = 0.0;
+  Arbitration a({}, lax_flag);
   const SE3d turned =
       a.o.truth[1] * SE3d(SO3d::exp(Eigen::Vector3d(0, 0.40, 0)), Eigen::Vector3d::Zero());  // 23 deg
   const TrackedPose turned_score = a.placeTrack(turned);

@@ -1,6 +1,7 @@
 // Fast motion and scoring: the constant-velocity motion prior follows an orbit whose steps are
 // beyond the tracker's one-frame basin; the prior is dropped after a pose set from outside;
-// evaluate() scores candidate poses without moving the track.
+// evaluate() scores candidate poses without moving the track; a track one modality contradicts
+// is flagged lost.
 #include <cmath>
 
 #include "poseservo/core/config.hpp"
@@ -91,11 +92,41 @@ TEST(TrackerEvaluate, ScoresCandidatesWithoutMovingTheTrack) {
   EXPECT_THROW(tracker.evaluate(5, o.truth[1], o.frames[1]), InvalidArgument);
 }
 
+// The lost flag's second rule: in RGB-D, a track that one modality contradicts is lost whatever
+// its quality. With the quality rule off (lost_threshold 0), depth 5 cm behind the model (the
+// colour as it was) flags the right pose lost by min_support alone; without the rule, or in
+// RGB-only tracking, it is not lost.
+TEST(TrackerEvaluate, ATrackOneModalityContradictsIsLost) {
+  const RenderedOrbit o = renderOrbit(1.0, 2);
+  RgbdFrame behind = o.frames[1];
+  behind.depth = cv::Mat(o.frames[1].depth + 0.05);  // a new image: the orbit's stays as it was
+  const auto lostAt = [&](double min_support, bool use_depth, const RgbdFrame& frame) {
+    TrackerConfig config;
+    config.quality.lost_threshold = 0.0, config.quality.min_support = min_support;
+    config.depth.enabled = use_depth;
+    Tracker tracker(BoxScene().camera, config);
+    const int id = tracker.addObject("box", model());
+    tracker.initialize(id, o.truth[0], o.frames[0]);
+    const TrackedPose p = tracker.evaluate(id, o.truth[1], frame);
+    EXPECT_GT(p.region_support, 0.8);
+    return p.lost;
+  };
+  EXPECT_FALSE(lostAt(0.3, true, o.frames[1]));
+  EXPECT_TRUE(lostAt(0.3, true, behind));
+  EXPECT_FALSE(lostAt(0.0, true, behind));
+  EXPECT_FALSE(lostAt(0.3, false, behind));
+}
+
 TEST(TrackerConfigRead, MotionPriorFieldsAndRanges) {
   const auto c = loadConfigFromString<TrackerConfig>("motion:\n  velocity_factor: 0.5\n  wide_scale: 12\n");
   EXPECT_DOUBLE_EQ(c.motion.velocity_factor, 0.5);
   EXPECT_EQ(c.motion.wide_scale, 12);
   EXPECT_THROW(loadConfigFromString<TrackerConfig>("motion:\n  velocity_factor: 2\n"), InputError);
+  const auto flag =
+      loadConfigFromString<TrackerConfig>("quality:\n  min_support: 0.2\nmotion:\n  min_quality: 0.4\n");
+  EXPECT_DOUBLE_EQ(flag.quality.min_support, 0.2);
+  EXPECT_DOUBLE_EQ(flag.motion.min_quality, 0.4);
+  EXPECT_THROW(loadConfigFromString<TrackerConfig>("quality:\n  min_support: 1.5\n"), InputError);
   TrackerConfig bad;
   bad.motion.wide_scale = 0;
   EXPECT_THROW(Tracker(BoxScene().camera, bad), InvalidArgument);

@@ -54,18 +54,22 @@ struct DepthModalityConfig {
 };
 void readConfig(ConfigMap& map, DepthModalityConfig& config);
 
-/// When a track counts as lost, and how the quality score is made.
+/// When a track counts as lost, and how the quality score is made. quality = sqrt(region support x
+/// depth support) in RGB-D (the one support in RGB-only or depth-only), 0 when less than
+/// min_visible_fraction is visible; lost = quality < lost_threshold or, in RGB-D, either support
+/// < min_support (a track that one modality contradicts: a look-alike surface, a slipped contour).
 struct TrackQualityConfig {
   double depth_inlier_distance = 0.01;   ///< m, |measured - model depth| of a supporting point
   double contour_inlier_distance = 3.0;  ///< px, final-scale contour location error of a supporting line
-  double lost_threshold = 0.35;          ///< quality below this = lost
-  double learning_threshold = 0.35;      ///< histograms learn only from frames of this quality or more
-  double min_visible_fraction = 0.1;     ///< of model points / lines inside the image and unoccluded
+  double lost_threshold = 0.5;           ///< quality below this = lost
+  double min_support = 0.3;  ///< RGB-D: region or depth support below this = lost, whatever the quality
+  double learning_threshold = 0.35;   ///< histograms learn only from frames of this quality or more
+  double min_visible_fraction = 0.1;  ///< of model points / lines inside the image and unoccluded
 };
 void readConfig(ConfigMap& map, TrackQualityConfig& config);
 
 /// Constant-velocity motion prior and a wider first search for fast motion. Before a frame, a
-/// track that was not lost in its last two frames gets a predicted start, its last inter-frame
+/// track whose last two frames scored at least min_quality gets a predicted start, its last inter-frame
 /// motion in the camera frame applied again: X_CO <- exp(f r log(X_CO X_CO,prev^-1)) X_CO
 /// (f = velocity_factor, r = ratio of the frame gaps when the frames carry times, else 1). When
 /// the prediction moves the view's contour by at least min_motion_px, the frame scores both starts
@@ -76,6 +80,7 @@ struct MotionPriorConfig {
   double velocity_factor = 1.0;  ///< [0, 1.5]; 0 = no prediction
   double max_gap = 0.5;          ///< s: a longer gap between frames (when timed) drops the prediction
   double min_motion_px = 8.0;    ///< px: a smaller predicted contour motion is not applied (it adds noise)
+  double min_quality = 0.35;     ///< a frame of lower quality predicts nothing (its track may be lost)
   double wide_search_px = 20.0;  ///< px between the two starts that trigger the wide first iteration
   int wide_scale = 10;           ///< px per segment of the wide region iteration
   double wide_standard_deviation = 25.0;  ///< px, its weight (as region.standard_deviations)
