@@ -17,7 +17,6 @@
 namespace poseservo {
 namespace {
 
-using test::BoxScene;
 using test::boxWithSlab;
 using test::rotationErrorDeg;
 using test::translationError;
